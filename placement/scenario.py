@@ -1,0 +1,174 @@
+"""Scenarios (SPEC section 8): the frozen description of a floor plan, its model and its pairs.
+
+The dataclasses here are the in-memory form every other module reads. ``load`` turns a TOML
+file (or a built-in name) into a validated ``Scenario``; nothing is half-loaded: any problem
+raises ``ScenarioError`` naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .camera import Camera
+from .grid import Grid
+
+__all__ = [
+    "CameraSpec",
+    "CameraType",
+    "Model",
+    "Obstacle",
+    "Pair",
+    "PlacementRules",
+    "Scenario",
+]
+
+BACKENDS = ("dijkstra4", "dijkstra8", "dijkstra16", "fmm", "oum")
+MODEL_KINDS = ("exposure", "headwind")
+WIND_LAWS = ("inverse_square", "constant")
+MOUNTS = ("free", "walls")
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A polygon (``(k, 2)`` float array of vertices, metres); glass when ``see_through``."""
+
+    polygon: np.ndarray
+    see_through: bool = False
+
+    def __hash__(self) -> int:  # arrays do not hash; identity is enough for a frozen scenario
+        return id(self)
+
+
+@dataclass(frozen=True)
+class Model:
+    """``[model]``: which HJ problem and backend; headwind parameters are ignored for exposure."""
+
+    kind: str = "exposure"
+    eta: float = 1.0
+    backend: str = "dijkstra8"
+    speed: float = 1.0
+    gain: float = 1.0
+    wind_cap: float = 0.9
+    wind_law: str = "inverse_square"
+
+
+@dataclass(frozen=True)
+class Pair:
+    """One adversary task: walk from ``start`` to ``target`` (metres)."""
+
+    start: tuple[float, float]
+    target: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    """``[camera_defaults]``: aperture (deg), range (m, may be inf), price (for tdsa)."""
+
+    aperture: float = 90.0
+    range: float = math.inf
+    price: float = 1.0
+
+
+@dataclass(frozen=True)
+class CameraType:
+    """One ``[[camera_types]]`` entry."""
+
+    name: str
+    aperture: float
+    range: float
+    price: float = 1.0
+
+
+@dataclass(frozen=True)
+class PlacementRules:
+    """``[placement]``: what optimisers choose."""
+
+    count: int = 1
+    stride: int = 1
+    headings: int = 8
+    mount: str = "free"
+    candidates: tuple[Camera, ...] | None = None
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario.
+
+    Attributes
+    ----------
+    blocked
+        ``(ny, nx)`` bool: impassable cells.
+    opaque
+        ``(ny, nx)`` bool: cells that block sight (blocked and not glass).
+    cameras
+        Installed (fixed) cameras, with ``fixed=True``, aperture and range resolved.
+    """
+
+    name: str
+    description: str
+    grid: Grid
+    blocked: np.ndarray
+    opaque: np.ndarray
+    model: Model
+    pairs: tuple[Pair, ...]
+    obstacles: tuple[Obstacle, ...] = ()
+    camera_defaults: CameraSpec = field(default_factory=CameraSpec)
+    camera_types: tuple[CameraType, ...] = ()
+    cameras: tuple[Camera, ...] = ()
+    placement: PlacementRules = field(default_factory=PlacementRules)
+    source: str | None = None
+
+    def __hash__(self) -> int:
+        return id(self)
+
+    @property
+    def free(self) -> np.ndarray:
+        """``(ny, nx)`` bool: walkable cells."""
+        return ~self.blocked
+
+    def camera_type(self, name: str) -> CameraType:
+        for t in self.camera_types:
+            if t.name == name:
+                return t
+        raise KeyError(name)
+
+    def price_of(self, camera: Camera) -> float:
+        """Price of one camera: its type's price, else the defaults' price."""
+        if camera.type is not None:
+            return self.camera_type(camera.type).price
+        return self.camera_defaults.price
+
+    def make_camera(self, x: float, y: float, heading: float, type: str | None = None) -> Camera:
+        """A camera at a pose with aperture and range from its type or the defaults."""
+        if type is not None:
+            t = self.camera_type(type)
+            return Camera(x, y, heading, t.aperture, t.range, type=t.name)
+        d = self.camera_defaults
+        return Camera(x, y, heading, d.aperture, d.range)
+
+    def with_model(self, **changes) -> Scenario:
+        """A copy with ``[model]`` fields changed (e.g. ``eta``, ``backend``); validated."""
+        from .scenario_io import validate_model
+
+        return validate(replace(self, model=validate_model(replace(self.model, **changes), self.source)))
+
+    def with_placement(self, **changes) -> Scenario:
+        """A copy with ``[placement]`` fields changed (e.g. ``count``)."""
+        return replace(self, placement=replace(self.placement, **changes))
+
+
+def validate(scenario: Scenario) -> Scenario:
+    """Check cross-field rules (points, cameras, pairs reachable); return the scenario."""
+    from .scenario_io import validate_scenario
+
+    return validate_scenario(scenario)
+
+
+def load(source) -> Scenario:
+    """Load a scenario from a TOML path or a built-in name (see ``placement.scenarios``)."""
+    from .scenario_io import load_scenario
+
+    return load_scenario(source)
