@@ -10,6 +10,20 @@ import numpy as np
 __all__ = ["Grid"]
 
 
+def _floor_snapped(f: float) -> int:
+    """``floor(f)``, but a value within 1e-9 of an integer counts as that integer.
+
+    SPEC 2 puts a point on a shared edge in the cell with the larger index. In floating
+    point an edge coordinate such as ``y = 1.2`` with ``h = 0.3`` gives ``3.9999999999999996``
+    cells, and a plain floor would put the point in the smaller cell; SPEC's 1e-9 tolerance
+    is applied here so that edge-mounted cameras land where their author meant.
+    """
+    n = round(f)
+    if abs(f - n) <= 1e-9:
+        return int(n)
+    return math.floor(f)
+
+
 @dataclass(frozen=True)
 class Grid:
     """A regular grid over ``[xmin, xmax] x [ymin, ymax]`` with square cells of side ``cell``.
@@ -86,8 +100,8 @@ class Grid:
         """
         if not (math.isfinite(x) and math.isfinite(y)) or not self.contains(x, y):
             raise ValueError(f"point ({x!r}, {y!r}) lies outside the region")
-        ix = min(math.floor((x - self.xmin) / self.cell), self.nx - 1)
-        iy = min(math.floor((y - self.ymin) / self.cell), self.ny - 1)
+        ix = min(_floor_snapped((x - self.xmin) / self.cell), self.nx - 1)
+        iy = min(_floor_snapped((y - self.ymin) / self.cell), self.ny - 1)
         return (int(iy), int(ix))
 
     def centre_of_point(self, x: float, y: float) -> tuple[float, float]:

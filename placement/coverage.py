@@ -1,0 +1,117 @@
+"""Incremental coverage: how many cameras see each cell, updated one scope at a time."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+
+__all__ = ["Coverage"]
+
+
+class Coverage:
+    """Per-cell counts of the cameras that see each cell.
+
+    The visibility indicator ``v`` of SPEC 3 is ``union`` (count > 0). Keeping counts rather
+    than the union is what lets one camera move cheaply: ``remove`` its old scope and ``add``
+    its new one, without recomputing the union of all the others.
+
+    Parameters
+    ----------
+    shape
+        ``(ny, nx)`` of the grid.
+
+    Attributes
+    ----------
+    n_cameras : int
+        Masks added minus masks removed.
+    """
+
+    __slots__ = ("_counts", "_view", "n_cameras")
+
+    def __init__(self, shape: tuple[int, int]):
+        shape = tuple(int(s) for s in shape)
+        if len(shape) != 2 or min(shape) < 1:
+            raise ValueError(f"shape must be (ny, nx) with positive sizes, got {shape!r}")
+        self._counts = np.zeros(shape, dtype=np.int32)
+        self._view = self._make_view()
+        self.n_cameras = 0
+
+    def _make_view(self) -> np.ndarray:
+        view = self._counts.view()
+        view.flags.writeable = False
+        return view
+
+    @classmethod
+    def from_masks(cls, masks: Iterable[np.ndarray], shape: tuple[int, int]) -> Coverage:
+        """Coverage of several scopes at once (``shape`` is needed when ``masks`` is empty)."""
+        cov = cls(shape)
+        for mask in masks:
+            cov.add(mask)
+        return cov
+
+    def _check(self, mask) -> np.ndarray:
+        arr = np.asarray(mask)
+        if arr.shape != self._counts.shape:
+            raise ValueError(f"mask has shape {arr.shape}, expected {self._counts.shape}")
+        # A float v-field or an index array passed by mistake would silently count wrong.
+        if arr.dtype != np.bool_:
+            raise TypeError(f"mask must be a boolean array, got dtype {arr.dtype}")
+        return arr
+
+    # ------------------------------------------------------------------ updates
+    def add(self, mask: np.ndarray) -> None:
+        """Count one more camera seeing the cells where ``mask`` is true."""
+        self._counts += self._check(mask)
+        self.n_cameras += 1
+
+    def remove(self, mask: np.ndarray) -> None:
+        """Take back one camera's scope.
+
+        Raises
+        ------
+        ValueError
+            Some count would become negative (the mask was never added); nothing changes.
+        """
+        arr = self._check(mask)
+        if np.any(self._counts < arr):
+            raise ValueError("removing this mask would make a coverage count negative")
+        self._counts -= arr
+        self.n_cameras -= 1
+
+    def move(self, old: np.ndarray, new: np.ndarray) -> None:
+        """Replace one camera's scope ``old`` by ``new`` (``remove`` then ``add``), atomically."""
+        old_arr = self._check(old)
+        new_arr = self._check(new)
+        if np.any(self._counts < old_arr):
+            raise ValueError("removing the old mask would make a coverage count negative")
+        self._counts -= old_arr
+        self._counts += new_arr
+
+    # ------------------------------------------------------------------ views
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(ny, nx)``."""
+        return self._counts.shape
+
+    @property
+    def counts(self) -> np.ndarray:
+        """Read-only ``int32 (ny, nx)`` view of the counts (it follows later updates)."""
+        return self._view
+
+    @property
+    def union(self) -> np.ndarray:
+        """Boolean ``(ny, nx)``: cells seen by at least one camera (a new array)."""
+        return self._counts > 0
+
+    def copy(self) -> Coverage:
+        """An independent copy."""
+        other = Coverage.__new__(Coverage)
+        other._counts = self._counts.copy()
+        other._view = other._make_view()
+        other.n_cameras = self.n_cameras
+        return other
+
+    def __repr__(self) -> str:
+        ny, nx = self._counts.shape
+        return f"Coverage(shape=({ny}, {nx}), n_cameras={self.n_cameras}, covered={int(np.count_nonzero(self._counts))})"

@@ -1,0 +1,519 @@
+"""Camera scope with exact line of sight over the grid (SPEC section 3), and a pose cache."""
+
+from __future__ import annotations
+
+import math
+from collections import OrderedDict
+
+import numpy as np
+from numba import njit
+
+from .camera import Camera
+from .errors import PlacementInputError
+from .grid import Grid
+
+__all__ = ["ScopeCache", "line_of_sight", "scope", "scope_reference"]
+
+#: Relative tolerance of the range test: ``|c_q - p| <= range + RANGE_TOL * max(1, range)``.
+RANGE_TOL = 1e-9
+#: Angular tolerance of the sector test, in radians.
+ANGLE_TOL = 1e-9
+#: Depth, in units of ``h``, by which an opaque cell's square is shrunk before clipping:
+#: a segment that enters a cell by less than this (grazing an edge or corner) is not occluded.
+EDGE_TOL = 1e-9
+# Margin (in cells) added when listing the rows a segment spans in one column strip. It only
+# enlarges the candidate set, which the shrunk-square test then decides exactly, so any value
+# well above round-off (1e-13 at 1000 cells) and below 1 - 2 * EDGE_TOL is correct.
+_ROW_SLACK = 1e-7
+# Columns per block in the summed-area skip of the strip walk (see _segment_clear).
+_BLOCK = 8
+# scope() builds the summed-area table (O(ny nx)) only when the range box holds more cells
+# than this; below it the table would cost more than it saves. ScopeCache builds it once.
+_SAT_MIN_CELLS = 4096
+
+
+# ---------------------------------------------------------------------------- numba kernels
+# All kernels work in grid units: u = (x - xmin) / h, v = (y - ymin) / h, so cell (j, i) is the
+# unit square [i, i+1] x [j, j+1]. That makes the tolerances scale-free and keeps the
+# coordinates small, so round-off stays far below EDGE_TOL even on large plans.
+
+
+@njit(cache=True)
+def _enters_interior(px, py, dx, dy, i, j, eps):
+    """Whether segment ``P + t D, t in [0, 1]`` meets the square of cell (j, i) shrunk by eps
+    in a piece of positive length (Liang-Barsky clip)."""
+    t0 = 0.0
+    t1 = 1.0
+    # x slab
+    lo = i + eps
+    hi = i + 1.0 - eps
+    if dx == 0.0:
+        if px < lo or px > hi:
+            return False
+    else:
+        ta = (lo - px) / dx
+        tb = (hi - px) / dx
+        if ta > tb:
+            ta, tb = tb, ta
+        if ta > t0:
+            t0 = ta
+        if tb < t1:
+            t1 = tb
+        if t1 <= t0:
+            return False
+    # y slab
+    lo = j + eps
+    hi = j + 1.0 - eps
+    if dy == 0.0:
+        if py < lo or py > hi:
+            return False
+    else:
+        ta = (lo - py) / dy
+        tb = (hi - py) / dy
+        if ta > tb:
+            ta, tb = tb, ta
+        if ta > t0:
+            t0 = ta
+        if tb < t1:
+            t1 = tb
+    return t1 > t0
+
+
+@njit(cache=True)
+def _opaque_in(sat, j0, j1, i0, i1):
+    """Number of opaque cells in rows j0..j1, columns i0..i1 (summed-area table ``sat``)."""
+    return sat[j1 + 1, i1 + 1] - sat[j0, i1 + 1] - sat[j1 + 1, i0] + sat[j0, i0]
+
+
+@njit(cache=True)
+def _segment_clear(opaque, sat, use_sat, px, py, qx, qy, eps):
+    """True when the open segment (P, Q) (grid units) enters the interior of no opaque cell.
+
+    Walks the column strips the segment spans, from P's end towards Q's, and in each strip
+    every row its y-interval touches, so every cell the segment could enter is tested; the walk
+    starts at P so that the walls nearest the camera, the usual occluders, end it early. With
+    ``use_sat`` the strips go in blocks of ``_BLOCK`` columns and a block whose bounding
+    rectangle holds no opaque cell (summed-area table ``sat``) is skipped whole: long sight
+    lines across open rooms then cost a few lookups instead of one per column.
+    """
+    ny, nx = opaque.shape
+    dx = qx - px
+    dy = qy - py
+    if dx == 0.0 and dy == 0.0:
+        return True
+    xmin_s = min(px, qx)
+    xmax_s = max(px, qx)
+    # A column i can hold a positive-length piece only if i < xmax_s and i + 1 > xmin_s.
+    ilo = math.floor(xmin_s)
+    ihi = math.floor(xmax_s)
+    if ilo < 0:
+        ilo = 0
+    if ihi > nx - 1:
+        ihi = nx - 1
+    if ilo > ihi:
+        return True
+    slope = dy / dx if dx != 0.0 else 0.0
+    ncol = ihi - ilo + 1
+    block = _BLOCK if use_sat else ncol
+    nblock = (ncol + block - 1) // block
+    for b in range(nblock):
+        # Columns ia..ib of this block, in walking order (towards Q).
+        if dx >= 0.0:
+            ia = ilo + b * block
+            ib = min(ia + block - 1, ihi)
+        else:
+            ib = ihi - b * block
+            ia = max(ib - block + 1, ilo)
+        if use_sat:
+            if dx == 0.0:
+                ya = py
+                yb = qy
+            else:
+                ya = py + (max(xmin_s, float(ia)) - px) * slope
+                yb = py + (min(xmax_s, float(ib + 1)) - px) * slope
+            ylo = min(ya, yb) - _ROW_SLACK
+            yhi = max(ya, yb) + _ROW_SLACK
+            if yhi < 0.0 or ylo > ny:
+                continue
+            jlo = max(math.floor(ylo), 0)
+            jhi = min(math.floor(yhi), ny - 1)
+            if _opaque_in(sat, jlo, jhi, ia, ib) == 0:
+                continue
+        for k in range(ib - ia + 1):
+            i = ia + k if dx >= 0.0 else ib - k
+            if dx == 0.0:
+                ya = py
+                yb = qy
+            else:
+                ya = py + (max(xmin_s, float(i)) - px) * slope
+                yb = py + (min(xmax_s, float(i + 1)) - px) * slope
+            ylo = min(ya, yb) - _ROW_SLACK
+            yhi = max(ya, yb) + _ROW_SLACK
+            if yhi < 0.0 or ylo > ny:
+                continue
+            jlo = max(math.floor(ylo), 0)
+            jhi = min(math.floor(yhi), ny - 1)
+            nrow = jhi - jlo + 1
+            for m in range(nrow):
+                j = jlo + m if dy >= 0.0 else jhi - m
+                if opaque[j, i] and _enters_interior(px, py, dx, dy, i, j, eps):
+                    return False
+    return True
+
+
+@njit(cache=True)
+def _scope_kernel(
+    opaque, sat, use_sat, free, pu, pv, ru, rtol, hrad, half, all_dirs, eps, own_j, own_i, out
+):
+    """Fill ``out`` with the scope of a camera at (pu, pv) (grid units); see ``scope``."""
+    ny, nx = free.shape
+    if math.isinf(ru):
+        i0, i1, j0, j1 = 0, nx - 1, 0, ny - 1
+        rmax = math.inf
+    else:
+        rmax = ru + rtol
+        # Cell centres sit at i + 0.5; the box of the range circle, widened by one cell.
+        i0 = max(0, int(math.floor(max(pu - 0.5 - rmax, -1.0))) - 1)
+        i1 = min(nx - 1, int(math.ceil(min(pu - 0.5 + rmax, nx + 1.0))) + 1)
+        j0 = max(0, int(math.floor(max(pv - 0.5 - rmax, -1.0))) - 1)
+        j1 = min(ny - 1, int(math.ceil(min(pv - 0.5 + rmax, ny + 1.0))) + 1)
+    two_pi = 2.0 * math.pi
+    for j in range(j0, j1 + 1):
+        cy = j + 0.5 - pv
+        for i in range(i0, i1 + 1):
+            if not free[j, i]:
+                continue
+            cx = i + 0.5 - pu
+            d = math.sqrt(cx * cx + cy * cy)
+            if d > rmax:
+                continue
+            if not all_dirs and d > 0.0:
+                diff = math.atan2(cy, cx) - hrad
+                # atan2 is in [-pi, pi] and hrad in [0, 2 pi): one turn at most brings it back.
+                if diff > math.pi:
+                    diff -= two_pi
+                elif diff < -math.pi:
+                    diff += two_pi
+                if abs(diff) > half:
+                    continue
+            if _segment_clear(opaque, sat, use_sat, pu, pv, i + 0.5, j + 0.5, eps):
+                out[j, i] = True
+    if free[own_j, own_i]:
+        out[own_j, own_i] = True
+
+
+# ---------------------------------------------------------------------------- checks
+_NO_SAT = np.zeros((1, 1), dtype=np.int32)
+
+
+def _summed_area(opaque: np.ndarray) -> np.ndarray:
+    """``sat[j, i]`` = opaque cells in rows < j and columns < i, shape ``(ny+1, nx+1)``."""
+    sat = np.zeros((opaque.shape[0] + 1, opaque.shape[1] + 1), dtype=np.int32)
+    np.cumsum(np.cumsum(opaque, axis=0, dtype=np.int32), axis=1, out=sat[1:, 1:])
+    return sat
+
+
+def _as_mask(a, grid: Grid, name: str) -> np.ndarray:
+    arr = np.asarray(a)
+    if arr.shape != grid.shape:
+        raise ValueError(f"{name} has shape {arr.shape}, expected the grid's {grid.shape}")
+    if arr.dtype != np.bool_:
+        raise TypeError(f"{name} must be a boolean array, got dtype {arr.dtype}")
+    return np.ascontiguousarray(arr)
+
+
+def _check_masks(grid: Grid, opaque, free) -> tuple[np.ndarray, np.ndarray]:
+    opaque = _as_mask(opaque, grid, "opaque")
+    free = _as_mask(free, grid, "free")
+    # Opaque cells are blocked cells (SPEC 2); a free opaque cell would occlude its own centre.
+    if np.any(opaque & free):
+        raise ValueError("opaque cells must be blocked (opaque & free is not empty)")
+    return opaque, free
+
+
+def _check_camera(camera: Camera, grid: Grid, free: np.ndarray) -> tuple[int, int]:
+    """Validate a camera against SPEC 3 and return its cell ``(iy, ix)``."""
+    x, y = float(camera.x), float(camera.y)
+    if not math.isfinite(camera.heading):
+        raise PlacementInputError(f"camera heading must be finite, got {camera.heading!r}")
+    if not (math.isfinite(camera.aperture) and camera.aperture >= 0.0):
+        raise PlacementInputError(
+            f"camera aperture must be finite and >= 0, got {camera.aperture!r}"
+        )
+    if not (camera.range >= 0.0):  # rejects NaN too; inf is allowed
+        raise PlacementInputError(f"camera range must be >= 0, got {camera.range!r}")
+    try:
+        iy, ix = grid.cell_of(x, y)
+    except ValueError as exc:
+        raise PlacementInputError(f"camera at ({x!r}, {y!r}) lies outside the region") from exc
+    if not free[iy, ix]:
+        # Allowed on a blocked cell's edge or corner (wall mount), not strictly inside it.
+        fu = (x - grid.xmin) / grid.h - ix
+        fv = (y - grid.ymin) / grid.h - iy
+        if EDGE_TOL < fu < 1.0 - EDGE_TOL and EDGE_TOL < fv < 1.0 - EDGE_TOL:
+            raise PlacementInputError(
+                f"camera at ({x!r}, {y!r}) stands inside blocked cell {(iy, ix)}"
+            )
+    return iy, ix
+
+
+# ---------------------------------------------------------------------------- public API
+def scope(camera: Camera, grid: Grid, opaque: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """The free cells a camera sees (SPEC section 3).
+
+    A free cell ``q`` with centre ``c_q`` is in scope when (1) ``|c_q - p| <= range`` with
+    tolerance ``1e-9 * max(1, range)``; (2) the direction of ``c_q - p`` lies in the closed
+    sector ``heading +- aperture/2`` (tolerance 1e-9 rad; ``aperture >= 360`` means every
+    direction; ``c_q == p`` counts as inside); (3) the open segment ``(p, c_q)`` enters the
+    interior of no opaque cell, where entering by less than ``1e-9 h`` (grazing an edge or a
+    corner) does not count. The camera's own cell (``Grid.cell_of``) is in scope whenever it is
+    free. Blocked cells, glass included, are never in scope; glass (blocked, not opaque) lets
+    sight through.
+
+    Parameters
+    ----------
+    camera
+        The camera; it may stand on the edge or corner of a blocked cell (wall mount).
+    grid
+        The grid.
+    opaque, free
+        Boolean ``(ny, nx)`` masks; opaque cells must be blocked (not free).
+
+    Returns
+    -------
+    numpy.ndarray
+        Boolean ``(ny, nx)`` mask of the scope (a new, writeable array).
+
+    Raises
+    ------
+    PlacementInputError
+        The camera lies outside the region, strictly inside a blocked cell, or has a
+        non-finite heading, negative aperture or negative range.
+    ValueError, TypeError
+        The masks have the wrong shape or dtype, or a free cell is opaque.
+
+    Notes
+    -----
+    Line of sight is exact, not sampled: for each candidate cell (only those in the bounding
+    box of the range circle) the segment's column strips are walked and every cell it could
+    touch is clipped against its shrunk square. Cost is ``O(cells in range x segment length)``
+    in the worst case, much less when nearby walls end the walks early.
+    """
+    opaque, free = _check_masks(grid, opaque, free)
+    return _scope_checked(camera, grid, opaque, free, None)
+
+
+def _scope_checked(
+    camera: Camera, grid: Grid, opaque: np.ndarray, free: np.ndarray, sat: np.ndarray | None
+) -> np.ndarray:
+    """``scope`` on validated masks; ``sat`` is the summed-area table, or None to decide here."""
+    iy, ix = _check_camera(camera, grid, free)
+    h = grid.h
+    rng = float(camera.range)
+    if sat is None:
+        side = 2.0 * rng / h + 3.0
+        if side * side > _SAT_MIN_CELLS and grid.size > _SAT_MIN_CELLS:
+            sat = _summed_area(opaque)
+    out = np.zeros(grid.shape, dtype=np.bool_)
+    _scope_kernel(
+        opaque,
+        _NO_SAT if sat is None else sat,
+        sat is not None,
+        free,
+        (float(camera.x) - grid.xmin) / h,
+        (float(camera.y) - grid.ymin) / h,
+        rng / h,
+        RANGE_TOL * max(1.0, rng) / h if math.isfinite(rng) else 0.0,
+        math.radians(float(camera.heading) % 360.0),
+        math.radians(float(camera.aperture)) / 2.0 + ANGLE_TOL,
+        bool(camera.aperture >= 360.0),
+        EDGE_TOL,
+        int(iy),
+        int(ix),
+        out,
+    )
+    return out
+
+
+def line_of_sight(p, q, grid: Grid, opaque: np.ndarray) -> bool:
+    """Whether the open segment ``(p, q)`` enters the interior of no opaque cell.
+
+    Same test as condition (3) of ``scope``: touching an opaque cell along an edge or at a
+    corner (entering it by less than ``1e-9 h``) does not occlude.
+
+    Parameters
+    ----------
+    p, q
+        Points ``(x, y)`` in metres. They may lie anywhere; there is nothing opaque outside
+        the grid.
+    grid
+        The grid.
+    opaque
+        Boolean ``(ny, nx)`` mask of the opaque cells.
+
+    Returns
+    -------
+    bool
+        ``True`` when nothing opaque lies in the way (always for ``p == q``).
+    """
+    opaque = _as_mask(opaque, grid, "opaque")
+    h = grid.h
+    return bool(
+        _segment_clear(
+            opaque,
+            _NO_SAT,
+            False,
+            (float(p[0]) - grid.xmin) / h,
+            (float(p[1]) - grid.ymin) / h,
+            (float(q[0]) - grid.xmin) / h,
+            (float(q[1]) - grid.ymin) / h,
+            EDGE_TOL,
+        )
+    )
+
+
+class ScopeCache:
+    """Least-recently-used cache of scopes keyed by ``camera.pose``.
+
+    The masks are copied on construction, so later changes to the caller's arrays cannot
+    make cached scopes stale.
+
+    Parameters
+    ----------
+    grid
+        The grid.
+    opaque, free
+        Boolean ``(ny, nx)`` masks, as for ``scope``.
+    maxsize
+        Most scopes kept.
+    max_bytes
+        Memory budget for the stored masks (keyword-only): the cache keeps at most
+        ``max(1, max_bytes // (ny * nx))`` scopes, so a large grid cannot exhaust memory
+        (4096 scopes of a 300 x 300 grid would take 370 MB). Read the result in ``capacity``.
+
+    Attributes
+    ----------
+    hits, misses : int
+        Lookups answered from the cache, and scopes computed.
+    capacity : int
+        The number of scopes the cache keeps.
+    """
+
+    def __init__(
+        self,
+        grid: Grid,
+        opaque: np.ndarray,
+        free: np.ndarray,
+        maxsize: int = 4096,
+        *,
+        max_bytes: int = 256 * 2**20,
+    ):
+        if int(maxsize) < 1:
+            raise ValueError(f"maxsize must be >= 1, got {maxsize!r}")
+        opaque, free = _check_masks(grid, opaque, free)
+        self.grid = grid
+        self._opaque = opaque.copy()
+        self._free = free.copy()
+        # Private copies stay writeable: numba types read-only arrays apart, and a second
+        # specialisation of every kernel would double the cold compile time.
+        self._sat = _summed_area(self._opaque)
+        self.maxsize = int(maxsize)
+        self.capacity = max(1, min(self.maxsize, int(max_bytes) // max(1, grid.size)))
+        self._store: OrderedDict[tuple, np.ndarray] = OrderedDict()
+        self.hits = 0
+        self.misses = 0
+
+    @staticmethod
+    def _key(camera: Camera) -> tuple:
+        x, y, heading, aperture, rng = camera.pose
+        # With the full circle the heading is irrelevant: one entry for every heading.
+        if aperture >= 360.0:
+            heading = 0.0
+        return (float(x), float(y), float(heading), float(aperture), float(rng))
+
+    def get(self, camera: Camera) -> np.ndarray:
+        """The camera's scope as a read-only boolean ``(ny, nx)`` array."""
+        key = self._key(camera)
+        mask = self._store.get(key)
+        if mask is not None:
+            self._store.move_to_end(key)
+            self.hits += 1
+        else:
+            self.misses += 1
+            mask = _scope_checked(camera, self.grid, self._opaque, self._free, self._sat)
+            mask.flags.writeable = False
+            self._store[key] = mask
+            if len(self._store) > self.capacity:
+                self._store.popitem(last=False)
+        # A view of a read-only base cannot be made writeable again by the caller.
+        return mask.view()
+
+    def __len__(self) -> int:
+        return len(self._store)
+
+    def __contains__(self, camera: Camera) -> bool:
+        return self._key(camera) in self._store
+
+    def clear(self) -> None:
+        """Drop every stored scope (the counters are kept)."""
+        self._store.clear()
+
+
+# ---------------------------------------------------------------------------- reference
+def scope_reference(camera: Camera, grid: Grid, opaque: np.ndarray, free: np.ndarray) -> np.ndarray:
+    """Slow, plainly correct ``scope``: every free cell against every opaque cell, in metres.
+
+    For tests and benchmarks only. It shares no code with ``scope`` beyond the camera checks:
+    world coordinates instead of grid units, degrees instead of radians for the sector, and
+    each target segment clipped against *every* opaque cell's shrunk square (Liang-Barsky), so
+    a bug in the strip walk or the unit conversion shows up as a disagreement.
+    """
+    opaque, free = _check_masks(grid, opaque, free)
+    own = _check_camera(camera, grid, free)
+    h = grid.h
+    eps = EDGE_TOL * h
+    px, py = float(camera.x), float(camera.y)
+    heading = float(camera.heading) % 360.0
+    aperture = float(camera.aperture)
+    rng = float(camera.range)
+    walls = [
+        (
+            grid.xmin + i * h + eps,
+            grid.xmin + (i + 1) * h - eps,
+            grid.ymin + j * h + eps,
+            grid.ymin + (j + 1) * h - eps,
+        )
+        for j, i in zip(*np.nonzero(opaque), strict=True)
+    ]
+
+    def clipped_positive(dx, dy, box):
+        t0, t1 = 0.0, 1.0
+        for d, start, lo, hi in ((dx, px, box[0], box[1]), (dy, py, box[2], box[3])):
+            if d == 0.0:
+                if start < lo or start > hi:
+                    return False
+                continue
+            ta, tb = sorted(((lo - start) / d, (hi - start) / d))
+            t0, t1 = max(t0, ta), min(t1, tb)
+        return t1 > t0
+
+    out = np.zeros(grid.shape, dtype=bool)
+    for j in range(grid.ny):
+        for i in range(grid.nx):
+            if not free[j, i]:
+                continue
+            cx, cy = grid.centre(j, i)
+            dx, dy = cx - px, cy - py
+            dist = math.hypot(dx, dy)
+            if dist > rng + RANGE_TOL * max(1.0, rng):
+                continue
+            if aperture < 360.0 and dist > 0.0:
+                off = (math.degrees(math.atan2(dy, dx)) - heading) % 360.0
+                if min(off, 360.0 - off) > aperture / 2.0 + math.degrees(ANGLE_TOL):
+                    continue
+            if dist > 0.0 and any(clipped_positive(dx, dy, box) for box in walls):
+                continue
+            out[j, i] = True
+    if free[own]:
+        out[own] = True
+    return out
