@@ -156,8 +156,8 @@ class Scenario:
         return validate(replace(self, model=validate_model(replace(self.model, **changes), self.source)))
 
     def with_placement(self, **changes) -> Scenario:
-        """A copy with ``[placement]`` fields changed (e.g. ``count``)."""
-        return replace(self, placement=replace(self.placement, **changes))
+        """A copy with ``[placement]`` fields changed (e.g. ``count``); validated."""
+        return validate(replace(self, placement=replace(self.placement, **changes)))
 
 
 def validate(scenario: Scenario) -> Scenario:

@@ -1,0 +1,266 @@
+"""Floor plans to masks: polygon rasterisation, polygon sanity checks and image floor plans.
+
+Conventions (SPEC section 2)
+----------------------------
+A cell is *blocked* when its centre lies inside an obstacle polygon. Inside means the
+even-odd rule, so any simple polygon works, convex or not, listed clockwise or
+counter-clockwise. A centre **on** a polygon's boundary (within ``1e-9 h``) counts as inside:
+a wall drawn along a row of cell centres then blocks that row, instead of depending on
+round-off in which side of the edge the centre falls. Several polygons are combined by
+union (overlapping obstacles do not cancel out).
+
+A blocked cell is *opaque* unless every obstacle that blocks it is glass
+(``see_through = True``): glass stops walking, not sight.
+
+Image floor plans: the image is stretched over the whole region, and each cell takes the
+pixel under its centre (image row 0 is the top edge, ``y = ymax``; column 0 is ``x = xmin``).
+The pixel's luminance in ``[0, 1]`` (Pillow's ``"L"`` conversion, ITU-R 601-2 luma, divided by
+255; 16-bit grey images divided by 65535; transparent pixels are composited onto white) is
+*dark* when it is below ``threshold``. Dark cells are blocked and opaque.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+
+import numpy as np
+
+from .grid import Grid
+
+__all__ = [
+    "load_image_mask",
+    "point_in_polygon",
+    "polygon_self_intersects",
+    "rasterize_polygons",
+]
+
+# Relative tolerance, in cells, for "on the boundary" (SPEC uses 1e-9 h throughout).
+_BOUNDARY_TOL = 1e-9
+
+
+def _as_vertices(polygon) -> np.ndarray:
+    v = np.asarray(polygon, dtype=np.float64)
+    if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3:
+        raise ValueError("a polygon needs an array of at least 3 (x, y) vertices")
+    return v
+
+
+def point_in_polygon(x, y, polygon, *, tol: float = 0.0) -> np.ndarray:
+    """Even-odd point-in-polygon test, vectorised over the points.
+
+    Parameters
+    ----------
+    x, y
+        Point coordinates (arrays of one shape, or scalars).
+    polygon
+        ``(k, 2)`` vertices, ``k >= 3``; the closing edge is implied.
+    tol
+        Points within this distance of the boundary count as inside.
+
+    Returns
+    -------
+    numpy.ndarray
+        Boolean array with the broadcast shape of ``x`` and ``y``.
+    """
+    v = _as_vertices(polygon)
+    px, py = np.broadcast_arrays(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+    inside = np.zeros(px.shape, dtype=bool)
+    on_edge = np.zeros(px.shape, dtype=bool)
+    ax, ay = v[:, 0], v[:, 1]
+    bx, by = np.roll(ax, -1), np.roll(ay, -1)
+    tol2 = tol * tol
+    for i in range(v.shape[0]):
+        x0, y0, x1, y1 = ax[i], ay[i], bx[i], by[i]
+        # Half-open crossing rule (y0 > py) != (y1 > py): each vertex is counted once,
+        # so rays through vertices give the right parity.
+        straddle = (y0 > py) != (y1 > py)
+        if np.any(straddle):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                xint = x0 + (py - y0) * (x1 - x0) / (y1 - y0)
+            inside ^= straddle & (px < xint)
+        # Distance to the segment, for the on-boundary rule.
+        dx, dy = x1 - x0, y1 - y0
+        len2 = dx * dx + dy * dy
+        if len2 > 0.0:
+            t = np.clip(((px - x0) * dx + (py - y0) * dy) / len2, 0.0, 1.0)
+        else:
+            t = np.zeros(px.shape)
+        ex = px - (x0 + t * dx)
+        ey = py - (y0 + t * dy)
+        on_edge |= ex * ex + ey * ey <= tol2
+    return inside | on_edge
+
+
+def _polygon_mask(grid: Grid, vertices: np.ndarray) -> np.ndarray:
+    """Cells of ``grid`` whose centre is inside or on ``vertices`` (bounding-box restricted)."""
+    h = grid.cell
+    tol = _BOUNDARY_TOL * h
+    mask = np.zeros(grid.shape, dtype=bool)
+    lo = vertices.min(axis=0) - tol
+    hi = vertices.max(axis=0) + tol
+    # Centres xmin + (i + 0.5) h within [lo, hi]; one extra cell either side absorbs round-off.
+    ix0 = max(int(np.floor((lo[0] - grid.xmin) / h - 0.5)) - 1, 0)
+    ix1 = min(int(np.ceil((hi[0] - grid.xmin) / h - 0.5)) + 1, grid.nx - 1)
+    iy0 = max(int(np.floor((lo[1] - grid.ymin) / h - 0.5)) - 1, 0)
+    iy1 = min(int(np.ceil((hi[1] - grid.ymin) / h - 0.5)) + 1, grid.ny - 1)
+    if ix0 > ix1 or iy0 > iy1:
+        return mask
+    xs = grid.xmin + (np.arange(ix0, ix1 + 1) + 0.5) * h
+    ys = grid.ymin + (np.arange(iy0, iy1 + 1) + 0.5) * h
+    X, Y = np.meshgrid(xs, ys)
+    mask[iy0 : iy1 + 1, ix0 : ix1 + 1] = point_in_polygon(X, Y, vertices, tol=tol)
+    return mask
+
+
+def rasterize_polygons(grid: Grid, obstacles: Iterable) -> tuple[np.ndarray, np.ndarray]:
+    """Blocked and opaque masks of a set of obstacle polygons.
+
+    Parameters
+    ----------
+    grid
+        The grid to rasterise onto.
+    obstacles
+        Iterable of objects with ``.polygon`` (``(k, 2)`` vertices) and optional
+        ``.see_through`` (e.g. :class:`placement.scenario.Obstacle`), or plain vertex arrays
+        (treated as opaque).
+
+    Returns
+    -------
+    blocked, opaque
+        ``(ny, nx)`` boolean arrays. A cell is blocked when its centre is inside or on the
+        boundary of any polygon; opaque when it is inside or on a polygon that is not glass.
+    """
+    blocked = np.zeros(grid.shape, dtype=bool)
+    opaque = np.zeros(grid.shape, dtype=bool)
+    for ob in obstacles:
+        vertices = _as_vertices(getattr(ob, "polygon", ob))
+        m = _polygon_mask(grid, vertices)
+        blocked |= m
+        if not bool(getattr(ob, "see_through", False)):
+            opaque |= m
+    return blocked, opaque
+
+
+def polygon_self_intersects(vertices) -> bool:
+    """Whether a closed polygon is not simple.
+
+    Reported as self-intersecting: two non-adjacent edges that cross properly (each one's
+    interior meets the other's), and any two edges, adjacent or not, that overlap along a
+    segment of positive length (collinear overlap, e.g. a spike that doubles back, or all
+    vertices on one line). Non-adjacent edges that merely touch at a single point (a vertex
+    on another edge, or a vertex visited twice) are *not* reported: the even-odd rule still
+    gives such a polygon a well-defined inside.
+
+    Parameters
+    ----------
+    vertices
+        ``(k, 2)`` vertices, ``k >= 3``; the closing edge is implied.
+
+    Returns
+    -------
+    bool
+    """
+    v = _as_vertices(vertices)
+    k = v.shape[0]
+    a = v
+    b = np.roll(v, -1, axis=0)
+    d = b - a
+    scale = float(np.ptp(v, axis=0).max())
+    if scale == 0.0:
+        return True  # every vertex at one point: no area at all
+    # Orientation values are areas; compare them against a tolerance scaled to the polygon.
+    eps = 1e-12 * scale * scale
+
+    def orient(p, q, r):
+        # sign of cross(q - p, r - p), with broadcasting over edge pairs
+        val = (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (
+            r[..., 0] - p[..., 0]
+        )
+        return np.where(np.abs(val) <= eps, 0, np.sign(val)).astype(np.int8)
+
+    ei, ej = np.triu_indices(k, 1)  # every pair of edges once, ei < ej
+    adjacent = (ej == ei + 1) | ((ei == 0) & (ej == k - 1))
+    A, B, C, D = a[ei], b[ei], a[ej], b[ej]
+    o1 = orient(A, B, C)
+    o2 = orient(A, B, D)
+    o3 = orient(C, D, A)
+    o4 = orient(C, D, B)
+    proper = (o1 * o2 < 0) & (o3 * o4 < 0) & ~adjacent
+    if np.any(proper):
+        return True
+    # Collinear overlap: both segments on one line, and their projections onto it overlap by
+    # more than a touching point.
+    collinear = (o1 == 0) & (o2 == 0) & (o3 == 0) & (o4 == 0)
+    if np.any(collinear):
+        dI = d[ei][collinear]
+        n2 = np.einsum("ij,ij->i", dI, dI)
+        ok = n2 > 0
+        if np.any(~ok):
+            return True  # zero-length edge collinear with another: degenerate
+        tC = np.einsum("ij,ij->i", C[collinear] - A[collinear], dI) / n2
+        tD = np.einsum("ij,ij->i", D[collinear] - A[collinear], dI) / n2
+        lo = np.maximum(np.minimum(tC, tD), 0.0)
+        hi = np.minimum(np.maximum(tC, tD), 1.0)
+        length = (hi - lo) * np.sqrt(n2)
+        if np.any(length > 1e-9 * scale):
+            return True
+    return False
+
+
+def load_image_mask(path, grid: Grid, threshold: float = 0.5) -> np.ndarray:
+    """Dark cells of an image floor plan (see the module docstring for the mapping).
+
+    Parameters
+    ----------
+    path
+        Image file readable by Pillow (PNG, BMP, ...).
+    grid
+        The grid the image is stretched over.
+    threshold
+        Luminance in ``[0, 1]`` below which a pixel is dark.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(ny, nx)`` boolean array, True where the cell centre's pixel is dark.
+
+    Raises
+    ------
+    FileNotFoundError
+        The file does not exist.
+    OSError
+        Pillow cannot read it.
+    """
+    from PIL import Image  # lazily: only image floor plans need Pillow
+
+    with Image.open(Path(path)) as img:
+        img.load()
+        lum = _luminance(img)
+    height, width = lum.shape
+    # Pixel under each cell centre: fractions of the region, scaled to pixels, floored.
+    fx = (grid.xc - grid.xmin) / (grid.xmax - grid.xmin)
+    fy = (grid.ymax - grid.yc) / (grid.ymax - grid.ymin)
+    cols = np.clip(np.floor(fx * width).astype(np.intp), 0, width - 1)
+    rows = np.clip(np.floor(fy * height).astype(np.intp), 0, height - 1)
+    sampled = lum[np.ix_(rows, cols)]  # (ny, nx): row iy of the grid is y = yc[iy]
+    return np.ascontiguousarray(sampled < threshold)
+
+
+def _luminance(img) -> np.ndarray:
+    """Luminance in ``[0, 1]`` as a float array ``(height, width)``."""
+    from PIL import Image
+
+    mode = img.mode
+    if mode.startswith("I;16"):
+        return np.asarray(img, dtype=np.float64) / 65535.0
+    if mode == "F":
+        return np.asarray(img, dtype=np.float64)
+    if mode == "I":
+        return np.asarray(img, dtype=np.float64) / 65535.0
+    if "A" in mode or (mode == "P" and "transparency" in img.info):
+        # A transparent pixel is background, not wall: composite onto white.
+        rgba = img.convert("RGBA")
+        white = Image.new("RGBA", rgba.size, (255, 255, 255, 255))
+        img = Image.alpha_composite(white, rgba)
+    return np.asarray(img.convert("L"), dtype=np.float64) / 255.0

@@ -1,0 +1,748 @@
+"""Reading and validating scenario files (SPEC section 8) into frozen ``Scenario`` values.
+
+Entry points
+------------
+``load_scenario(source)``
+    ``source`` is a path (``str`` or ``pathlib.Path``) or a built-in name such as
+    ``"office"``. A ``str`` with no directory separator and no ``.toml`` suffix that names a
+    built-in (``placement.scenarios.builtin_names()``) is the built-in; anything else is a path.
+``parse_scenario(data, *, source=None, base_dir=None)``
+    The same from an already decoded TOML ``dict``; ``base_dir`` resolves ``[floorplan] image``.
+``validate_scenario(scenario)``
+    Cross-field checks on any ``Scenario`` (also ones built or modified in code).
+``validate_model(model, source)``
+    Checks one ``Model``; returns it with numbers as ``float``.
+
+Every problem raises :class:`placement.errors.ScenarioError` whose message names the file and
+the dotted key (``obstacles[1].polygon``, ``model.eta``, ``pairs[0].target``). Everything is
+built first and checked, then returned: nothing is half-loaded.
+
+Types: where a float is expected an int is accepted; a bool is never a number; where an int is
+expected a float is rejected (``count = 2.0`` is an error). Numbers must be finite, except a
+``range``, which may be ``inf``.
+
+Defaults of optional keys
+-------------------------
+* ``name``: the file's stem (``"scenario"`` without a file); ``description``: ``""``.
+* ``[model]``: ``kind = "exposure"``, ``eta = 1.0``, ``backend = "dijkstra8"`` for exposure and
+  ``"oum"`` for headwind, ``speed = 1.0``, ``gain = 1.0``, ``wind_cap = 0.9``,
+  ``wind_law = "inverse_square"``. The whole table may be omitted.
+* ``[camera_defaults]``: ``aperture = 90.0``, ``range = inf``, ``price = 1.0``.
+* ``[[camera_types]]``: ``name`` is required; ``aperture``, ``range`` and ``price`` default
+  to ``[camera_defaults]``.
+* ``[[cameras]]`` (installed, ``fixed=True``): ``x``, ``y``, ``heading`` required; ``aperture``
+  and ``range`` from the camera, else its ``type``, else ``[camera_defaults]`` (SPEC 3).
+* ``[placement]``: ``count = 1``, ``stride = 1``, ``headings = 8``, ``mount = "free"``;
+  ``[[placement.candidates]]`` entries need ``x``, ``y``, ``heading`` and may give
+  ``aperture``, ``range``, ``type`` (resolved like installed cameras, ``fixed=False``).
+* ``[obstacles]``: ``see_through = false``.
+* ``[floorplan]``: ``image`` required (relative to the scenario file), ``threshold = 0.5``.
+  Dark pixels are blocked and opaque; see :mod:`placement.floorplan` for the mapping.
+
+Geometry rules
+--------------
+* The region must be a whole number of cells (1e-9 relative, SPEC 2) and at most
+  ``MAX_CELLS`` cells.
+* Polygons: at least 3 distinct vertices (a closing vertex equal to the first is dropped),
+  no repeated consecutive vertex, not self-intersecting
+  (:func:`placement.floorplan.polygon_self_intersects`), every vertex inside the closed region.
+* Points (pair ends, cameras, candidates) inside the closed region. A camera or candidate may
+  stand on the edge of a blocked cell but not more than ``1e-9 h`` inside one (SPEC 3).
+* Pair ends in free cells, in different cells, and connected under 4-connectivity (the
+  graph backends' no-corner-cutting guards give exactly 4-connected reachability).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .camera import Camera
+from .errors import ScenarioError
+from .grid import Grid
+from .scenario import (
+    BACKENDS,
+    MODEL_KINDS,
+    MOUNTS,
+    WIND_LAWS,
+    CameraSpec,
+    CameraType,
+    Model,
+    Obstacle,
+    Pair,
+    PlacementRules,
+    Scenario,
+)
+
+__all__ = [
+    "BACKENDS_FOR_KIND",
+    "DEFAULT_BACKEND",
+    "MAX_CELLS",
+    "load_scenario",
+    "parse_scenario",
+    "validate_model",
+    "validate_scenario",
+]
+
+BACKENDS_FOR_KIND = {
+    "exposure": ("dijkstra4", "dijkstra8", "dijkstra16", "fmm"),
+    "headwind": ("oum",),
+}
+"""Backends that can solve each model kind (SPEC 4 and 5)."""
+
+DEFAULT_BACKEND = {"exposure": "dijkstra8", "headwind": "oum"}
+"""Backend used when ``[model] backend`` is not given."""
+
+MAX_CELLS = 25_000_000
+"""Largest grid accepted: a typo in ``cell`` should be an error, not an out-of-memory crash."""
+
+# Where a point counts as strictly inside a cell (SPEC 3): more than this many cells from
+# each of its edges.
+_INSIDE_TOL = 1e-9
+
+_TOP_KEYS = (
+    "name",
+    "description",
+    "region",
+    "obstacles",
+    "floorplan",
+    "model",
+    "pairs",
+    "camera_defaults",
+    "camera_types",
+    "cameras",
+    "placement",
+)
+_REGION_KEYS = ("xmin", "xmax", "ymin", "ymax", "cell")
+_OBSTACLE_KEYS = ("polygon", "see_through")
+_FLOORPLAN_KEYS = ("image", "threshold")
+_MODEL_KEYS = ("kind", "eta", "backend", "speed", "gain", "wind_cap", "wind_law")
+_PAIR_KEYS = ("start", "target")
+_DEFAULTS_KEYS = ("aperture", "range", "price")
+_TYPE_KEYS = ("name", "aperture", "range", "price")
+_CAMERA_KEYS = ("x", "y", "heading", "aperture", "range", "type")
+_PLACEMENT_KEYS = ("count", "stride", "headings", "mount", "candidates")
+
+
+# --------------------------------------------------------------------------- entry points
+def load_scenario(source) -> Scenario:
+    """Load and validate a scenario from a TOML file or a built-in name.
+
+    Parameters
+    ----------
+    source
+        ``str`` or ``pathlib.Path`` of a TOML file, or the name of a built-in scenario.
+
+    Returns
+    -------
+    Scenario
+
+    Raises
+    ------
+    ScenarioError
+        The file is missing, is not valid TOML, or breaks any rule of SPEC section 8.
+    """
+    path = _resolve_source(source)
+    file = str(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise ScenarioError("no such scenario file", file=file) from None
+    except OSError as exc:
+        raise ScenarioError(
+            f"cannot read the scenario file: {exc.strerror or exc}", file=file
+        ) from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"the file is not UTF-8 text ({exc.reason})", file=file) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"invalid TOML: {exc}", file=file) from None
+    return parse_scenario(data, source=file, base_dir=path.parent)
+
+
+def parse_scenario(data: dict, *, source: str | None = None, base_dir=None) -> Scenario:
+    """Build a validated ``Scenario`` from a decoded TOML document.
+
+    Parameters
+    ----------
+    data
+        The document, as returned by ``tomllib``.
+    source
+        File name used in error messages and stored as ``Scenario.source``.
+    base_dir
+        Directory that ``[floorplan] image`` is relative to (default: the current directory).
+
+    Returns
+    -------
+    Scenario
+    """
+    p = _Parser(source)
+    scenario = p.scenario(data, Path(base_dir) if base_dir is not None else Path.cwd())
+    return validate_scenario(scenario)
+
+
+def validate_model(model: Model, source: str | None = None) -> Model:
+    """Check a ``Model`` (SPEC 4, 5) and return it with its numbers as ``float``.
+
+    Parameters
+    ----------
+    model
+        The model to check.
+    source
+        File name for error messages.
+
+    Returns
+    -------
+    Model
+    """
+    c = _Checker(source)
+    kind = c.choice(model.kind, "model.kind", MODEL_KINDS)
+    backend = c.choice(model.backend, "model.backend", BACKENDS)
+    if backend not in BACKENDS_FOR_KIND[kind]:
+        c.fail(
+            f"backend {backend!r} cannot solve the {kind!r} model; "
+            f"valid backends for {kind!r}: {', '.join(BACKENDS_FOR_KIND[kind])}",
+            "model.backend",
+        )
+    eta = c.number(model.eta, "model.eta")
+    if eta < 0:
+        c.fail(f"eta must be >= 0, got {eta!r}", "model.eta")
+    speed = c.number(model.speed, "model.speed")
+    if speed <= 0:
+        c.fail(f"speed must be > 0, got {speed!r}", "model.speed")
+    gain = c.number(model.gain, "model.gain")
+    if gain < 0:
+        c.fail(f"gain must be >= 0, got {gain!r}", "model.gain")
+    cap = c.number(model.wind_cap, "model.wind_cap")
+    if not 0.0 <= cap < 1.0:
+        c.fail(f"wind_cap must lie in [0, 1), got {cap!r}", "model.wind_cap")
+    law = c.choice(model.wind_law, "model.wind_law", WIND_LAWS)
+    return Model(
+        kind=kind, eta=eta, backend=backend, speed=speed, gain=gain, wind_cap=cap, wind_law=law
+    )
+
+
+def validate_scenario(scenario: Scenario) -> Scenario:
+    """Cross-field checks on a scenario, however it was built; return it unchanged.
+
+    Checks the masks against the grid, the model, camera defaults and types, obstacle
+    polygons, every point against the region and the blocked cells, that each pair's ends
+    are in different free cells joined by a 4-connected free path, and the placement rules.
+
+    Parameters
+    ----------
+    scenario
+        The scenario to check.
+
+    Returns
+    -------
+    Scenario
+        The same object.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``scenario.source`` and the offending key.
+    """
+    c = _Checker(scenario.source)
+    if not isinstance(scenario.name, str):
+        c.fail("must be a string", "name")
+    if not isinstance(scenario.description, str):
+        c.fail("must be a string", "description")
+    grid = scenario.grid
+    if not isinstance(grid, Grid):
+        c.fail(f"must be a placement.grid.Grid, got {type(grid).__name__}", "region")
+    for key in ("blocked", "opaque"):
+        mask = getattr(scenario, key)
+        if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != grid.shape:
+            c.fail(f"must be a boolean array of shape {grid.shape}", key)
+    if np.any(scenario.opaque & ~scenario.blocked):
+        c.fail("an opaque cell must also be blocked", "opaque")
+    validate_model(scenario.model, scenario.source)
+
+    defaults = scenario.camera_defaults
+    c.aperture(defaults.aperture, "camera_defaults.aperture")
+    c.range(defaults.range, "camera_defaults.range")
+    c.price(defaults.price, "camera_defaults.price")
+    type_names: set[str] = set()
+    for i, t in enumerate(scenario.camera_types):
+        key = f"camera_types[{i}]"
+        if not isinstance(t.name, str) or not t.name:
+            c.fail("must be a non-empty string", f"{key}.name")
+        if t.name in type_names:
+            c.fail(f"duplicate camera type name {t.name!r}", f"{key}.name")
+        type_names.add(t.name)
+        c.aperture(t.aperture, f"{key}.aperture")
+        c.range(t.range, f"{key}.range")
+        c.price(t.price, f"{key}.price")
+
+    for i, ob in enumerate(scenario.obstacles):
+        c.polygon_ok(ob.polygon, f"obstacles[{i}].polygon", grid)
+        if not isinstance(ob.see_through, bool | np.bool_):
+            c.fail("must be a boolean", f"obstacles[{i}].see_through")
+
+    if len(scenario.pairs) == 0:
+        c.fail("at least one [[pairs]] entry is required", "pairs")
+    free = ~scenario.blocked
+    labels = _components(free)
+    for i, pair in enumerate(scenario.pairs):
+        key = f"pairs[{i}]"
+        s = c.point_in_region(pair.start, f"{key}.start", grid)
+        t = c.point_in_region(pair.target, f"{key}.target", grid)
+        sc, tc = grid.cell_of(*s), grid.cell_of(*t)
+        if scenario.blocked[sc]:
+            c.fail(f"start {s} lies in blocked cell {sc}", f"{key}.start")
+        if scenario.blocked[tc]:
+            c.fail(f"target {t} lies in blocked cell {tc}", f"{key}.target")
+        if sc == tc:
+            c.fail(f"start and target lie in the same cell {sc}", f"{key}.target")
+        if labels[sc] != labels[tc]:
+            c.fail(
+                f"target {t} cannot be reached from start {s} through free cells",
+                f"{key}.target",
+            )
+
+    for i, cam in enumerate(scenario.cameras):
+        key = f"cameras[{i}]"
+        c.camera_ok(cam, key, scenario, type_names)
+        if cam.fixed is not True:
+            c.fail("installed cameras must have fixed=True", f"{key}.fixed")
+
+    rules = scenario.placement
+    count = c.integer(rules.count, "placement.count")
+    if count < 0:
+        c.fail(f"count must be >= 0, got {count}", "placement.count")
+    stride = c.integer(rules.stride, "placement.stride")
+    if stride < 1:
+        c.fail(f"stride must be >= 1, got {stride}", "placement.stride")
+    headings = c.integer(rules.headings, "placement.headings")
+    if headings < 1:
+        c.fail(f"headings must be >= 1, got {headings}", "placement.headings")
+    c.choice(rules.mount, "placement.mount", MOUNTS)
+    if rules.candidates is not None:
+        if len(rules.candidates) == 0:
+            c.fail("an explicit candidate list must not be empty", "placement.candidates")
+        for i, cam in enumerate(rules.candidates):
+            key = f"placement.candidates[{i}]"
+            c.camera_ok(cam, key, scenario, type_names)
+            if cam.fixed:
+                c.fail("candidates must not be fixed cameras", f"{key}.fixed")
+    return scenario
+
+
+# --------------------------------------------------------------------------- internals
+def _resolve_source(source) -> Path:
+    from . import scenarios as builtins
+
+    if isinstance(source, Path):
+        return source
+    if not isinstance(source, str):
+        raise ScenarioError(
+            f"a scenario source must be a path or a built-in name, got {type(source).__name__}"
+        )
+    looks_like_name = "/" not in source and "\\" not in source and not source.endswith(".toml")
+    if looks_like_name:
+        if source in builtins.builtin_names():
+            return builtins.builtin_path(source)
+        if not Path(source).is_file():
+            raise ScenarioError(
+                f"no scenario file or built-in scenario named {source!r}; "
+                f"built-ins: {', '.join(builtins.builtin_names())}",
+                file=source,
+            )
+    return Path(source)
+
+
+def _components(free: np.ndarray) -> np.ndarray:
+    """Labels of 4-connected components of free cells (0 = blocked)."""
+    from scipy import ndimage
+
+    labels, _ = ndimage.label(free)  # default structure: the 4-neighbour cross
+    return labels
+
+
+class _Checker:
+    """Type and value checks that raise ``ScenarioError`` naming the file and the key."""
+
+    def __init__(self, file: str | None):
+        self.file = file
+
+    def fail(self, message: str, key: str | None):
+        raise ScenarioError(message, file=self.file, key=key)
+
+    # ---- scalars
+    def number(self, value, key: str, *, allow_inf: bool = False) -> float:
+        if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+            self.fail(f"must be a number, got {_describe(value)}", key)
+        x = float(value)
+        if math.isnan(x) or (math.isinf(x) and not allow_inf):
+            self.fail(f"must be a finite number, got {x!r}", key)
+        return x
+
+    def integer(self, value, key: str) -> int:
+        if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
+            self.fail(f"must be an integer, got {_describe(value)}", key)
+        return int(value)
+
+    def string(self, value, key: str) -> str:
+        if not isinstance(value, str):
+            self.fail(f"must be a string, got {_describe(value)}", key)
+        return value
+
+    def boolean(self, value, key: str) -> bool:
+        if not isinstance(value, bool | np.bool_):
+            self.fail(f"must be true or false, got {_describe(value)}", key)
+        return bool(value)
+
+    def choice(self, value, key: str, allowed) -> str:
+        if not isinstance(value, str) or value not in allowed:
+            self.fail(f"must be one of {', '.join(allowed)}; got {value!r}", key)
+        return value
+
+    # ---- camera quantities
+    def aperture(self, value, key: str) -> float:
+        a = self.number(value, key)
+        if not 0.0 < a <= 360.0:
+            self.fail(f"aperture must lie in (0, 360] degrees, got {a!r}", key)
+        return a
+
+    def range(self, value, key: str) -> float:
+        r = self.number(value, key, allow_inf=True)
+        if not r > 0.0:
+            self.fail(f"range must be > 0 (inf allowed), got {r!r}", key)
+        return r
+
+    def price(self, value, key: str) -> float:
+        p = self.number(value, key)
+        if p < 0.0:
+            self.fail(f"price must be >= 0, got {p!r}", key)
+        return p
+
+    # ---- geometry
+    def point_in_region(self, point, key: str, grid: Grid) -> tuple[float, float]:
+        if not isinstance(point, tuple | list | np.ndarray) or len(point) != 2:
+            self.fail(f"must be a point [x, y], got {_describe(point)}", key)
+        x = self.number(point[0], key)
+        y = self.number(point[1], key)
+        if not grid.contains(x, y):
+            self.fail(f"point ({x!r}, {y!r}) lies outside the region {_region(grid)}", key)
+        return (x, y)
+
+    def polygon_ok(self, polygon, key: str, grid: Grid) -> None:
+        from .floorplan import polygon_self_intersects
+
+        v = np.asarray(polygon)
+        numeric = np.issubdtype(v.dtype, np.number) and v.dtype != np.bool_
+        if v.ndim != 2 or v.shape[1] != 2 or not numeric:
+            self.fail("must be an array of [x, y] vertices", key)
+        if not np.all(np.isfinite(v)):
+            self.fail("vertices must be finite numbers", key)
+        if v.shape[0] < 3:
+            self.fail(f"a polygon needs at least 3 vertices, got {v.shape[0]}", key)
+        if np.any(np.all(v == np.roll(v, -1, axis=0), axis=1)):
+            self.fail("repeated consecutive vertex (zero-length edge)", key)
+        outside = ~(
+            (v[:, 0] >= grid.xmin)
+            & (v[:, 0] <= grid.xmax)
+            & (v[:, 1] >= grid.ymin)
+            & (v[:, 1] <= grid.ymax)
+        )
+        if np.any(outside):
+            j = int(np.argmax(outside))
+            self.fail(
+                f"vertex {j} ({float(v[j, 0])!r}, {float(v[j, 1])!r}) lies outside "
+                f"the region {_region(grid)}",
+                key,
+            )
+        if polygon_self_intersects(v):
+            self.fail("the polygon intersects itself (it must be simple)", key)
+
+    def camera_ok(self, cam, key: str, scenario: Scenario, type_names: set[str]) -> None:
+        grid = scenario.grid
+        if not isinstance(cam, Camera):
+            self.fail(f"must be a placement.camera.Camera, got {_describe(cam)}", key)
+        x = self.number(cam.x, f"{key}.x")
+        y = self.number(cam.y, f"{key}.y")
+        self.number(cam.heading, f"{key}.heading")
+        self.aperture(cam.aperture, f"{key}.aperture")
+        self.range(cam.range, f"{key}.range")
+        if cam.type is not None:
+            if not isinstance(cam.type, str) or cam.type not in type_names:
+                valid = ", ".join(sorted(type_names)) or "(none declared)"
+                self.fail(
+                    f"unknown camera type {cam.type!r}; declared types: {valid}", f"{key}.type"
+                )
+        if not grid.contains(x, y):
+            self.fail(f"camera ({x!r}, {y!r}) lies outside the region {_region(grid)}", key)
+        cell = grid.cell_of(x, y)
+        if scenario.blocked[cell] and _strictly_inside(grid, cell, x, y):
+            self.fail(
+                f"camera ({x!r}, {y!r}) stands inside blocked cell {cell} "
+                "(cameras may stand on an obstacle's edge, not inside it)",
+                key,
+            )
+
+
+def _strictly_inside(grid: Grid, cell: tuple[int, int], x: float, y: float) -> bool:
+    """Whether ``(x, y)`` is more than ``1e-9 h`` from every edge of ``cell``."""
+    iy, ix = cell
+    h = grid.cell
+    x0 = grid.xmin + ix * h
+    y0 = grid.ymin + iy * h
+    tol = _INSIDE_TOL * h
+    return min(x - x0, x0 + h - x, y - y0, y0 + h - y) > tol
+
+
+def _describe(value) -> str:
+    if isinstance(value, bool):
+        return f"boolean {str(value).lower()}"
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, list | tuple):
+        return f"an array of length {len(value)}"
+    return f"{type(value).__name__} {value!r}"
+
+
+def _region(grid: Grid) -> str:
+    return f"[{grid.xmin:g}, {grid.xmax:g}] x [{grid.ymin:g}, {grid.ymax:g}]"
+
+
+class _Parser(_Checker):
+    """Turns the decoded TOML document into a ``Scenario`` (structure and types only)."""
+
+    # ---- structure helpers
+    def table(self, value, key: str) -> dict:
+        if not isinstance(value, dict):
+            self.fail(f"must be a table, got {_describe(value)}", key)
+        return value
+
+    def tables(self, value, key: str) -> list[dict]:
+        if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+            self.fail(f"must be an array of tables ([[{key}]]), got {_describe(value)}", key)
+        return value
+
+    def keys(self, table: dict, allowed, prefix: str | None, required=()) -> None:
+        for k in table:
+            if k not in allowed:
+                where = f"[{prefix}]" if prefix else "the top level"
+                self.fail(
+                    f"unknown key {k!r} in {where}; valid keys: {', '.join(allowed)}",
+                    f"{prefix}.{k}" if prefix else k,
+                )
+        for k in required:
+            if k not in table:
+                self.fail("required key is missing", f"{prefix}.{k}" if prefix else k)
+
+    def point(self, value, key: str, what: str = "") -> tuple[float, float]:
+        if not isinstance(value, list) or len(value) != 2:
+            self.fail(f"{what}must be a point [x, y], got {_describe(value)}", key)
+        return (self.number(value[0], key), self.number(value[1], key))
+
+    def vertices(self, value, key: str) -> np.ndarray:
+        if not isinstance(value, list):
+            self.fail(f"must be an array of [x, y] vertices, got {_describe(value)}", key)
+        pts = [self.point(v, key, f"vertex {i} ") for i, v in enumerate(value)]
+        # A closing vertex equal to the first is a common way to write a ring: drop it.
+        if len(pts) >= 2 and pts[0] == pts[-1]:
+            pts = pts[:-1]
+        arr = np.array(pts, dtype=np.float64).reshape(-1, 2)
+        arr.setflags(write=False)
+        return arr
+
+    # ---- sections
+    def scenario(self, data: dict, base_dir: Path) -> Scenario:
+        data = self.table(data, None)
+        self.keys(data, _TOP_KEYS, None, required=("region", "pairs"))
+        default_name = Path(self.file).stem if self.file else "scenario"
+        name = self.string(data.get("name", default_name), "name")
+        description = self.string(data.get("description", ""), "description")
+        grid = self.region(data["region"])
+
+        obstacles = tuple(
+            self.obstacle(ob, f"obstacles[{i}]", grid)
+            for i, ob in enumerate(self.tables(data.get("obstacles", []), "obstacles"))
+        )
+        from .floorplan import load_image_mask, rasterize_polygons
+
+        blocked, opaque = rasterize_polygons(grid, obstacles)
+        if "floorplan" in data:
+            dark = self.floorplan(data["floorplan"], grid, base_dir, load_image_mask)
+            blocked |= dark
+            opaque |= dark
+        blocked.setflags(write=False)
+        opaque.setflags(write=False)
+
+        model = self.model(data.get("model", {}))
+        pairs_raw = self.tables(data["pairs"], "pairs")
+        if not pairs_raw:
+            self.fail("at least one [[pairs]] entry is required", "pairs")
+        pairs = tuple(self.pair(p, f"pairs[{i}]") for i, p in enumerate(pairs_raw))
+
+        defaults = self.defaults(data.get("camera_defaults", {}))
+        types = tuple(
+            self.camera_type(t, f"camera_types[{i}]", defaults)
+            for i, t in enumerate(self.tables(data.get("camera_types", []), "camera_types"))
+        )
+        cameras = tuple(
+            self.camera(cam, f"cameras[{i}]", defaults, types, fixed=True)
+            for i, cam in enumerate(self.tables(data.get("cameras", []), "cameras"))
+        )
+        placement = self.placement(data.get("placement", {}), defaults, types)
+        return Scenario(
+            name=name,
+            description=description,
+            grid=grid,
+            blocked=blocked,
+            opaque=opaque,
+            model=model,
+            pairs=pairs,
+            obstacles=obstacles,
+            camera_defaults=defaults,
+            camera_types=types,
+            cameras=cameras,
+            placement=placement,
+            source=self.file,
+        )
+
+    def region(self, value) -> Grid:
+        t = self.table(value, "region")
+        self.keys(t, _REGION_KEYS, "region", required=_REGION_KEYS)
+        xmin, xmax, ymin, ymax, cell = (self.number(t[k], f"region.{k}") for k in _REGION_KEYS)
+        if not xmax > xmin:
+            self.fail(f"xmax must exceed xmin ({xmax!r} <= {xmin!r})", "region.xmax")
+        if not ymax > ymin:
+            self.fail(f"ymax must exceed ymin ({ymax!r} <= {ymin!r})", "region.ymax")
+        if not cell > 0:
+            self.fail(f"cell must be > 0, got {cell!r}", "region.cell")
+        try:
+            grid = Grid.from_extent(xmin, xmax, ymin, ymax, cell)
+        except ValueError as exc:
+            self.fail(str(exc), "region.cell")
+        if grid.nx * grid.ny > MAX_CELLS:
+            self.fail(
+                f"{grid.nx} x {grid.ny} cells exceeds the limit of {MAX_CELLS} cells",
+                "region.cell",
+            )
+        return grid
+
+    def obstacle(self, value: dict, key: str, grid: Grid) -> Obstacle:
+        self.keys(value, _OBSTACLE_KEYS, key, required=("polygon",))
+        poly = self.vertices(value["polygon"], f"{key}.polygon")
+        # Checked here, before rasterising, and again by validate_scenario (cheap).
+        self.polygon_ok(poly, f"{key}.polygon", grid)
+        see = self.boolean(value.get("see_through", False), f"{key}.see_through")
+        return Obstacle(polygon=poly, see_through=see)
+
+    def floorplan(self, value, grid: Grid, base_dir: Path, load_image_mask) -> np.ndarray:
+        t = self.table(value, "floorplan")
+        self.keys(t, _FLOORPLAN_KEYS, "floorplan", required=("image",))
+        image = self.string(t["image"], "floorplan.image")
+        threshold = self.number(t.get("threshold", 0.5), "floorplan.threshold")
+        if not 0.0 <= threshold <= 1.0:
+            self.fail(f"threshold must lie in [0, 1], got {threshold!r}", "floorplan.threshold")
+        path = Path(image)
+        if not path.is_absolute():
+            path = base_dir / path
+        if not path.is_file():
+            self.fail(f"image file {str(path)!r} does not exist", "floorplan.image")
+        try:
+            return load_image_mask(path, grid, threshold)
+        except Exception as exc:  # Pillow raises several types for unreadable images
+            self.fail(f"cannot read image {str(path)!r}: {exc}", "floorplan.image")
+
+    def model(self, value) -> Model:
+        t = self.table(value, "model")
+        self.keys(t, _MODEL_KEYS, "model")
+        kind = self.choice(t.get("kind", "exposure"), "model.kind", MODEL_KINDS)
+        backend = self.string(t.get("backend", DEFAULT_BACKEND[kind]), "model.backend")
+        fields: dict[str, Any] = {"kind": kind, "backend": backend}
+        for k in ("eta", "speed", "gain", "wind_cap"):
+            if k in t:
+                fields[k] = self.number(t[k], f"model.{k}")
+        if "wind_law" in t:
+            fields["wind_law"] = self.string(t["wind_law"], "model.wind_law")
+        return validate_model(Model(**fields), self.file)
+
+    def pair(self, value: dict, key: str) -> Pair:
+        self.keys(value, _PAIR_KEYS, key, required=_PAIR_KEYS)
+        return Pair(
+            start=self.point(value["start"], f"{key}.start"),
+            target=self.point(value["target"], f"{key}.target"),
+        )
+
+    def defaults(self, value) -> CameraSpec:
+        t = self.table(value, "camera_defaults")
+        self.keys(t, _DEFAULTS_KEYS, "camera_defaults")
+        base = CameraSpec()
+        return CameraSpec(
+            aperture=self.aperture(t.get("aperture", base.aperture), "camera_defaults.aperture"),
+            range=self.range(t.get("range", base.range), "camera_defaults.range"),
+            price=self.price(t.get("price", base.price), "camera_defaults.price"),
+        )
+
+    def camera_type(self, value: dict, key: str, defaults: CameraSpec) -> CameraType:
+        self.keys(value, _TYPE_KEYS, key, required=("name",))
+        name = self.string(value["name"], f"{key}.name")
+        if not name:
+            self.fail("must be a non-empty string", f"{key}.name")
+        return CameraType(
+            name=name,
+            aperture=self.aperture(value.get("aperture", defaults.aperture), f"{key}.aperture"),
+            range=self.range(value.get("range", defaults.range), f"{key}.range"),
+            price=self.price(value.get("price", defaults.price), f"{key}.price"),
+        )
+
+    def camera(
+        self,
+        value: dict,
+        key: str,
+        defaults: CameraSpec,
+        types: tuple[CameraType, ...],
+        *,
+        fixed: bool,
+    ) -> Camera:
+        self.keys(value, _CAMERA_KEYS, key, required=("x", "y", "heading"))
+        x = self.number(value["x"], f"{key}.x")
+        y = self.number(value["y"], f"{key}.y")
+        heading = self.number(value["heading"], f"{key}.heading")
+        type_name = None
+        aperture, rng = defaults.aperture, defaults.range
+        if "type" in value:
+            type_name = self.string(value["type"], f"{key}.type")
+            match = [t for t in types if t.name == type_name]
+            if not match:
+                valid = ", ".join(t.name for t in types) or "(none declared)"
+                self.fail(
+                    f"unknown camera type {type_name!r}; declared types: {valid}", f"{key}.type"
+                )
+            aperture, rng = match[0].aperture, match[0].range
+        if "aperture" in value:
+            aperture = self.aperture(value["aperture"], f"{key}.aperture")
+        if "range" in value:
+            rng = self.range(value["range"], f"{key}.range")
+        return Camera(x, y, heading, aperture, rng, type=type_name, fixed=fixed)
+
+    def placement(self, value, defaults: CameraSpec, types) -> PlacementRules:
+        t = self.table(value, "placement")
+        self.keys(t, _PLACEMENT_KEYS, "placement")
+        base = PlacementRules()
+        candidates = None
+        if "candidates" in t:
+            raw = self.tables(t["candidates"], "placement.candidates")
+            candidates = tuple(
+                self.camera(c, f"placement.candidates[{i}]", defaults, types, fixed=False)
+                for i, c in enumerate(raw)
+            )
+        return PlacementRules(
+            count=self.integer(t.get("count", base.count), "placement.count"),
+            stride=self.integer(t.get("stride", base.stride), "placement.stride"),
+            headings=self.integer(t.get("headings", base.headings), "placement.headings"),
+            mount=self.string(t.get("mount", base.mount), "placement.mount"),
+            candidates=candidates,
+        )
