@@ -1,0 +1,23 @@
+"""solvers: interchangeable optimisers behind one interface (``Solver.solve -> SolverResult``).
+
+Importing the package is cheap; the built-in solvers register themselves on the first registry
+lookup (``solvers.registry.get/names/create/describe``).
+"""
+
+from .base import HISTORY_COLUMNS, Outcome, Problem, Recorder, Solver, SolverResult, Status
+from .registry import create, describe, get, names, register
+
+__all__ = [
+    "HISTORY_COLUMNS",
+    "Outcome",
+    "Problem",
+    "Recorder",
+    "Solver",
+    "SolverResult",
+    "Status",
+    "create",
+    "describe",
+    "get",
+    "names",
+    "register",
+]

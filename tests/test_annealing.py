@@ -1,0 +1,273 @@
+"""Simulated annealing: schedules and the acceptance rule against their formulas, and known optima."""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import numpy as np
+import pytest
+import scipy.stats
+
+from placement.errors import PlacementInputError
+from solvers import Problem, registry
+from solvers.schedules import (
+    SCHEDULES,
+    Adaptive,
+    acceptance_probability,
+    calibrate_t0,
+    make_schedule,
+    metropolis,
+)
+from solvers.space import wall_edges
+from tests import cases
+
+
+@pytest.fixture(scope="module")
+def room():
+    p = Problem.from_scenario(cases.scenario("room"), space="candidates")
+    best, _ = cases.brute_force(p.evaluator, p.candidates, p.count)
+    return p, best
+
+
+# ------------------------------------------------------------------ formulas
+def test_linear_schedule_is_the_papers():
+    s = make_schedule("linear", t0=2.0, t_final=0.0, n_steps=10)
+    got = [s.temperature(k) for k in range(12)]
+    want = [max(0.0, 2.0 * (1 - (k + 1) / 10)) for k in range(12)]
+    assert got == pytest.approx(want)
+    assert got[9] == 0.0
+
+
+def test_geometric_schedule():
+    s = make_schedule("geometric", t0=2.0, t_final=0.02, n_steps=100)
+    alpha = (0.02 / 2.0) ** (1 / 100)
+    for k in (0, 1, 37, 99, 100):
+        assert s.temperature(k) == pytest.approx(2.0 * alpha**k)
+    assert s.temperature(100) == pytest.approx(0.02)
+
+
+def test_lundy_mees_recursion_and_end_point():
+    s = make_schedule("lundy_mees", t0=3.0, t_final=0.03, n_steps=50)
+    beta = (3.0 - 0.03) / (50 * 3.0 * 0.03)
+    T = 3.0
+    for k in range(51):
+        assert s.temperature(k) == pytest.approx(T)
+        T = T / (1 + beta * T)
+    assert s.temperature(50) == pytest.approx(0.03)
+
+
+def test_logarithmic_schedule_is_hajeks():
+    s = make_schedule("logarithmic", t0=1.5, t_final=0.0, n_steps=10)
+    c = 1.5 * math.log(2)
+    for k in (0, 1, 5, 1000):
+        assert s.temperature(k) == pytest.approx(c / math.log(k + 2))
+    assert s.temperature(0) == pytest.approx(1.5)
+
+
+def test_constant_schedule():
+    s = make_schedule("constant", t0=0.7, t_final=0.0, n_steps=5)
+    assert {s.temperature(k) for k in range(20)} == {0.7}
+
+
+def test_adaptive_schedule_steers_towards_the_target():
+    s = Adaptive(t0=1.0, t_final=1e-6, n_steps=100, accept0=0.8, accept_final=0.0, gain=0.1)
+    T = s.temperature(0)
+    s.observe(True)  # accepted at target 0.8: cool by exp(0.1 (0.8 - 1))
+    assert s.temperature(1) == pytest.approx(T * math.exp(0.1 * (0.8 - 1.0)))
+    T1 = s.temperature(1)
+    target = 0.8 + (0.0 - 0.8) * (1 / 100)
+    s.observe(False)  # rejected: warm by exp(0.1 target)
+    assert s.temperature(2) == pytest.approx(T1 * math.exp(0.1 * target))
+    # the floor holds
+    s2 = Adaptive(t0=1.0, t_final=0.5, n_steps=10, gain=5.0)
+    for k in range(10):
+        s2.temperature(k)
+        s2.observe(True)
+    assert s2.temperature(10) == 0.5
+
+
+def test_every_schedule_name_is_buildable():
+    for name in SCHEDULES:
+        s = make_schedule(name, t0=1.0, t_final=0.01, n_steps=20)
+        assert s.temperature(0) > 0
+    with pytest.raises(PlacementInputError, match="valid: linear"):
+        make_schedule("cubic", t0=1.0, t_final=0.1, n_steps=10)
+
+
+def test_acceptance_rule_for_maximisation():
+    assert acceptance_probability(0.3, 1.0) == 1.0
+    assert acceptance_probability(-0.5, 2.0) == pytest.approx(math.exp(-0.25))
+    assert acceptance_probability(-0.5, 2.0, log_ratio=0.1) == pytest.approx(math.exp(-0.15))
+    assert acceptance_probability(0.0, 1.0, log_ratio=math.log(0.3)) == pytest.approx(0.3)
+    # T = 0: only moves that are not worse
+    assert acceptance_probability(0.0, 0.0) == 1.0
+    assert acceptance_probability(-1e-9, 0.0) == 0.0
+    assert acceptance_probability(-math.inf, 1.0) == 0.0
+
+
+def test_metropolis_frequency_matches_the_formula():
+    rng = np.random.default_rng(11)
+    n = 20_000
+    hits = sum(metropolis(-1.0, 1.0, rng) for _ in range(n))
+    p = math.exp(-1.0)
+    assert abs(hits / n - p) < 4 * math.sqrt(p * (1 - p) / n)
+
+
+def test_t0_calibration_formula():
+    assert calibrate_t0([0.2, 0.4], 0.8, 9.0) == pytest.approx(-0.3 / math.log(0.8))
+    assert calibrate_t0([], 0.8, 9.0) == 9.0
+    with pytest.raises(PlacementInputError):
+        calibrate_t0([1.0], 1.0, 1.0)
+
+
+# ------------------------------------------------------------------ the solver
+def test_sa_history_follows_the_linear_schedule(room):
+    p, _ = room
+    budget = 40
+    r = registry.create("sa", t0=0.9).solve(p, budget=budget, rng=np.random.default_rng(0))
+    h = r.history
+    steps = h.iloc[1:]  # the first row is the initial random layout
+    K = budget - 1
+    want = [max(0.0, 0.9 * (1 - (k + 1) / K)) for k in range(K)]
+    assert steps["temperature"].to_numpy() == pytest.approx(want)
+    # acceptance: current follows accepted proposals; T = 0 accepts only non-worsening
+    prev = h["current"].iloc[0]
+    for _, row in steps.iterrows():
+        if row["accepted"]:
+            assert row["current"] == row["proposal"]
+        else:
+            assert row["current"] == prev
+        if row["temperature"] == 0.0:
+            assert row["accepted"] == (row["proposal"] >= prev)
+        if row["proposal"] >= prev:
+            assert row["accepted"]  # improvements are always accepted (symmetric move)
+        prev = row["current"]
+    assert r.final_layout is not None and len(r.final_layout) == p.count
+    last_current = h["current"].iloc[-1]
+    assert p.evaluator.evaluate(r.final_layout).objective == pytest.approx(last_current)
+
+
+def test_sa_finds_the_brute_force_optimum_on_candidates(room):
+    p, best = room
+    sa = registry.create("sa", move="path_guided", schedule="lundy_mees")
+    hits = sum(
+        abs(sa.solve(p, budget=150, rng=np.random.default_rng(s)).objective - best) < 1e-9
+        for s in range(20)
+    )
+    assert hits >= 17
+
+
+def test_paper_sa_finds_the_optimum_most_of_the_time(room):
+    p, best = room
+    sa = registry.create("sa")  # uniform one-camera resampling, linear schedule
+    hits = sum(
+        abs(sa.solve(p, budget=300, rng=np.random.default_rng(s)).objective - best) < 1e-9
+        for s in range(20)
+    )
+    assert hits >= 11
+
+
+def test_mixed_kernel_with_hastings_samples_exp_j_over_t():
+    """At a constant T the chain's visits follow exp(J/T)/Z; without Hastings they do not."""
+    p = Problem.from_scenario(cases.scenario("room"), count=1, space="candidates")
+    J = np.array([p.evaluator.evaluate((c,)).objective for c in p.candidates])
+    T = 0.5
+    expected = np.exp((J - J.max()) / T)
+    expected /= expected.sum()
+    stats = {}
+    for hastings in (True, False):
+        visits = Counter()
+
+        def cb(row, visits=visits):
+            if row["evaluation"] % 3 == 0:  # thinning against autocorrelation
+                visits[p.candidate_space.index[row["layout"][0]]] += 1
+
+        sa = registry.create("sa", schedule="constant", t0=T, move="mixed", hastings=hastings)
+        sa.solve(p, budget=8000, rng=np.random.default_rng(0), callback=cb)
+        obs = np.array([visits[i] for i in range(len(J))])
+        stats[hastings] = scipy.stats.chisquare(obs, expected * obs.sum()).pvalue
+    assert stats[True] > 0.01
+    assert stats[False] < 1e-6  # the test has the power to see a missing Hastings term
+
+
+@pytest.mark.parametrize(
+    "move", ["resample", "resample_all", "perturb", "rotate", "path_guided", "mixed"]
+)
+@pytest.mark.parametrize("space", ["continuous", "candidates"])
+def test_every_move_runs_and_keeps_layouts_valid(move, space):
+    p = Problem.from_scenario(cases.scenario("room"), space=space)
+    r = registry.create("sa", move=move).solve(p, budget=40, rng=np.random.default_rng(1))
+    assert r.n_evaluations == 40 and len(r.layout) == 2
+    moves = set(r.history["move"].iloc[1:])
+    if move == "mixed":
+        assert len(moves) >= 2
+    elif move == "path_guided":
+        assert "path_guided" in moves
+    else:
+        assert move in moves
+    free = p.scenario.free
+    for c in r.layout + r.final_layout:
+        iy, ix = p.scenario.grid.cell_of(c.x, c.y)
+        assert free[iy, ix]
+        if space == "candidates":
+            assert c in p.candidate_space.index
+
+
+def test_walls_mount_keeps_continuous_cameras_on_wall_edges():
+    p = Problem.from_scenario(cases.scenario("walls"), space="continuous")
+    assert p.mount == "walls"
+    edges = wall_edges(p.scenario)
+    r = registry.create("sa", move="mixed").solve(p, budget=60, rng=np.random.default_rng(2))
+    rows = []
+    registry.create("random").solve(
+        p, budget=30, rng=np.random.default_rng(3), callback=lambda row: rows.append(row)
+    )
+    cams = list(r.layout) + list(r.final_layout) + [c for row in rows for c in row["best_layout"]]
+    for c in cams:
+        ax, ay, bx, by = edges.T
+        t = np.clip(((c.x - ax) * (bx - ax) + (c.y - ay) * (by - ay)) / p.scenario.grid.h**2, 0, 1)
+        d = np.hypot(ax + t * (bx - ax) - c.x, ay + t * (by - ay) - c.y)
+        assert d.min() < 1e-9
+
+
+def test_restarts_split_the_budget(room):
+    p, _ = room
+    r = registry.create("sa", restarts=3, t0=0.5).solve(p, budget=31, rng=np.random.default_rng(4))
+    assert r.n_evaluations == 31
+    assert (r.history["move"] == "init").sum() == 3
+
+
+def test_t0_is_calibrated_when_not_given(room):
+    p, _ = room
+    r = registry.create("sa").solve(p, budget=100, rng=np.random.default_rng(5))
+    assert r.extra["t0"] > 0
+    assert r.history["move"].str.startswith("calibrate").sum() == 20  # a fifth of 100
+
+
+@pytest.mark.parametrize(
+    "options, match",
+    [
+        ({"schedule": "cubic"}, "valid: linear, geometric"),
+        ({"move": "teleport"}, "valid: resample, resample_all"),
+        ({"t0": -1.0}, "t0"),
+        ({"t0": "hot"}, "t0"),
+        ({"restarts": 0}, "restarts"),
+        ({"accept0": 1.0}, "accept0"),
+        ({"space": "grid"}, "space"),
+        ({"hastings": "yes"}, "hastings"),
+        ({"p_resample": 0, "p_perturb": 0, "p_rotate": 0, "p_path": 0}, "positive"),
+        ({"temperature": 1.0}, "valid options: t0, accept0, schedule"),
+    ],
+)
+def test_bad_options_raise(options, match):
+    with pytest.raises(PlacementInputError, match=match):
+        registry.create("sa", **options)
+
+
+def test_sa_needs_a_finite_budget(room):
+    p, _ = room
+    r_err = None
+    with pytest.raises(PlacementInputError, match="finite budget"):
+        r_err = registry.create("sa").solve(p, budget=None, rng=np.random.default_rng(0))
+    assert r_err is None
