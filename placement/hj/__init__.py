@@ -1,0 +1,80 @@
+"""Hamilton-Jacobi value fields: graph Dijkstra, fast marching and the ordered upwind method.
+
+Backends load lazily: importing this package pulls in neither numba kernels nor
+scikit-fmm until a solve asks for them.
+"""
+
+from __future__ import annotations
+
+from .field import ValueField
+from .stencils import GRAPH_BACKENDS
+
+__all__ = ["EXPOSURE_BACKENDS", "GRAPH_BACKENDS", "ValueField", "solve_exposure", "solve_headwind"]
+
+EXPOSURE_BACKENDS = (*GRAPH_BACKENDS, "fmm")
+"""Backends of the exposure model (SPEC 4)."""
+
+
+def solve_exposure(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_cells=None):
+    """Exposure-model value field toward one target cell (SPEC 4).
+
+    Parameters
+    ----------
+    free
+        ``(ny, nx)`` bool mask of walkable cells.
+    v
+        ``(ny, nx)`` visibility indicator (bool or float), 1 in scope.
+    eta
+        Exposure weight, finite and ``>= 0``.
+    grid
+        :class:`~placement.grid.Grid` of the plan.
+    target_cell
+        ``(iy, ix)`` of the target; must be free.
+    backend
+        ``"dijkstra4"``, ``"dijkstra8"``, ``"dijkstra16"`` or ``"fmm"``.
+    stop_cells
+        Graph backends only: stop once these cells are settled (their values are then
+        final, others only upper bounds; see :func:`placement.hj.graph.dijkstra_grid`).
+        Ignored by ``fmm``, which always solves the whole plan.
+
+    Returns
+    -------
+    ValueField
+        ``values[s]`` is ``u(s -> target)``; ``inf`` where blocked or unreachable.
+    """
+    if backend in GRAPH_BACKENDS:
+        from .graph import solve_graph
+
+        return solve_graph(free, v, eta, grid, target_cell, backend, stop_cells=stop_cells)
+    if backend == "fmm":
+        from .fmm import solve_fmm
+
+        return solve_fmm(free, v, eta, grid, target_cell)
+    raise ValueError(
+        f"unknown exposure backend {backend!r}; choose from {', '.join(EXPOSURE_BACKENDS)}"
+    )
+
+
+def solve_headwind(free, drift, speed, grid, target_cell):
+    """Headwind-model arrival-time field toward one target cell (SPEC 5, backend ``oum``).
+
+    Parameters
+    ----------
+    free
+        ``(ny, nx)`` bool mask of walkable cells.
+    drift
+        ``(ny, nx, 2)`` float64 drift ``W`` at the cell centres.
+    speed
+        Own speed ``V`` (m/s).
+    grid
+        :class:`~placement.grid.Grid` of the plan.
+    target_cell
+        ``(iy, ix)`` of the target.
+
+    Returns
+    -------
+    ValueField
+    """
+    from .oum import solve_oum
+
+    return solve_oum(free, drift, speed, grid, target_cell)
