@@ -1,0 +1,342 @@
+"""The objective of SPEC section 6: J, J0, J1 and the gain of a layout, and the evaluator.
+
+``Evaluator.evaluate`` is the one thing optimisers call. It counts evaluations (the budget
+unit of every comparison), caches every camera's scope by pose, updates the coverage
+``v(x)`` only by the cameras that changed since the previous call, and solves the HJ
+problem once per distinct target, however many pairs share it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .camera import Camera, Layout, as_layout
+from .coverage import Coverage
+from .errors import PlacementInputError, UnreachableError
+from .hj import solve_exposure, solve_headwind
+from .hj.stencils import GRAPH_BACKENDS
+from .scenario import Pair, Scenario
+from .visibility import ScopeCache
+
+__all__ = ["Evaluation", "Evaluator", "EXPOSURE_BACKENDS", "HEADWIND_BACKENDS"]
+
+EXPOSURE_BACKENDS = (*GRAPH_BACKENDS, "fmm")
+HEADWIND_BACKENDS = ("oum",)
+
+
+@dataclass(frozen=True, eq=False)
+class Evaluation:
+    """The adversary's best response to one layout.
+
+    Attributes
+    ----------
+    objective
+        ``J``: the mean over pairs of the normalised values (SPEC 6).
+    gain
+        ``(J - J0) / (J1 - J0)``; 0 when ``J1 == J0`` (nothing can be interdicted).
+    values
+        ``u(s_i -> t_i)`` (exposure) or ``T(s_i -> t_i)`` (headwind), one per pair.
+    normalised
+        The per-pair terms whose mean is ``J``.
+    layout
+        The placed cameras evaluated (fixed cameras excluded).
+    fields
+        One value field per pair (pairs with one target share the same object).
+    coverage
+        ``(ny, nx)`` bool: ``v(x)``, fixed and placed cameras together.
+    """
+
+    objective: float
+    gain: float
+    values: np.ndarray
+    normalised: np.ndarray
+    layout: Layout
+    fields: tuple
+    coverage: np.ndarray
+    pairs: tuple[Pair, ...]
+    start_cells: tuple[tuple[int, int], ...]
+    backend: str
+    drifts: tuple = field(default=(), repr=False)
+
+    def paths(self) -> list[np.ndarray]:
+        """Each pair's optimal path: ``(k, 2)`` world points from start cell centre to target."""
+        return [f.path(s) for f, s in zip(self.fields, self.start_cells, strict=True)]
+
+    def path_cells(self) -> list[np.ndarray]:
+        """Each pair's optimal path as ``(k, 2)`` int arrays of ``(iy, ix)`` cells."""
+        out = []
+        for f, s, pts in zip(self.fields, self.start_cells, self._maybe_paths(), strict=True):
+            if hasattr(f, "path_cells") and f.backend in GRAPH_BACKENDS:
+                out.append(np.asarray(f.path_cells(s), dtype=np.int64))
+            else:
+                out.append(_cells_along(f.grid, pts))
+        return out
+
+    def _maybe_paths(self):
+        # graph fields answer path_cells directly; the others need their world path
+        return [
+            None if f.backend in GRAPH_BACKENDS else f.path(s)
+            for f, s in zip(self.fields, self.start_cells, strict=True)
+        ]
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (SPEC 9 ``evaluate --json`` without the cameras)."""
+        return {
+            "objective": float(self.objective),
+            "gain": float(self.gain),
+            "backend": self.backend,
+            "pairs": [
+                {
+                    "start": [float(p.start[0]), float(p.start[1])],
+                    "target": [float(p.target[0]), float(p.target[1])],
+                    "value": float(v),
+                    "normalised": float(n),
+                }
+                for p, v, n in zip(self.pairs, self.values, self.normalised, strict=True)
+            ],
+        }
+
+
+def _cells_along(grid, points) -> np.ndarray:
+    """Distinct consecutive cells visited by a polyline (sampled at h/4: for proposals only)."""
+    if points is None or len(points) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    pts = np.asarray(points, dtype=float)
+    seg = np.diff(pts, axis=0)
+    n = np.maximum(1, np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / (0.25 * grid.h)).astype(int))
+    samples = [pts[:1]]
+    for a, d, k in zip(pts[:-1], seg, n, strict=True):
+        t = (np.arange(1, k + 1) / k)[:, None]
+        samples.append(a + t * d)
+    s = np.concatenate(samples)
+    ix = np.clip(np.floor((s[:, 0] - grid.xmin) / grid.h).astype(np.int64), 0, grid.nx - 1)
+    iy = np.clip(np.floor((s[:, 1] - grid.ymin) / grid.h).astype(np.int64), 0, grid.ny - 1)
+    cells = np.stack([iy, ix], axis=1)
+    keep = np.ones(len(cells), dtype=bool)
+    keep[1:] = np.any(cells[1:] != cells[:-1], axis=1)
+    return cells[keep]
+
+
+class Evaluator:
+    """Scores layouts of one scenario (SPEC 6) and counts how often it was asked.
+
+    Parameters
+    ----------
+    scenario
+        A validated scenario.
+    backend
+        Overrides ``scenario.model.backend``.
+    cache_size
+        How many camera scopes to keep (keyed by pose).
+    """
+
+    def __init__(self, scenario: Scenario, *, backend: str | None = None, cache_size: int = 4096):
+        self.scenario = scenario
+        model = scenario.model
+        self.model = model
+        self.backend = backend or model.backend
+        allowed = EXPOSURE_BACKENDS if model.kind == "exposure" else HEADWIND_BACKENDS
+        if self.backend not in allowed:
+            raise PlacementInputError(
+                f"backend {self.backend!r} does not solve the {model.kind} model; "
+                f"choose from {', '.join(allowed)}"
+            )
+        self.grid = scenario.grid
+        self.free = np.ascontiguousarray(~scenario.blocked)
+        self.opaque = np.ascontiguousarray(scenario.opaque)
+        self._scopes = ScopeCache(self.grid, self.opaque, self.free, maxsize=cache_size)
+        self.fixed: Layout = tuple(scenario.cameras)
+        fixed_cov = Coverage(self.grid.shape)
+        for c in self.fixed:
+            fixed_cov.add(self._scopes.get(c))
+        self.fixed_mask = fixed_cov.union.copy()
+        self.fixed_mask.setflags(write=False)
+        # coverage of fixed + currently placed cameras, updated by difference
+        self._cov = fixed_cov
+        self._placed: Counter = Counter()
+
+        self.pairs = tuple(scenario.pairs)
+        if not self.pairs:
+            raise PlacementInputError(f"{scenario.source or scenario.name}: no pairs")
+        self.start_cells = tuple(self.grid.cell_of(*p.start) for p in self.pairs)
+        self.target_cells = tuple(self.grid.cell_of(*p.target) for p in self.pairs)
+        norms = []
+        for i, (s, t) in enumerate(zip(self.start_cells, self.target_cells, strict=True)):
+            if s == t:
+                raise UnreachableError(
+                    f"{scenario.source or scenario.name}: pairs[{i}]: start and target share cell {s}"
+                )
+            cs, ct = self.grid.centre(*s), self.grid.centre(*t)
+            norms.append(math.hypot(ct[0] - cs[0], ct[1] - cs[1]))
+        self._norm = np.array(norms)
+        # one solve per distinct target: its cell for the exposure model; for the headwind
+        # model the drift points at the target *point* (SPEC 5), so two pairs whose targets
+        # share a cell but not a point need solves of their own
+        if model.kind == "exposure":
+            self._keys = self.target_cells
+        else:
+            self._keys = tuple(
+                (t, tuple(p.target)) for t, p in zip(self.target_cells, self.pairs, strict=True)
+            )
+        self._targets = tuple(dict.fromkeys(self._keys))
+        self.n_evaluations = 0
+        self._J0: float | None = None
+        self._J1: float | None = None
+
+    # ------------------------------------------------------------------ scopes / coverage
+    def scope(self, camera: Camera) -> np.ndarray:
+        """The read-only scope mask of one camera (cached by pose)."""
+        return self._scopes.get(camera)
+
+    @property
+    def scope_cache(self) -> ScopeCache:
+        return self._scopes
+
+    def coverage_mask(self, layout=()) -> np.ndarray:
+        """``v(x)`` as a bool mask for fixed cameras plus ``layout`` (not counted)."""
+        self._set_layout(as_layout(layout))
+        return self._cov.union.copy()
+
+    def _set_layout(self, layout: Layout) -> None:
+        new = Counter(c.pose for c in layout)
+        if new == self._placed:
+            return
+        cams = {c.pose: c for c in layout}
+        gone = self._placed - new
+        added = new - self._placed
+        for pose, k in gone.items():
+            mask = self._scopes.get(Camera(*pose))
+            for _ in range(k):
+                self._cov.remove(mask)
+        for pose, k in added.items():
+            mask = self._scopes.get(cams[pose])
+            for _ in range(k):
+                self._cov.add(mask)
+        self._placed = new
+
+    # ------------------------------------------------------------------ solving
+    def _solve_all(self, v: np.ndarray | None, drift_fn) -> tuple[dict, dict]:
+        fields, drifts = {}, {}
+        for key in self._targets:
+            if self.model.kind == "exposure":
+                fields[key] = solve_exposure(
+                    self.free, v, self.model.eta, self.grid, key, self.backend
+                )
+            else:
+                cell, point = key
+                d = drift_fn(point)
+                drifts[key] = d
+                fields[key] = solve_headwind(self.free, d, self.model.speed, self.grid, cell)
+        return fields, drifts
+
+    def _score(self, fields: dict) -> tuple[np.ndarray, np.ndarray]:
+        values = np.empty(len(self.pairs))
+        for i, (s, t) in enumerate(zip(self.start_cells, self._keys, strict=True)):
+            values[i] = fields[t].values[s]
+            if not np.isfinite(values[i]):
+                raise UnreachableError(
+                    f"{self.scenario.source or self.scenario.name}: pairs[{i}]: "
+                    f"target {self.pairs[i].target} is unreachable from {self.pairs[i].start}"
+                )
+        if self.model.kind == "exposure":
+            normalised = values / self._norm
+        else:
+            normalised = self.model.speed * values / self._norm
+        return values, normalised
+
+    def _drift_for(self, layout: Layout):
+        from .wind import headwind_drift
+
+        cams = self.fixed + layout
+        scopes = [self._scopes.get(c) for c in cams]
+
+        def make(point):
+            return headwind_drift(self.grid, self.free, scopes, cams, point, self.model)
+
+        return make
+
+    def _evaluate_v(self, v_bool: np.ndarray, layout: Layout, drift_fn=None) -> Evaluation:
+        v = v_bool.astype(np.float64)
+        fields, drifts = self._solve_all(v, drift_fn)
+        values, normalised = self._score(fields)
+        J = float(np.mean(normalised))
+        return Evaluation(
+            objective=J,
+            gain=self._gain(J) if self._J0 is not None and self._J1 is not None else math.nan,
+            values=values,
+            normalised=normalised,
+            layout=layout,
+            fields=tuple(fields[t] for t in self._keys),
+            coverage=v_bool,
+            pairs=self.pairs,
+            start_cells=self.start_cells,
+            backend=self.backend,
+            drifts=tuple(drifts.get(t) for t in self._keys) if drifts else (),
+        )
+
+    def _gain(self, J: float) -> float:
+        span = self._J1 - self._J0
+        if span <= 1e-12 * max(1.0, abs(self._J1)):
+            return 0.0
+        return (J - self._J0) / span
+
+    # ------------------------------------------------------------------ public
+    def evaluate(self, layout=()) -> Evaluation:
+        """Score ``layout`` (placed cameras; the scenario's fixed ones are added). Counts one."""
+        layout = as_layout(layout)
+        self._ensure_bounds()
+        self.n_evaluations += 1
+        return self._evaluate_layout(layout)
+
+    def _evaluate_layout(self, layout: Layout) -> Evaluation:
+        self._set_layout(layout)
+        union = self._cov.union.copy()
+        drift_fn = self._drift_for(layout) if self.model.kind == "headwind" else None
+        return self._evaluate_v(union, layout, drift_fn)
+
+    def _ensure_bounds(self) -> None:
+        if self._J0 is None:
+            self._J0 = float(np.mean(self._evaluate_layout(()).normalised))
+        if self._J1 is None:
+            if self.model.kind == "exposure":
+                ev = self._evaluate_v(self.free.copy(), ())
+            else:
+                from .wind import full_drift
+
+                def make(point):
+                    return full_drift(self.grid, self.free, point, self.model)
+
+                ev = self._evaluate_v(self.free.copy(), (), make)
+            self._J1 = float(np.mean(ev.normalised))
+
+    @property
+    def J0(self) -> float:
+        """J with no placed cameras (fixed ones kept). Not counted as an evaluation."""
+        self._ensure_bounds()
+        return self._J0
+
+    @property
+    def J1(self) -> float:
+        """The bound no placement can exceed (SPEC 6). Not counted as an evaluation."""
+        self._ensure_bounds()
+        return self._J1
+
+    def gain(self, objective: float) -> float:
+        """The gain of an objective value."""
+        self._ensure_bounds()
+        return self._gain(objective)
+
+    def evaluate_coverage(self, v_bool: np.ndarray) -> Evaluation:
+        """Score an arbitrary exposure mask ``v`` (exposure model only; not counted).
+
+        Used by exact solvers and tests to evaluate coverage patterns directly.
+        """
+        if self.model.kind != "exposure":
+            raise PlacementInputError("evaluate_coverage needs the exposure model")
+        self._ensure_bounds()
+        v = np.asarray(v_bool, dtype=bool) & self.free
+        return self._evaluate_v(v, ())
