@@ -132,9 +132,21 @@ class Evaluator:
         Overrides ``scenario.model.backend``.
     cache_size
         How many camera scopes to keep (keyed by pose).
+    full_fields
+        Solve the whole plan for every target (value maps for figures). By default the
+        graph backends stop once the target's start cells are settled: the pairs' values
+        and paths are then exactly those of the full solve (Dijkstra settles in the same
+        order), at a fraction of the cost, but other cells hold upper bounds only.
     """
 
-    def __init__(self, scenario: Scenario, *, backend: str | None = None, cache_size: int = 4096):
+    def __init__(
+        self,
+        scenario: Scenario,
+        *,
+        backend: str | None = None,
+        cache_size: int = 4096,
+        full_fields: bool = False,
+    ):
         self.scenario = scenario
         model = scenario.model
         self.model = model
@@ -183,6 +195,11 @@ class Evaluator:
                 (t, tuple(p.target)) for t, p in zip(self.target_cells, self.pairs, strict=True)
             )
         self._targets = tuple(dict.fromkeys(self._keys))
+        self.full_fields = bool(full_fields)
+        self._stop = {}
+        for key, s in zip(self._keys, self.start_cells, strict=True):
+            self._stop.setdefault(key, []).append(s)
+        self._stop = {k: np.array(v, dtype=np.int64) for k, v in self._stop.items()}
         self.n_evaluations = 0
         self._J0: float | None = None
         self._J1: float | None = None
@@ -223,8 +240,9 @@ class Evaluator:
         fields, drifts = {}, {}
         for key in self._targets:
             if self.model.kind == "exposure":
+                stop = None if self.full_fields else self._stop[key]
                 fields[key] = solve_exposure(
-                    self.free, v, self.model.eta, self.grid, key, self.backend
+                    self.free, v, self.model.eta, self.grid, key, self.backend, stop_cells=stop
                 )
             else:
                 cell, point = key

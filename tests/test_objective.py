@@ -185,3 +185,20 @@ def test_pairs_sharing_a_target_share_one_solve(tmp_path):
     for p, pair in zip(paths, sc.pairs, strict=True):
         assert np.allclose(p[0], sc.grid.centre_of_point(*pair.start))
         assert np.allclose(p[-1], sc.grid.centre_of_point(*pair.target))
+
+
+@pytest.mark.parametrize("backend", ["dijkstra4", "dijkstra8", "dijkstra16"])
+def test_early_exit_gives_the_full_solve_values_and_paths(tmp_path, backend):
+    body = OPEN.format(W=10.0, H=6.0, cell=0.5, eta=1.5, backend=backend, sx=0.25, sy=0.25,
+                       tx=9.75, ty=5.75, extra=WALLS)
+    body += "\n[[pairs]]\nstart = [2.25, 5.75]\ntarget = [9.75, 5.75]\n"
+    sc = _scenario(tmp_path, body)
+    rng = np.random.default_rng(5)
+    fast, full = Evaluator(sc), Evaluator(sc, full_fields=True)
+    for _ in range(5):
+        cams = _random_cams(rng, sc, 2)
+        a, b = fast.evaluate(cams), full.evaluate(cams)
+        assert np.array_equal(a.values, b.values)
+        assert a.objective == b.objective
+        for pa, pb in zip(a.paths(), b.paths(), strict=True):
+            assert np.array_equal(pa, pb)

@@ -1,0 +1,415 @@
+"""The ``placement`` command (SPEC section 9): the top floor, which sees all three packages.
+
+Exit status 0 on success, 2 on bad input (a message on stderr, no traceback), 1 on an
+internal failure. Heavy back ends (cvxpy, casadi, dask) are imported only by the
+subcommands that need them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+import tomllib
+import traceback
+from pathlib import Path
+
+__all__ = ["main"]
+
+BACKEND_CHOICES = ("dijkstra4", "dijkstra8", "dijkstra16", "fmm", "oum")
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports usage errors as bad input (exit 2) without a traceback."""
+
+    def error(self, message):  # pragma: no cover - argparse's own path
+        self.print_usage(sys.stderr)
+        self.exit(2, f"placement: error: {message}\n")
+
+
+def _json_default(o):
+    import numpy as np
+
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.floating):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if hasattr(o, "value"):  # enums
+        return o.value
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+def _clean(o):
+    """Replace non-finite floats by None so the JSON we print is standard JSON."""
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    if isinstance(o, dict):
+        return {k: _clean(v) for k, v in o.items()}
+    if isinstance(o, list | tuple):
+        return [_clean(v) for v in o]
+    return o
+
+
+def _print_json(obj) -> None:
+    text = json.dumps(_clean(json.loads(json.dumps(obj, default=_json_default))), indent=2)
+    sys.stdout.write(text + "\n")
+
+
+def _load(name_or_path: str):
+    from placement.scenario import load
+
+    return load(name_or_path)
+
+
+def _camera_rows(cameras) -> list[dict]:
+    return [c.to_dict() for c in cameras]
+
+
+# ---------------------------------------------------------------------- subcommands
+def cmd_scenarios(args) -> int:
+    from placement.scenarios import describe
+
+    rows = describe()
+    if args.json:
+        _print_json(rows)
+        return 0
+    w = max(len(r["name"]) for r in rows)
+    print(f"{'name':<{w}}  {'cells':>9}  {'cell':>5}  {'pairs':>5}  description")
+    for r in rows:
+        cells = f"{r['nx']}x{r['ny']}"
+        print(f"{r['name']:<{w}}  {cells:>9}  {r['cell']:>5g}  {r['n_pairs']:>5}  {r['description']}")
+    return 0
+
+
+def _evaluate(args, *, full_fields=False):
+    from placement.objective import Evaluator
+
+    scenario = _load(args.scenario)
+    ev = Evaluator(scenario, backend=args.backend, full_fields=full_fields)
+    result = ev.evaluate(())
+    return scenario, ev, result
+
+
+def cmd_evaluate(args) -> int:
+    scenario, ev, result = _evaluate(args)
+    refined = None
+    if args.refine:
+        from placement.refine import refine_evaluation
+
+        refined = refine_evaluation(ev, result)
+    out = result.to_dict()
+    out["scenario"] = scenario.name
+    out["model"] = scenario.model.kind
+    out["J0"] = ev.J0
+    out["J1"] = ev.J1
+    out["cameras"] = _camera_rows(scenario.cameras)
+    if refined is not None:
+        for row, r in zip(out["pairs"], refined, strict=True):
+            row["refined"] = r
+    if args.json:
+        _print_json(out)
+        return 0
+    print(f"scenario {scenario.name}: {scenario.model.kind} model, backend {result.backend}")
+    print(f"  cameras: {len(scenario.cameras)} installed")
+    for c in scenario.cameras:
+        rng = "inf" if math.isinf(c.range) else f"{c.range:g}"
+        print(f"    ({c.x:g}, {c.y:g}) heading {c.heading:g} aperture {c.aperture:g} range {rng}")
+    print(f"  {'pair':>4}  {'start':>16}  {'target':>16}  {'value':>12}  {'normalised':>10}")
+    for i, row in enumerate(out["pairs"]):
+        s = "({:g}, {:g})".format(*row["start"])
+        t = "({:g}, {:g})".format(*row["target"])
+        print(f"  {i:>4}  {s:>16}  {t:>16}  {row['value']:>12.6f}  {row['normalised']:>10.6f}")
+        if "refined" in row:
+            r = row["refined"]
+            print(f"        refined path cost {r['cost']:.6f} (grid path {r['initial_cost']:.6f})")
+    print(f"  objective J = {out['objective']:.6f}   gain = {out['gain']:.4f}")
+    print(f"  (J0 = {out['J0']:.6f} with no placed camera, J1 = {out['J1']:.6f} everything seen)")
+    return 0
+
+
+def cmd_show(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from placement.plot import plot_evaluation, save_figure
+
+    scenario, ev, result = _evaluate(args, full_fields=True)
+    ax = plot_evaluation(scenario, result, ev)
+    save_figure(ax, args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def _parse_value(text: str):
+    """A solver option value: TOML scalar syntax (numbers, true/false, "strings"), else a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _solver_options(args) -> dict:
+    opts = {}
+    for item in args.option or []:
+        if "=" not in item:
+            raise _bad(f"--option expects KEY=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        opts[k.strip().replace("-", "_")] = _parse_value(v.strip())
+    named = {
+        "t0": args.t0,
+        "schedule": args.schedule,
+        "move": args.move,
+        "price": args.price,
+        "min_cameras": args.min_cameras,
+        "max_cameras": args.max_cameras,
+        "time_limit": args.time_limit,
+        "mip_solver": args.mip_solver,
+        "method": args.method,
+        "restarts": args.restarts,
+    }
+    for k, v in named.items():
+        if v is not None:
+            opts[k] = v
+    return opts
+
+
+def _bad(msg):
+    from placement.errors import PlacementInputError
+
+    return PlacementInputError(msg)
+
+
+def cmd_optimise(args) -> int:
+    import numpy as np
+
+    from solvers import registry
+    from solvers.base import Problem
+
+    scenario = _load(args.scenario)
+    if args.budget is not None and args.budget < 0:
+        raise _bad(f"--budget must be >= 0, got {args.budget}")
+    if args.cameras is not None and args.cameras < 0:
+        raise _bad(f"--cameras must be >= 0, got {args.cameras}")
+    try:
+        cls = registry.get(args.solver)
+    except KeyError:
+        raise _bad(
+            f"unknown solver {args.solver!r}; choose from {', '.join(registry.names())}"
+        ) from None
+    solver = registry.create(args.solver, **_solver_options(args))
+    space = args.space or ("candidates" if cls.needs_candidates else "continuous")
+    problem = Problem.from_scenario(
+        scenario, count=args.cameras, backend=args.backend, space=space
+    )
+    budget = args.budget if args.budget is not None else 1000
+    rng = np.random.default_rng(args.seed)
+    callback = None
+    bar = None
+    if not args.json and sys.stderr.isatty() and not args.quiet:
+        from tqdm import tqdm
+
+        bar = tqdm(total=budget, desc=args.solver, unit="eval", file=sys.stderr, leave=False)
+
+        def callback(info):  # noqa: F811 - progress only
+            n = getattr(info, "n_evaluations", None)
+            if n is None and isinstance(info, dict):
+                n = info.get("n_evaluations")
+            if n is not None:
+                bar.n = min(int(n), budget)
+                bar.refresh()
+
+    t = time.perf_counter()
+    try:
+        result = solver.solve(problem, budget=budget, rng=rng, callback=callback)
+    finally:
+        if bar is not None:
+            bar.close()
+    wall = time.perf_counter() - t
+    layout_all = tuple(scenario.cameras) + tuple(result.layout)
+    out = {
+        "solver": result.solver,
+        "scenario": scenario.name,
+        "objective": result.objective,
+        "gain": result.gain,
+        "score": result.score,
+        "cameras": _camera_rows(layout_all),
+        "count": len(result.layout),
+        "evaluations": result.n_evaluations,
+        "wall_s": result.wall_time_s if result.wall_time_s is not None else wall,
+        "status": result.status.value,
+        "message": result.message,
+        "seed": args.seed,
+        "budget": budget,
+    }
+    if cls.is_exact or not math.isnan(result.bound):
+        out["bound"] = result.bound
+        out["gap"] = result.gap
+    pareto = result.extra.get("pareto") if isinstance(result.extra, dict) else None
+    if pareto:
+        out["pareto"] = [{"count": int(k), "objective": float(v)} for k, v in sorted(pareto.items())]
+    if args.history:
+        _atomic_csv(result.history, args.history)
+    if args.out:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from placement.objective import Evaluator
+        from placement.plot import plot_evaluation, save_figure
+
+        ev = Evaluator(scenario, backend=args.backend, full_fields=True)
+        evaluation = ev.evaluate(result.layout)
+        save_figure(plot_evaluation(scenario, evaluation, ev), args.out)
+    if args.json:
+        _print_json(out)
+        return 0
+    print(f"{result.solver} on {scenario.name}: status {out['status']}")
+    if result.message:
+        print(f"  {result.message}")
+    print(f"  objective J = {result.objective:.6f}   gain = {result.gain:.4f}", end="")
+    if "bound" in out and out["bound"] is not None and math.isfinite(out["bound"]):
+        print(f"   bound = {out['bound']:.6f}   gap = {out['gap']:.2%}", end="")
+    print()
+    print(f"  {result.n_evaluations} evaluations in {out['wall_s']:.2f} s")
+    for c in layout_all:
+        rng_txt = "inf" if math.isinf(c.range) else f"{c.range:g}"
+        tag = " (fixed)" if c.fixed else ""
+        typ = f" [{c.type}]" if c.type else ""
+        print(
+            f"  camera ({c.x:.3f}, {c.y:.3f}) heading {c.heading:.1f} "
+            f"aperture {c.aperture:g} range {rng_txt}{typ}{tag}"
+        )
+    if pareto:
+        print("  best J per count: " + ", ".join(f"{k}: {v:.4f}" for k, v in sorted(pareto.items())))
+    return 0
+
+
+def _atomic_csv(df, path) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    df.to_csv(tmp, index=False)
+    os.replace(tmp, path)
+
+
+def cmd_study(args) -> int:
+    from studies.runner import run_study
+    from studies.spec import load_study
+
+    spec = load_study(args.spec)
+    out = Path(args.out) if args.out else Path("reports") / spec.name
+    run_study(
+        spec,
+        out,
+        workers=args.workers,
+        executor=args.executor,
+        scheduler=args.scheduler,
+        progress=not args.quiet,
+    )
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from studies.runner import rebuild_report
+
+    rebuild_report(Path(args.dir))
+    print(f"rebuilt {args.dir}")
+    return 0
+
+
+# ---------------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="placement", description="Adversarial camera placement toolkit.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    s = sub.add_parser("scenarios", help="list the built-in scenarios")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=cmd_scenarios)
+
+    s = sub.add_parser("evaluate", help="score a scenario's installed cameras")
+    s.add_argument("scenario", help="a scenario file or a built-in name")
+    s.add_argument("--backend", choices=BACKEND_CHOICES)
+    s.add_argument("--json", action="store_true")
+    s.add_argument("--refine", action="store_true", help="refine paths with CasADi")
+    s.set_defaults(func=cmd_evaluate)
+
+    s = sub.add_parser("show", help="draw a scenario, its cameras, value map and paths")
+    s.add_argument("scenario")
+    s.add_argument("--backend", choices=BACKEND_CHOICES)
+    s.add_argument("--out", required=True, help="PNG file to write")
+    s.set_defaults(func=cmd_show)
+
+    s = sub.add_parser("optimise", aliases=["optimize"], help="place cameras with a solver")
+    s.add_argument("scenario")
+    s.add_argument("--solver", required=True)
+    s.add_argument("--cameras", type=int, help="cameras to place (default: placement.count)")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--budget", type=int, help="objective evaluations (default 1000)")
+    s.add_argument("--backend", choices=BACKEND_CHOICES)
+    s.add_argument("--space", choices=("continuous", "candidates"))
+    s.add_argument("--json", action="store_true")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument("--out", help="PNG figure of the best layout")
+    s.add_argument("--history", help="CSV file for the run's history")
+    s.add_argument("--t0", type=float)
+    s.add_argument("--schedule")
+    s.add_argument("--move")
+    s.add_argument("--restarts", type=int)
+    s.add_argument("--price", type=float)
+    s.add_argument("--min-cameras", type=int)
+    s.add_argument("--max-cameras", type=int)
+    s.add_argument("--time-limit", type=float)
+    s.add_argument("--mip-solver")
+    s.add_argument("--method")
+    s.add_argument(
+        "-o", "--option", action="append", metavar="KEY=VALUE", help="any other solver option"
+    )
+    s.set_defaults(func=cmd_optimise)
+
+    s = sub.add_parser("study", help="run a study file and write its tables and figures")
+    s.add_argument("spec")
+    s.add_argument("--out", help="output folder (default reports/<study name>)")
+    s.add_argument("--workers", type=int)
+    s.add_argument("--executor", choices=("local", "dask"), default="local")
+    s.add_argument("--scheduler", help="address of a Dask scheduler")
+    s.add_argument("--quiet", action="store_true")
+    s.set_defaults(func=cmd_study)
+
+    s = sub.add_parser("report", help="rebuild tables and figures from a study's runs.jsonl")
+    s.add_argument("dir")
+    s.set_defaults(func=cmd_report)
+    return p
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``placement`` console script."""
+    from placement.errors import PlacementInputError
+
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except PlacementInputError as e:
+        sys.stderr.write(f"placement: error: {e}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("placement: interrupted\n")
+        return 130
+    except BrokenPipeError:  # pragma: no cover - e.g. `placement ... | head`
+        return 0
+    except Exception as e:  # internal failure: say so, keep the traceback for bug reports
+        sys.stderr.write(f"placement: internal error: {type(e).__name__}: {e}\n")
+        if os.environ.get("PLACEMENT_DEBUG"):
+            traceback.print_exc()
+        else:
+            sys.stderr.write("(set PLACEMENT_DEBUG=1 for the traceback)\n")
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,84 @@
+"""The command-line contract (SPEC 9): output shapes, exit statuses, messages on bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from studies.cli import main
+from tests.bad_scenarios import CASES
+
+
+@pytest.mark.parametrize("case_id,text,key", CASES, ids=[c[0] for c in CASES])
+def test_bad_scenarios_exit_2_naming_the_key(tmp_path, capsys, case_id, text, key):
+    path = tmp_path / f"bad-{case_id}.toml"
+    path.write_text(text)
+    code = main(["evaluate", str(path), "--json"])
+    out = capsys.readouterr()
+    assert code == 2
+    assert out.out == ""
+    assert path.name in out.err
+    assert key in out.err
+    assert "Traceback" not in out.err
+
+
+def test_missing_file_and_unknown_builtin(tmp_path, capsys):
+    assert main(["evaluate", str(tmp_path / "nope.toml")]) == 2
+    err = capsys.readouterr().err
+    assert "nope.toml" in err
+    assert main(["evaluate", "no-such-builtin"]) == 2
+    assert "no-such-builtin" in capsys.readouterr().err
+
+
+def test_subprocess_has_no_traceback_on_bad_input(tmp_path):
+    path = tmp_path / "broken.toml"
+    path.write_text("name = 'x'\n[region\n")
+    r = subprocess.run(
+        [sys.executable, "-m", "studies.cli", "evaluate", str(path)],
+        capture_output=True,
+        text=True,
+    )
+    assert r.returncode == 2
+    assert r.stdout == ""
+    assert "broken.toml" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_scenarios_lists_builtins(capsys):
+    from placement.scenarios import builtin_names
+
+    assert main(["scenarios"]) == 0
+    out = capsys.readouterr().out
+    for name in builtin_names():
+        assert name in out
+    for required in ("paper-20", "paper-one-camera", "office", "gallery", "concourse"):
+        assert required in builtin_names()
+
+
+def test_evaluate_json_shape(capsys):
+    assert main(["evaluate", "paper-one-camera", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    for key in ("objective", "gain", "backend", "pairs", "cameras"):
+        assert key in got
+    for row in got["pairs"]:
+        assert set(row) >= {"start", "target", "value", "normalised"}
+    assert got["objective"] == pytest.approx(
+        sum(r["normalised"] for r in got["pairs"]) / len(got["pairs"])
+    )
+
+
+def test_evaluate_backend_override_and_table(capsys):
+    assert main(["evaluate", "paper-20", "--backend", "dijkstra4"]) == 0
+    out = capsys.readouterr().out
+    assert "dijkstra4" in out and "objective" in out
+    assert main(["evaluate", "paper-20", "--backend", "oum"]) == 2
+    assert "oum" in capsys.readouterr().err
+
+
+def test_show_writes_png(tmp_path, capsys):
+    out = tmp_path / "fig" / "plan.png"
+    assert main(["show", "paper-20", "--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
