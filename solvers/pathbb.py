@@ -1,0 +1,173 @@
+"""The exact ``pathbb`` solver: branch and bound on the adversary's current best-response paths.
+
+At a node with partial set ``S`` the evaluator gives each pair's best-response path. A
+completion of ``S`` that beats the incumbent (which is at least ``J(S)``) must cover a
+not-yet-covered cell of one of those paths, so the node branches only over the candidates
+that do; child ``i`` excludes the earlier siblings, so no subset is visited twice. Any
+completion's value is at most the current paths' costs under its coverage, i.e. ``J(S)``
+plus the per-camera gains on those paths (overlaps over-counted, so the bound is valid):
+the node is pruned when ``J(S)`` plus the best ``N - |S|`` gains cannot beat the incumbent.
+Greedy gives the first incumbent (NOTES "The integer program").
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from placement.errors import PlacementInputError
+
+from .base import Outcome, Solver, Status
+from .candidates import prepare
+from .interdiction import Network, _Budget, _pad, _Tracker, check_supported, greedy
+from .registry import register
+
+__all__ = ["PathBB", "PathBBOptions", "solve_pathbb"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class PathBBOptions:
+    """Options of ``pathbb``.
+
+    Attributes
+    ----------
+    time_limit
+        Seconds for the whole search.
+    rel_gap
+        A subtree is pruned when its bound is within ``rel_gap`` (relative) of the incumbent.
+    prune
+        Exact dominance pruning of the candidates first.
+    """
+
+    time_limit: float = 60.0
+    rel_gap: float = 1e-9
+    prune: bool = True
+
+    def validate(self) -> None:
+        if not (isinstance(self.time_limit, int | float) and self.time_limit > 0):
+            raise PlacementInputError(f"pathbb: time_limit must be > 0 s, got {self.time_limit!r}")
+        if not (isinstance(self.rel_gap, int | float) and 0 <= self.rel_gap < 1):
+            raise PlacementInputError(f"pathbb: rel_gap must be in [0, 1), got {self.rel_gap!r}")
+
+
+class _TimeUp(Exception):
+    """The time limit passed; carries the best bound of what was left unexplored."""
+
+
+def _topsum(values: np.ndarray, r: int) -> float:
+    if r <= 0 or values.size == 0:
+        return 0.0
+    if values.size <= r:
+        return float(values.sum())
+    return float(np.partition(values, values.size - r)[-r:].sum())
+
+
+def _search(tracker: _Tracker, count: int, deadline: float, rel_gap: float) -> tuple[float, int]:
+    """Depth-first branch and bound; returns ``(bound on the unexplored part, nodes)``."""
+    net = tracker.net
+    nodes = 0
+
+    def tol() -> float:
+        return rel_gap * max(1.0, abs(tracker.best_value))
+
+    def node(chosen: tuple[int, ...], allowed: np.ndarray) -> float:
+        # returns an upper bound on what this subtree left unexplored (-inf: all done)
+        nonlocal nodes
+        nodes += 1
+        J, paths, _ = tracker.evaluate(chosen, "bb")
+        r = count - len(chosen)
+        if r == 0:
+            return -math.inf
+        G, g, cap = tracker.candidate_gains(chosen, paths)
+        G = np.where(allowed, G, 0.0)
+        branch = np.flatnonzero(G > 0)
+        if branch.size == 0:
+            return -math.inf
+        branch = branch[np.argsort(-G[branch], kind="stable")]
+        Gb = G[branch]
+        # per-pair cap: a path cannot gain more than its uncovered part
+        per_pair = sum(
+            net.weight[p] * min(cap[p], _topsum(g[branch, p], r)) for p in range(net.P)
+        )
+        bound = J + min(_topsum(Gb, r), per_pair)
+        if bound <= tracker.best_value + tol():
+            return -math.inf
+        child_allowed = allowed.copy()
+        for i, k in enumerate(branch):
+            # completions through child i contain k and r-1 of the later siblings (the
+            # earlier ones are excluded; non-branch candidates add nothing to these paths)
+            pre = J + Gb[i] + float(Gb[i + 1:i + r].sum())
+            if pre <= tracker.best_value + tol():
+                break  # later siblings have smaller gains and tails
+            if time.perf_counter() > deadline:
+                rest = [J + Gb[j] + float(Gb[j + 1:j + r].sum()) for j in range(i, branch.size)]
+                raise _TimeUp(max(rest))
+            child_allowed[k] = False
+            try:
+                left = node(tuple(sorted((*chosen, int(k)))), child_allowed.copy())
+            except _TimeUp as up:
+                rest = [J + Gb[j] + float(Gb[j + 1:j + r].sum())
+                        for j in range(i + 1, branch.size)]
+                raise _TimeUp(max([up.args[0], *rest])) from None
+            if left > -math.inf:
+                return max(left, bound)
+        return -math.inf
+
+    K = net.K
+    try:
+        left = node((), np.ones(K, dtype=bool))
+    except _TimeUp as up:
+        return float(up.args[0]), nodes
+    return left, nodes
+
+
+def solve_pathbb(problem, recorder, opts: PathBBOptions) -> Outcome:
+    """The body of ``pathbb``."""
+    t0 = time.perf_counter()
+    deadline = t0 + float(opts.time_limit)
+    ev = problem.evaluator
+    check_supported(ev)
+    count = problem.count
+    cset = prepare(ev, problem.candidates, do_prune=opts.prune)
+    net = Network(ev, cset.matrix)
+    tracker = _Tracker(recorder, cset.cameras, net)
+    extra = {"n_candidates": len(cset.original), "n_kept": len(cset.cameras)}
+    notes = []
+    if count > len(cset.original):
+        notes.append(f"count {count} exceeds the {len(cset.original)} candidates: all placed")
+    status, left, msg = Status.OPTIMAL, -math.inf, ""
+    try:
+        if count == 0 or len(cset.cameras) <= count:
+            tracker.evaluate(range(len(cset.cameras)) if count else (), "all")
+        else:
+            tracker.evaluate(greedy(tracker, count), "greedy")
+            left, nodes = _search(tracker, count, deadline, opts.rel_gap)
+            extra["nodes"] = nodes
+            if left > tracker.best_value + opts.rel_gap * max(1.0, abs(tracker.best_value)):
+                status, msg = Status.TIME_LIMIT, f"time limit {opts.time_limit:g} s reached"
+    except _Budget:
+        status, left, msg = Status.FEASIBLE, math.inf, "evaluation budget exhausted"
+    best = tracker.best_value
+    ub = max(best, left)
+    gap = (ub - best) / abs(ub) if math.isfinite(ub) and ub != 0 else math.nan
+    layout = _pad(cset, tuple(cset.cameras[k] for k in tracker.best_set), count, net)
+    extra["evaluations_in_search"] = tracker.count
+    return Outcome(layout=layout, status=status, bound=ub, gap=gap,
+                   message="; ".join(m for m in (*notes, msg) if m), extra=extra)
+
+
+@register
+class PathBB(Solver):
+    """Exact placement over the candidate set by branch and bound on the adversary's paths."""
+
+    name = "pathbb"
+    is_exact = True
+    is_stochastic = False
+    needs_candidates = True
+    Options = PathBBOptions
+
+    def _run(self, problem, budget, rng, recorder) -> Outcome:
+        return solve_pathbb(problem, recorder, self.options)
