@@ -121,7 +121,13 @@ class Greedy(Solver):
     def _run(self, problem, budget, rng, recorder):
         layout, notes = greedy_layout(problem, recorder)
         if len(layout) < problem.count:
-            notes.append(f"only {len(layout)} of {problem.count} cameras placed")
+            # The budget ran out: the count asked for is still honoured, with the
+            # lowest-index unused candidates. Adding a camera never lowers J (monotone
+            # coverage), so this cannot hurt, and the fresh evaluation reports its value.
+            short = problem.count - len(layout)
+            unused = [c for c in problem.candidates if c not in layout][:short]
+            layout = layout + tuple(unused)
+            notes.append(f"{short} of {problem.count} cameras padded without search")
         return Outcome(layout=layout, message="; ".join(notes))
 
 

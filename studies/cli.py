@@ -206,7 +206,8 @@ def cmd_optimise(args) -> int:
     problem = Problem.from_scenario(
         scenario, count=args.cameras, backend=args.backend, space=space
     )
-    budget = args.budget if args.budget is not None else 1000
+    # exact solvers are limited by --time-limit, not by evaluations, unless asked
+    budget = args.budget if args.budget is not None else (None if cls.is_exact else 1000)
     rng = np.random.default_rng(args.seed)
     callback = None
     bar = None
@@ -214,13 +215,13 @@ def cmd_optimise(args) -> int:
         from tqdm import tqdm
 
         bar = tqdm(total=budget, desc=args.solver, unit="eval", file=sys.stderr, leave=False)
+        cap = budget if budget is not None else math.inf
 
-        def callback(info):  # noqa: F811 - progress only
-            n = getattr(info, "n_evaluations", None)
-            if n is None and isinstance(info, dict):
-                n = info.get("n_evaluations")
+        def callback(info):  # progress only: never stops the run
+            n = info.get("evaluation")
             if n is not None:
-                bar.n = min(int(n), budget)
+                bar.n = int(min(n, cap))
+                bar.set_postfix(best=f"{info.get('best', math.nan):.4f}", refresh=False)
                 bar.refresh()
 
     t = time.perf_counter()
