@@ -121,7 +121,7 @@ def polyline_cells(points, grid: Grid):
     )
 
 
-def exposure_split(points, grid: Grid, v) -> tuple[float, float]:
+def exposure_split(points, grid: Grid, v, *, free=None) -> tuple[float, float]:
     """Length of a polyline inside and outside scope.
 
     Parameters
@@ -145,10 +145,15 @@ def exposure_split(points, grid: Grid, v) -> tuple[float, float]:
     the two: one can walk an arbitrarily small distance off the edge on the unseen side,
     so this is the value the continuous model assigns (the lower envelope of ``v``).
     A piece crossing a cell corner has zero length and counts nothing.
+    With ``free`` given, a blocked cell beside such an edge is no unseen side to step
+    into (blocked cells have ``v = 0``): the edge then takes the free side's ``v``.
     """
     v = np.asarray(v, dtype=np.float64)
     if v.shape != grid.shape:
         raise ValueError(f"v has shape {v.shape}, expected {grid.shape}")
+    if free is not None:
+        # 1 on blocked cells makes the minimum below pick the free neighbour's v
+        v = np.where(np.asarray(free, dtype=bool), v, 1.0)
     pts = _as_points(points)
     if len(pts) < 2:
         return 0.0, 0.0
@@ -160,7 +165,7 @@ def exposure_split(points, grid: Grid, v) -> tuple[float, float]:
     return exposed, float(np.sum(ln)) - exposed
 
 
-def exposed_length(points, grid: Grid, v) -> float:
+def exposed_length(points, grid: Grid, v, *, free=None) -> float:
     """Exact length of a polyline inside cells with ``v = 1`` (see :func:`exposure_split`).
 
     Parameters
@@ -171,15 +176,17 @@ def exposed_length(points, grid: Grid, v) -> float:
         The grid.
     v
         ``(ny, nx)`` visibility indicator.
+    free
+        Optional walkable mask (see :func:`exposure_split`).
 
     Returns
     -------
     float
     """
-    return exposure_split(points, grid, v)[0]
+    return exposure_split(points, grid, v, free=free)[0]
 
 
-def path_cost(points, grid: Grid, v, eta: float) -> float:
+def path_cost(points, grid: Grid, v, eta: float, *, free=None) -> float:
     """SPEC 4 cost of a polyline: its length plus ``eta`` times its length inside scope.
 
     Parameters
@@ -192,6 +199,8 @@ def path_cost(points, grid: Grid, v, eta: float) -> float:
         ``(ny, nx)`` visibility indicator.
     eta
         Exposure weight.
+    free
+        Optional walkable mask (see :func:`exposure_split`).
 
     Returns
     -------
@@ -205,4 +214,4 @@ def path_cost(points, grid: Grid, v, eta: float) -> float:
     moves between centres the two agree; a knight move also crosses its guard cells.
     """
     pts = _as_points(points)
-    return polyline_length(pts) + float(eta) * exposed_length(pts, grid, v)
+    return polyline_length(pts) + float(eta) * exposed_length(pts, grid, v, free=free)

@@ -338,3 +338,18 @@ def test_field_pickles(backend):
     np.testing.assert_array_equal(g.values, f.values)
     np.testing.assert_array_equal(g.path((10, 8)), before)
     assert not g.values.flags.writeable
+
+
+def test_an_edge_beside_a_wall_takes_the_free_sides_visibility():
+    """Walking along a wall inside scope is exposed: the wall is no unseen side."""
+    from placement.grid import Grid
+    from placement.paths import exposed_length
+
+    g = Grid.from_extent(0.0, 4.0, 0.0, 2.0, 1.0)
+    free = np.ones(g.shape, bool)
+    free[0, :] = False  # a wall along the bottom row
+    v = np.zeros(g.shape)
+    v[1, :] = 1.0  # the row above it is seen
+    pts = np.array([[0.5, 1.0], [3.5, 1.0]])  # along the shared edge y = 1
+    assert exposed_length(pts, g, v) == 0.0  # lower envelope: the (blocked) bottom row
+    assert exposed_length(pts, g, v, free=free) == pytest.approx(3.0)
