@@ -1,0 +1,268 @@
+"""Where runs execute: in-process, local worker processes, or a Dask cluster (loaded lazily)."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+import signal
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Iterable, Iterator
+from typing import Any
+
+__all__ = [
+    "EXECUTORS",
+    "DaskExecutor",
+    "Executor",
+    "LocalExecutor",
+    "SerialExecutor",
+    "make_executor",
+]
+
+EXECUTORS = ("local", "dask", "serial")
+
+
+class Executor(ABC):
+    """Runs one function over many items and yields ``(item, result)`` as each finishes.
+
+    The function must catch its own errors (the study's ``execute_run`` turns them into
+    rows); an exception escaping here means the machinery failed, and it propagates.
+    Subclasses are context managers; ``abort`` drops queued work and stops the workers.
+    """
+
+    workers: int
+
+    @abstractmethod
+    def map_unordered(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[tuple]:
+        """Yield ``(item, fn(item))`` in completion order."""
+
+    def abort(self) -> None:
+        """Stop as soon as possible: cancel queued items, stop workers (Ctrl-C)."""
+        self.close()
+
+    def close(self) -> None:  # noqa: B027 - nothing to release by default
+        """Release the workers after normal completion."""
+
+    def __enter__(self) -> Executor:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+
+
+class SerialExecutor(Executor):
+    """Everything in the calling process, one item at a time (debugging, tiny studies)."""
+
+    workers = 1
+
+    def map_unordered(self, fn, items):
+        for item in items:
+            yield item, fn(item)
+
+
+def _worker_init() -> None:
+    # Only the parent handles Ctrl-C: it stops submitting and ends the workers itself, so a
+    # half-finished run never sends back a row; workers must not die in the middle of a pickle.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _context():
+    methods = multiprocessing.get_all_start_methods()
+    # forkserver starts workers from a clean server (no inherited threads or locks, unlike
+    # fork) and faster than spawn; results do not depend on the method either way
+    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+
+
+class LocalExecutor(Executor):
+    """A pool of local worker processes (``concurrent.futures.ProcessPoolExecutor``).
+
+    Parameters
+    ----------
+    workers
+        Number of processes; ``None`` means ``os.cpu_count()``.
+    window
+        Items in flight per worker: keeps memory flat for long plans and makes Ctrl-C and
+        cancellation cheap, at no cost to throughput (a queued item is always ready).
+    """
+
+    def __init__(self, workers: int | None = None, *, window: int = 2):
+        if workers is None:
+            workers = os.cpu_count() or 1
+        if workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        self.workers = int(workers)
+        self.window = max(1, int(window))
+        self._pool: cf.ProcessPoolExecutor | None = None
+
+    def _ensure(self) -> cf.ProcessPoolExecutor:
+        if self._pool is None:
+            self._pool = cf.ProcessPoolExecutor(
+                max_workers=self.workers, mp_context=_context(), initializer=_worker_init
+            )
+        return self._pool
+
+    def map_unordered(self, fn, items):
+        pool = self._ensure()
+        it = iter(items)
+        pending: dict[cf.Future, Any] = {}
+
+        def fill():
+            while len(pending) < self.workers * self.window:
+                try:
+                    item = next(it)
+                except StopIteration:
+                    return
+                pending[pool.submit(fn, item)] = item
+
+        fill()
+        while pending:
+            done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+            for fut in done:
+                item = pending.pop(fut)
+                yield item, fut.result()
+            fill()
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
+
+    def abort(self) -> None:
+        pool, self._pool = self._pool, None
+        if pool is None:
+            return
+        # a running item cannot be cancelled: end its process (its run is redone next time)
+        procs = list(getattr(pool, "_processes", {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+        for p in procs:
+            p.join(timeout=5)
+
+
+class DaskExecutor(Executor):
+    """Dask distributed: a scheduler at ``scheduler``, else a ``LocalCluster`` on loopback.
+
+    Parameters
+    ----------
+    scheduler
+        Address such as ``"tcp://10.0.0.5:8786"``; ``None`` starts a local cluster of worker
+        processes bound to 127.0.0.1 (no dashboard), closed again by ``close``.
+    workers
+        Worker processes of the local cluster (``None``: ``os.cpu_count()``); ignored with a
+        scheduler address.
+    window
+        Items in flight per worker thread (see ``LocalExecutor``).
+
+    Notes
+    -----
+    Workers of a remote cluster must have this package installed and see the scenario
+    files under the same absolute paths as the machine that runs the study.
+    """
+
+    def __init__(
+        self, scheduler: str | None = None, *, workers: int | None = None, window: int = 2
+    ):
+        try:
+            import distributed  # noqa: F401 - fail early with a clear message
+        except ImportError as e:  # pragma: no cover - optional dependency
+            raise RuntimeError(
+                "the dask executor needs dask[distributed]: pip install 'placement[dask]'"
+            ) from e
+        self.scheduler = scheduler
+        self.window = max(1, int(window))
+        self._cluster = None
+        self._client = None
+        self._futures: dict = {}
+        self.workers = int(workers or os.cpu_count() or 1)
+
+    def _ensure(self):
+        if self._client is not None:
+            return self._client
+        from distributed import Client, LocalCluster
+
+        if self.scheduler:
+            self._client = Client(self.scheduler)
+        else:
+            self._cluster = LocalCluster(
+                n_workers=self.workers,
+                threads_per_worker=1,  # one run per process: the evaluator is not thread-safe
+                processes=True,
+                host="127.0.0.1",
+                dashboard_address=None,
+                worker_dashboard_address=None,
+            )
+            self._client = Client(self._cluster)
+        info = self._client.scheduler_info()
+        threads = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
+        self.workers = max(1, threads)
+        return self._client
+
+    def map_unordered(self, fn, items):
+        from distributed import as_completed
+
+        client = self._ensure()
+        it = iter(items)
+        pending = self._futures
+        ac = as_completed([])
+
+        def submit_one() -> bool:
+            try:
+                item = next(it)
+            except StopIteration:
+                return False
+            key = item.get("key") if isinstance(item, dict) else None
+            # pure=False: the scheduler must not merge two submissions of one key across
+            # reruns; a unique, readable task name still comes from the run key
+            fut = client.submit(fn, item, pure=False, key=f"run-{key}" if key else None)
+            pending[fut.key] = (fut, item)
+            ac.add(fut)
+            return True
+
+        for _ in range(self.workers * self.window):
+            if not submit_one():
+                break
+        for fut in ac:
+            _fut, item = pending.pop(fut.key)
+            result = fut.result()
+            fut.release()
+            yield item, result
+            submit_one()
+
+    def close(self) -> None:
+        client, cluster = self._client, self._cluster
+        self._client = self._cluster = None
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+
+    def abort(self) -> None:
+        client = self._client
+        futures = [f for f, _item in self._futures.values()]
+        self._futures = {}
+        if client is not None and futures:
+            try:
+                client.cancel(futures)
+            except Exception:  # noqa: BLE001 - best effort on the way out
+                pass
+        self.close()
+
+
+def make_executor(
+    kind: str = "local", *, workers: int | None = None, scheduler: str | None = None
+) -> Executor:
+    """Build an executor by name: ``"local"``, ``"dask"`` (also implied by ``scheduler``), ``"serial"``."""
+    if scheduler:
+        kind = "dask"
+    if kind == "local":
+        return LocalExecutor(workers)
+    if kind == "dask":
+        return DaskExecutor(scheduler, workers=workers)
+    if kind == "serial":
+        return SerialExecutor()
+    raise ValueError(f"unknown executor {kind!r}; choose from {', '.join(EXECUTORS)}")

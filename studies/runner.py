@@ -1,0 +1,399 @@
+"""Run a study: expand it, skip finished runs, execute the rest, log each row, write the report."""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import json
+import math
+import os
+import sys
+import time
+import traceback
+from collections.abc import Iterable
+from pathlib import Path
+
+import pandas as pd
+
+from .spec import RunSpec, StudyError, StudySpec, load_study, solver_options
+from .store import RunLog, StoreError, json_ready, read_rows
+
+__all__ = [
+    "StudyInterrupted",
+    "compress_history",
+    "execute_run",
+    "plan_status",
+    "rebuild_report",
+    "run_study",
+]
+
+STUDY_FILE = "study.json"
+LOG_FILE = "runs.jsonl"
+# keep at most this many best-so-far points per run; past it they are thinned geometrically
+MAX_HISTORY_POINTS = 400
+
+
+class StudyInterrupted(KeyboardInterrupt):
+    """Ctrl-C during a study: finished runs are in the log; rerunning resumes.
+
+    Attributes
+    ----------
+    done, total
+        Runs of the plan finished (all time) and planned.
+    """
+
+    def __init__(self, done: int, total: int, out_dir):
+        self.done, self.total, self.out_dir = done, total, out_dir
+        super().__init__(
+            f"interrupted: {done} of {total} runs are logged in {out_dir}; rerun to resume"
+        )
+
+
+# ---------------------------------------------------------------------- one run (in a worker)
+@functools.lru_cache(maxsize=16)
+def _base_scenario(source: str):
+    # loading is deterministic and the Scenario is frozen: share it among a worker's runs
+    from placement.scenario import load
+
+    return load(source)
+
+
+def _apply_sweep(scenario, run: RunSpec):
+    from .spec import MODEL_AXES
+
+    model = {k: v for k, v in run.sweep.items() if k in MODEL_AXES}
+    if run.backend is not None and "backend" not in model:
+        model["backend"] = run.backend
+    if model:
+        scenario = scenario.with_model(**model)
+    if "count" in run.sweep:
+        scenario = scenario.with_placement(count=int(run.sweep["count"]))
+    return scenario
+
+
+def compress_history(history) -> dict:
+    """Best-so-far as a step function: the evaluations at which it improved, and its values.
+
+    Lossless up to ``MAX_HISTORY_POINTS`` improvements (always true in practice); beyond
+    that, the first improvement after each of that many geometric checkpoints is kept.
+    The last evaluation is always present, so the run's length is known.
+    """
+    if history is None or len(history) == 0:
+        return {"evaluation": [], "best": []}
+    ev = history["evaluation"].to_numpy()
+    best = history["best"].to_numpy(dtype=float)
+    import numpy as np
+
+    keep = np.ones(len(best), dtype=bool)
+    keep[1:] = best[1:] != best[:-1]
+    keep[-1] = True
+    idx = np.flatnonzero(keep)
+    if len(idx) > MAX_HISTORY_POINTS:
+        marks = np.unique(np.geomspace(1, ev[-1], MAX_HISTORY_POINTS).astype(np.int64))
+        pos = np.searchsorted(ev[idx], marks, side="left")
+        pos = np.unique(np.clip(pos, 0, len(idx) - 1))
+        idx = np.union1d(idx[pos], [idx[0], idx[-1]])
+    return {
+        "evaluation": [int(e) for e in ev[idx]],
+        "best": [float(b) if math.isfinite(b) else None for b in best[idx]],
+    }
+
+
+def _import_all(imports: Iterable[str]) -> None:
+    for mod in imports:
+        importlib.import_module(mod)
+
+
+def execute_run(run: dict, imports: tuple[str, ...] = ()) -> dict:
+    """Execute one run and return its log row; never raises for a failing run.
+
+    Parameters
+    ----------
+    run
+        ``RunSpec.to_dict()`` (plain data, so any executor can ship it).
+    imports
+        Modules to import first (e.g. ones that register extra solvers).
+
+    Returns
+    -------
+    dict
+        The row: the run's parameters, then the result (``status="error"`` with the
+        message when anything raised). Everything except ``wall_time_s`` and
+        ``run_time_s`` depends only on the run's key.
+    """
+    t_start = time.perf_counter()
+    spec = RunSpec.from_dict(run)
+    row = _row_head(spec)
+    try:
+        _import_all(imports)
+        from solvers import registry
+        from solvers.base import Problem
+
+        scenario = _apply_sweep(_base_scenario(spec.scenario_source), spec)
+        row["model"] = {
+            "kind": scenario.model.kind,
+            "eta": scenario.model.eta,
+            "backend": scenario.model.backend,
+            "count": scenario.placement.count,
+        }
+        row["grid"] = {"nx": scenario.grid.nx, "ny": scenario.grid.ny, "cell": scenario.grid.cell}
+        cls = registry.get(spec.solver)
+        solver = registry.create(spec.solver, **solver_options(spec.params))
+        # as `placement optimise` without --space: a solver's own `space` option still rules
+        space = "candidates" if cls.needs_candidates else "continuous"
+        problem = Problem.from_scenario(scenario, count=scenario.placement.count, space=space)
+        row["J0"] = problem.evaluator.J0
+        row["J1"] = problem.evaluator.J1
+        result = solver.solve(problem, budget=spec.budget, rng=spec.rng())
+        status = getattr(result.status, "value", str(result.status))
+        row.update(
+            status=status,
+            message=result.message,
+            error=result.message if status == "error" else None,
+            objective=result.objective,
+            gain=result.gain,
+            score=result.score,
+            bound=result.bound,
+            gap=result.gap,
+            evaluations=int(result.n_evaluations),
+            wall_time_s=float(result.wall_time_s),
+            n_cameras=len(result.layout),
+            layout=[c.to_dict() for c in result.layout],
+            history=compress_history(result.history),
+            pareto=_pareto(result.extra),
+        )
+    except Exception as exc:  # a failing run is a row, not a crash of the study (SPEC 10)
+        row.update(
+            status="error",
+            error=f"{type(exc).__name__}: {exc}",
+            traceback="".join(traceback.format_exception(exc, limit=-6)),
+        )
+    row["run_time_s"] = time.perf_counter() - t_start
+    return json_ready(row)
+
+
+def _pareto(extra) -> dict | None:
+    p = extra.get("pareto") if isinstance(extra, dict) else None
+    if not p:
+        return None
+    return {str(int(k)): float(v) for k, v in sorted(p.items())}
+
+
+def _row_head(spec: RunSpec) -> dict:
+    """Every field of a row, filled with the run's parameters and empty results."""
+    return {
+        "key": spec.key,
+        "study": spec.study,
+        "scenario": spec.scenario,
+        "sweep": dict(spec.sweep),
+        "solver": spec.solver,
+        "label": spec.label,
+        "params": dict(spec.params),
+        "seed": spec.seed,
+        "budget": spec.budget,
+        "backend": spec.backend,
+        "status": "error",
+        "message": "",
+        "error": None,
+        "objective": None,
+        "gain": None,
+        "score": None,
+        "bound": None,
+        "gap": None,
+        "evaluations": None,
+        "wall_time_s": None,
+        "run_time_s": None,
+        "n_cameras": None,
+        "J0": None,
+        "J1": None,
+        "model": None,
+        "grid": None,
+        "layout": [],
+        "history": {"evaluation": [], "best": []},
+        "pareto": None,
+        "traceback": None,
+    }
+
+
+# ---------------------------------------------------------------------- the study (parent)
+def _atomic_write_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _write_study_file(out: Path, spec: StudySpec, plan: list[RunSpec]) -> None:
+    doc = {"spec": spec.to_dict(), "labels": spec.labels(), "plan": [r.key for r in plan]}
+    _atomic_write_text(out / STUDY_FILE, json.dumps(json_ready(doc), indent=1) + "\n")
+
+
+def _progress(total: int, initial: int, enabled: bool | None, name: str):
+    if enabled is False or not sys.stderr.isatty():
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, desc=name, unit="run", file=sys.stderr, smoothing=0.1)
+
+
+def run_study(
+    spec,
+    out_dir=None,
+    *,
+    workers: int | None = None,
+    executor: str = "local",
+    scheduler: str | None = None,
+    progress: bool | None = None,
+    retry_errors: bool = False,
+    report: bool = True,
+    figures: bool = True,
+    imports: Iterable[str] = (),
+    max_runs: int | None = None,
+) -> pd.DataFrame:
+    """Run (or resume) a study and write its log, tables and figures.
+
+    Parameters
+    ----------
+    spec
+        A ``StudySpec`` or the path of a study file.
+    out_dir
+        Output folder; default ``reports/<study name>``. Rerunning into the same folder
+        skips every run already in ``runs.jsonl``.
+    workers
+        Worker processes (``None``: ``os.cpu_count()``).
+    executor
+        ``"local"`` (processes), ``"dask"`` (a ``LocalCluster`` on loopback unless
+        ``scheduler`` is given) or ``"serial"`` (in this process).
+    scheduler
+        Address of a Dask scheduler; implies ``executor="dask"``.
+    progress
+        Show a progress bar with ETA when stderr is a terminal (``False``: never).
+    retry_errors
+        Run again the runs logged with status ``"error"`` (the new row replaces the old).
+    report
+        Write ``runs.csv`` and the summaries at the end.
+    figures
+        With ``report``, also draw ``figures/`` (the slow part of a report).
+    imports
+        Modules each worker imports before its runs (e.g. to register extra solvers).
+    max_runs
+        Execute at most this many of the pending runs (then report on what is logged).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The flat run table of the plan's logged runs (``studies.tables.runs_frame``).
+
+    Raises
+    ------
+    StudyError
+        Bad study file, or the output folder is in use by another study.
+    StudyInterrupted
+        On Ctrl-C, after the finished runs are safely logged (a ``KeyboardInterrupt``).
+    """
+    from . import tables
+    from .executors import make_executor
+
+    if not isinstance(spec, StudySpec):
+        spec = load_study(spec)
+    out = Path(out_dir) if out_dir is not None else Path("reports") / spec.name
+    out.mkdir(parents=True, exist_ok=True)
+    plan = spec.expand()
+    imports = tuple(imports)
+
+    log = RunLog(out / LOG_FILE)
+    try:
+        log.open()  # takes the folder's lock before anything in it is touched
+    except StoreError as e:
+        raise StudyError(str(e)) from None
+    bar = None
+    try:
+        _write_study_file(out, spec, plan)
+
+        def finished(r: RunSpec) -> bool:
+            row = log.rows.get(r.key)
+            return row is not None and not (retry_errors and row.get("status") == "error")
+
+        pending = [r for r in plan if not finished(r)]
+        if max_runs is not None:
+            pending = pending[: max(0, int(max_runs))]
+        bar = _progress(
+            len(plan), len(plan) - len([r for r in plan if not finished(r)]), progress, spec.name
+        )
+        if pending:
+            ex = make_executor(executor, workers=workers, scheduler=scheduler)
+            fn = functools.partial(execute_run, imports=imports) if imports else execute_run
+            try:
+                for _item, row in ex.map_unordered(fn, (r.to_dict() for r in pending)):
+                    log.append(row)
+                    if bar is not None:
+                        bar.update(1)
+                        if row.get("status") == "error":
+                            bar.set_postfix_str("errors logged", refresh=False)
+            except KeyboardInterrupt:
+                ex.abort()
+                done = sum(1 for r in plan if r.key in log.rows)
+                raise StudyInterrupted(done, len(plan), out) from None
+            except BaseException:
+                ex.abort()
+                raise
+            else:
+                ex.close()
+        rows = [log.rows[r.key] for r in plan if r.key in log.rows]
+    finally:
+        if bar is not None:
+            bar.close()
+        log.close()
+    if report:
+        tables.write_report(rows, spec, out, figures=figures)
+    return tables.runs_frame(rows, spec)
+
+
+def _load_study_file(out: Path) -> tuple[StudySpec, list[str]]:
+    path = out / STUDY_FILE
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise StudyError(
+            f"no {STUDY_FILE} here: not a study output folder", file=str(out)
+        ) from None
+    except json.JSONDecodeError as e:
+        raise StudyError(f"broken {STUDY_FILE}: {e}", file=str(path)) from None
+    return StudySpec.from_dict(doc["spec"]), list(doc.get("plan", []))
+
+
+def plan_status(out_dir) -> dict:
+    """How far a study in ``out_dir`` got: ``{"planned", "logged", "errors", "pending"}``."""
+    out = Path(out_dir)
+    _spec, plan = _load_study_file(out)
+    rows = {r["key"]: r for r in read_rows(out / LOG_FILE)}
+    logged = [rows[k] for k in plan if k in rows]
+    return {
+        "planned": len(plan),
+        "logged": len(logged),
+        "errors": sum(1 for r in logged if r.get("status") == "error"),
+        "pending": len(plan) - len(logged),
+    }
+
+
+def rebuild_report(out_dir, *, figures: bool = True) -> list[Path]:
+    """Rewrite ``runs.csv``, the summaries and ``figures/`` from ``runs.jsonl`` alone.
+
+    Parameters
+    ----------
+    out_dir
+        A folder written by ``run_study`` (it holds ``study.json`` and ``runs.jsonl``).
+    figures
+        Also redraw the figures.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+    """
+    from . import tables
+
+    out = Path(out_dir)
+    spec, plan = _load_study_file(out)
+    rows_by_key = {r["key"]: r for r in read_rows(out / LOG_FILE)}
+    rows = [rows_by_key[k] for k in plan if k in rows_by_key]
+    return tables.write_report(rows, spec, out, figures=figures)
