@@ -310,6 +310,8 @@ def cmd_study(args) -> int:
         executor=args.executor,
         scheduler=args.scheduler,
         progress=not args.quiet,
+        retry_errors=args.retry_errors,
+        figures=not args.no_figures,
     )
     print(f"wrote {out}")
     return 0
@@ -318,7 +320,7 @@ def cmd_study(args) -> int:
 def cmd_report(args) -> int:
     from studies.runner import rebuild_report
 
-    rebuild_report(Path(args.dir))
+    rebuild_report(Path(args.dir), figures=not args.no_figures)
     print(f"rebuilt {args.dir}")
     return 0
 
@@ -376,13 +378,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("spec")
     s.add_argument("--out", help="output folder (default reports/<study name>)")
     s.add_argument("--workers", type=int)
-    s.add_argument("--executor", choices=("local", "dask"), default="local")
-    s.add_argument("--scheduler", help="address of a Dask scheduler")
-    s.add_argument("--quiet", action="store_true")
+    s.add_argument("--executor", choices=("local", "dask", "serial"), default="local")
+    s.add_argument("--scheduler", help="address of a Dask scheduler (implies dask)")
+    s.add_argument("--retry-errors", action="store_true", help="rerun runs logged as errors")
+    s.add_argument("--no-figures", action="store_true", help="tables only")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_study)
 
     s = sub.add_parser("report", help="rebuild tables and figures from a study's runs.jsonl")
     s.add_argument("dir")
+    s.add_argument("--no-figures", action="store_true", help="tables only")
     s.set_defaults(func=cmd_report)
     return p
 
@@ -398,8 +403,9 @@ def main(argv=None) -> int:
     except PlacementInputError as e:
         sys.stderr.write(f"placement: error: {e}\n")
         return 2
-    except KeyboardInterrupt:
-        sys.stderr.write("placement: interrupted\n")
+    except KeyboardInterrupt as e:
+        detail = str(e)
+        sys.stderr.write(f"placement: interrupted{': ' + detail if detail else ''}\n")
         return 130
     except BrokenPipeError:  # pragma: no cover - e.g. `placement ... | head`
         return 0
