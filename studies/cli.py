@@ -108,6 +108,17 @@ def cmd_evaluate(args) -> int:
     out["J0"] = ev.J0
     out["J1"] = ev.J1
     out["cameras"] = _camera_rows(scenario.cameras)
+    if scenario.cameras:
+        # SPEC 6 keeps fixed cameras in J0, so the gain of the installed cameras themselves
+        # is always 0 there; what they achieve is measured against no camera at all
+        from dataclasses import replace
+
+        from placement.objective import Evaluator
+
+        j_none = Evaluator(replace(scenario, cameras=()), backend=args.backend).J0
+        span = out["J1"] - j_none
+        out["J_none"] = j_none
+        out["installed_gain"] = (out["objective"] - j_none) / span if span > 1e-12 else 0.0
     if refined is not None:
         for row, r in zip(out["pairs"], refined, strict=True):
             row["refined"] = r
@@ -129,6 +140,11 @@ def cmd_evaluate(args) -> int:
             print(f"        refined path cost {r['cost']:.6f} (grid path {r['initial_cost']:.6f})")
     print(f"  objective J = {out['objective']:.6f}   gain = {out['gain']:.4f}")
     print(f"  (J0 = {out['J0']:.6f} with no placed camera, J1 = {out['J1']:.6f} everything seen)")
+    if "installed_gain" in out:
+        print(
+            f"  the installed cameras achieve {out['installed_gain']:.1%} of the possible "
+            f"interdiction (J = {out['J_none']:.6f} with no camera at all)"
+        )
     return 0
 
 

@@ -82,3 +82,20 @@ def test_show_writes_png(tmp_path, capsys):
     out = tmp_path / "fig" / "plan.png"
     assert main(["show", "paper-20", "--out", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_evaluate_reports_what_the_installed_cameras_achieve(capsys):
+    from dataclasses import replace
+
+    from placement.objective import Evaluator
+    from placement.scenario import load
+
+    assert main(["evaluate", "office", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    sc = load("office")
+    bare = Evaluator(replace(sc, cameras=()))
+    assert got["gain"] == 0.0  # SPEC 6: J0 keeps the fixed cameras
+    assert got["J_none"] == pytest.approx(bare.J0, rel=1e-12)
+    expected = (got["objective"] - bare.J0) / (bare.J1 - bare.J0)
+    assert got["installed_gain"] == pytest.approx(expected, rel=1e-12)
+    assert 0.0 < got["installed_gain"] < 1.0
