@@ -5,8 +5,38 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 import numpy as np
+from numba import njit
 
 __all__ = ["Coverage"]
+
+
+# Compiled updates: a scope is a small part of the plan, so the counts (and the union kept
+# beside them) are touched only where the mask is set, in one pass with no temporaries;
+# numpy would compare, cast and rewrite every cell of the plan for each update.
+@njit(cache=True)
+def _can_remove(counts, mask):
+    for i in range(mask.size):
+        if mask[i] and counts[i] <= 0:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _add(counts, union, mask):
+    for i in range(mask.size):
+        if mask[i]:
+            c = counts[i] + 1
+            counts[i] = c
+            union[i] = c > 0
+
+
+@njit(cache=True)
+def _remove(counts, union, mask):
+    for i in range(mask.size):
+        if mask[i]:
+            c = counts[i] - 1
+            counts[i] = c
+            union[i] = c > 0
 
 
 class Coverage:
@@ -27,13 +57,15 @@ class Coverage:
         Masks added minus masks removed.
     """
 
-    __slots__ = ("_counts", "_view", "n_cameras")
+    __slots__ = ("_counts", "_union", "_view", "n_cameras")
 
     def __init__(self, shape: tuple[int, int]):
         shape = tuple(int(s) for s in shape)
         if len(shape) != 2 or min(shape) < 1:
             raise ValueError(f"shape must be (ny, nx) with positive sizes, got {shape!r}")
         self._counts = np.zeros(shape, dtype=np.int32)
+        # counts > 0, kept up to date by every update (``union`` hands out copies)
+        self._union = np.zeros(shape, dtype=np.bool_)
         self._view = self._make_view()
         self.n_cameras = 0
 
@@ -57,12 +89,12 @@ class Coverage:
         # A float v-field or an index array passed by mistake would silently count wrong.
         if arr.dtype != np.bool_:
             raise TypeError(f"mask must be a boolean array, got dtype {arr.dtype}")
-        return arr
+        return np.ascontiguousarray(arr).reshape(-1)
 
     # ------------------------------------------------------------------ updates
     def add(self, mask: np.ndarray) -> None:
         """Count one more camera seeing the cells where ``mask`` is true."""
-        self._counts += self._check(mask)
+        _add(self._counts.reshape(-1), self._union.reshape(-1), self._check(mask))
         self.n_cameras += 1
 
     def remove(self, mask: np.ndarray) -> None:
@@ -74,19 +106,22 @@ class Coverage:
             Some count would become negative (the mask was never added); nothing changes.
         """
         arr = self._check(mask)
-        if np.any(self._counts < arr):
+        counts = self._counts.reshape(-1)
+        if not _can_remove(counts, arr):
             raise ValueError("removing this mask would make a coverage count negative")
-        self._counts -= arr
+        _remove(counts, self._union.reshape(-1), arr)
         self.n_cameras -= 1
 
     def move(self, old: np.ndarray, new: np.ndarray) -> None:
         """Replace one camera's scope ``old`` by ``new`` (``remove`` then ``add``), atomically."""
         old_arr = self._check(old)
         new_arr = self._check(new)
-        if np.any(self._counts < old_arr):
+        counts = self._counts.reshape(-1)
+        if not _can_remove(counts, old_arr):
             raise ValueError("removing the old mask would make a coverage count negative")
-        self._counts -= old_arr
-        self._counts += new_arr
+        union = self._union.reshape(-1)
+        _remove(counts, union, old_arr)
+        _add(counts, union, new_arr)
 
     # ------------------------------------------------------------------ views
     @property
@@ -102,12 +137,13 @@ class Coverage:
     @property
     def union(self) -> np.ndarray:
         """Boolean ``(ny, nx)``: cells seen by at least one camera (a new array)."""
-        return self._counts > 0
+        return self._union.copy()
 
     def copy(self) -> Coverage:
         """An independent copy."""
         other = Coverage.__new__(Coverage)
         other._counts = self._counts.copy()
+        other._union = self._union.copy()
         other._view = other._make_view()
         other.n_cameras = self.n_cameras
         return other

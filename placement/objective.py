@@ -216,7 +216,7 @@ class Evaluator:
     def coverage_mask(self, layout=()) -> np.ndarray:
         """``v(x)`` as a bool mask for fixed cameras plus ``layout`` (not counted)."""
         self._set_layout(as_layout(layout))
-        return self._cov.union.copy()
+        return self._cov.union  # a new array
 
     def _set_layout(self, layout: Layout) -> None:
         new = Counter(c.pose for c in layout)
@@ -278,8 +278,9 @@ class Evaluator:
         return make
 
     def _evaluate_v(self, v_bool: np.ndarray, layout: Layout, drift_fn=None) -> Evaluation:
-        v = v_bool.astype(np.float64)
-        fields, drifts = self._solve_all(v, drift_fn)
+        # the solvers take the bool mask as it is: the graph kernels read it as 0.0 / 1.0
+        # themselves and fmm converts it, so no float copy of the plan is made here
+        fields, drifts = self._solve_all(v_bool, drift_fn)
         values, normalised = self._score(fields)
         J = float(np.mean(normalised))
         return Evaluation(
@@ -312,7 +313,7 @@ class Evaluator:
 
     def _evaluate_layout(self, layout: Layout) -> Evaluation:
         self._set_layout(layout)
-        union = self._cov.union.copy()
+        union = self._cov.union  # a new array on every call
         drift_fn = self._drift_for(layout) if self.model.kind == "headwind" else None
         return self._evaluate_v(union, layout, drift_fn)
 

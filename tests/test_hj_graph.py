@@ -353,3 +353,110 @@ def test_an_edge_beside_a_wall_takes_the_free_sides_visibility():
     pts = np.array([[0.5, 1.0], [3.5, 1.0]])  # along the shared edge y = 1
     assert exposed_length(pts, g, v) == 0.0  # lower envelope: the (blocked) bottom row
     assert exposed_length(pts, g, v, free=free) == pytest.approx(3.0)
+
+
+# ---------------------------------------------------------------------- the two queues
+def _step_costs_are_exact(d, pred, free, v, eta, h, target):
+    """Every predecessor step reproduces the cell's value bit for bit: d[w] == d[p] + c(p, w)."""
+    ny, nx = free.shape
+    vf = np.asarray(v, dtype=np.float64)
+    cells = np.argwhere(np.isfinite(d))
+    for iy, ix in cells:
+        p = pred[iy, ix]
+        if (iy, ix) == tuple(target):
+            assert p == -1
+            continue
+        py, px = divmod(int(p), nx)
+        assert free[py, px]
+        c = edge_cost((py, px), (iy, ix), vf, eta, h)
+        assert d[py, px] + c == d[iy, ix]
+
+
+def _heap_only(monkeypatch):
+    import placement.hj.graph as graph
+
+    monkeypatch.setattr(graph, "MAX_BUCKET_SPAN", -1.0)
+
+
+@pytest.mark.parametrize("backend", GRAPH_BACKENDS)
+@pytest.mark.parametrize("seed", range(4))
+def test_bucket_and_heap_queues_give_bitwise_scipy_values(backend, seed, monkeypatch):
+    rng = np.random.default_rng(100 + seed)
+    ny, nx = (int(n) for n in rng.integers(5, 40, 2))
+    free, v, target = random_plan(rng, ny, nx, p_block=0.2)
+    h = float(rng.uniform(0.05, 3.0))
+    eta = float(rng.uniform(0.0, 8.0))
+    ref = scipy_values(free, v, eta, h, target, backend)
+    vb = v.astype(bool)
+    bucket_f, pred_f = dijkstra_grid(free, v, eta, h, target, backend)
+    bucket_b, pred_b = dijkstra_grid(free, vb, eta, h, target, backend)
+    with monkeypatch.context() as m:
+        _heap_only(m)
+        heap, pred_h = dijkstra_grid(free, v, eta, h, target, backend)
+    # bit-identical: to scipy, and between the queues and the bool / float inputs
+    for d in (bucket_f, bucket_b, heap):
+        assert np.array_equal(d, ref)
+    for d, pred in ((bucket_f, pred_f), (bucket_b, pred_b), (heap, pred_h)):
+        _step_costs_are_exact(d, pred, free, v, eta, h, target)
+        assert np.all(pred[np.isinf(d)] == -1)
+
+
+@pytest.mark.parametrize("backend", GRAPH_BACKENDS)
+def test_fractional_v_and_large_eta_match_scipy_bitwise(backend):
+    rng = np.random.default_rng(7)
+    free, _, target = random_plan(rng, 23, 31, p_block=0.15)
+    v = rng.uniform(0.0, 3.0, free.shape) * (rng.random(free.shape) < 0.6)
+    for eta in (0.0, 0.7, 40.0, 1e4):  # 1e4: the ring would be too long, the heap solves
+        d, pred = dijkstra_grid(free, v, eta, 0.3, target, backend)
+        assert np.array_equal(d, scipy_values(free, v, eta, 0.3, target, backend))
+        _step_costs_are_exact(d, pred, free, v, eta, 0.3, target)
+
+
+def test_bucket_early_exit_matches_full_solve_on_a_bool_mask():
+    rng = np.random.default_rng(19)
+    free, v, target = random_plan(rng, 50, 45, p_block=0.2)
+    vb = v.astype(bool)
+    full, _ = dijkstra_grid(free, vb, 2.0, 0.5, target, "dijkstra16")
+    stops = [tuple(c) for c in np.argwhere(np.isfinite(full))[[5, 40, 41]]]
+    part, pred = dijkstra_grid(free, vb, 2.0, 0.5, target, "dijkstra16", stop_cells=stops)
+    for c in stops:
+        assert part[c] == full[c]
+    fin = np.isfinite(part)
+    assert np.all(part[fin] >= full[fin])
+    assert np.isinf(part).sum() > np.isinf(full).sum()
+    # every finite value, settled or not, is the cost of its predecessor chain
+    _step_costs_are_exact(part, pred, free, v, 2.0, 0.5, target)
+
+
+def test_returned_arrays_survive_later_solves():
+    # the kernels reuse scratch space per thread; what they return must never be part of it
+    rng = np.random.default_rng(3)
+    free, v, target = random_plan(rng, 20, 20)
+    d1, p1 = dijkstra_grid(free, v.astype(bool), 1.0, 1.0, target)
+    keep = d1.copy(), p1.copy()
+    free2, v2, target2 = random_plan(rng, 20, 20)
+    dijkstra_grid(free2, v2.astype(bool), 3.0, 1.0, target2)
+    assert np.array_equal(d1, keep[0]) and np.array_equal(p1, keep[1])
+
+
+def test_solves_in_threads_agree():
+    from concurrent.futures import ThreadPoolExecutor
+
+    rng = np.random.default_rng(4)
+    plans = [random_plan(rng, 30, 30) for _ in range(6)]
+    serial = [dijkstra_grid(f, v, 2.0, 1.0, t)[0] for f, v, t in plans]
+    with ThreadPoolExecutor(3) as pool:
+        threaded = list(pool.map(lambda p: dijkstra_grid(p[0], p[1], 2.0, 1.0, p[2])[0], plans))
+    for a, b in zip(serial, threaded, strict=True):
+        assert np.array_equal(a, b)
+
+
+def test_bool_v_needs_no_validation_but_float_v_does():
+    free = np.ones((4, 4), bool)
+    d, _ = dijkstra_grid(free, np.ones((4, 4), bool), 1.0, 1.0, (0, 0))
+    assert d[0, 3] == 3 * (1.0 + 1.0)
+    for bad in (np.nan, np.inf, -0.5):
+        v = np.zeros((4, 4))
+        v[2, 2] = bad
+        with pytest.raises(ValueError, match="v must"):
+            dijkstra_grid(free, v, 1.0, 1.0, (0, 0))

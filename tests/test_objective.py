@@ -202,3 +202,41 @@ def test_early_exit_gives_the_full_solve_values_and_paths(tmp_path, backend):
         assert a.objective == b.objective
         for pa, pb in zip(a.paths(), b.paths(), strict=True):
             assert np.array_equal(pa, pb)
+
+
+@pytest.mark.parametrize("backend", ["dijkstra4", "dijkstra8", "dijkstra16"])
+def test_incremental_coverage_and_values_match_an_independent_rebuild(tmp_path, backend):
+    # the evaluator keeps the union beside the counts and hands the bool mask to the solver;
+    # both must equal a rebuild from plain scopes and a scipy solve on a float v, bit for bit
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    from placement.hj.stencils import arcs
+    from placement.visibility import scope
+
+    sc = _open(tmp_path, backend=backend, extra=WALLS)
+    free = ~sc.blocked
+    ny, nx = sc.grid.shape
+    tail, head, length = arcs(free, backend, sc.grid.h)
+    (sy, sx), (ty, tx) = _cells(sc)
+    ev = Evaluator(sc)
+    rng = np.random.default_rng(23)
+    cams = list(_random_cams(rng, sc, 3))
+    kept = []
+    for _ in range(10):
+        cams[int(rng.integers(3))] = _random_cams(rng, sc, 1)[0]
+        e = ev.evaluate(tuple(cams))
+        v = np.zeros(sc.grid.shape, bool)
+        for c in cams:
+            v |= scope(c, sc.grid, sc.opaque, free)
+        assert np.array_equal(e.coverage, v)
+        assert np.array_equal(ev.scope_cache.get(cams[0]) | e.coverage, e.coverage)
+        vf = v.ravel().astype(np.float64)
+        w = length * (1.0 + sc.model.eta * (vf[tail] + vf[head]) / 2.0)
+        g = csr_matrix((w, (tail, head)), shape=(ny * nx, ny * nx))
+        ref = dijkstra(g, directed=True, indices=ty * nx + tx)[sy * nx + sx]
+        assert e.values[0] == ref
+        kept.append((e, v))
+    # an evaluation's coverage is its own array: later moves do not change it
+    for e, v in kept:
+        assert np.array_equal(e.coverage, v)

@@ -1,0 +1,228 @@
+"""Benchmark of one ``Evaluator.evaluate`` after one camera moved, against a scipy baseline.
+
+Usage::
+
+    python benchmarks/bench_evaluate.py [--sizes 100 300 1000] [--moves 9] [--backends dijkstra8 fmm]
+
+Plan per size ``n``: an ``n x n`` grid (h = 0.1 m) with random rectangular obstacles
+covering about 10 % of the cells (all opaque), one pair from the lower-left to the
+upper-right corner cell, eta = 2, and 3 cameras with aperture 90 and range a quarter of
+the plan width. Each *move* re-poses one camera (new random free cell and heading, so its
+scope is a cache miss), and times:
+
+* ``ours``: ``Evaluator.evaluate(layout)``: scope of the moved camera, coverage update by
+  difference, one solve, the objective. Default evaluator (graph solves stop once the
+  start cell is settled) and ``full_fields=True`` (whole plan solved, no early exit);
+  ``fmm`` always solves the whole plan.
+* ``baseline``: everything from scratch, as a plain scipy implementation would: every
+  camera's scope by :func:`placement.visibility.scope` (no cache), ``v`` as their union,
+  the SPEC 4 graph rebuilt (``stencils.arcs``, edge costs, ``scipy.sparse.csr_matrix``)
+  and ``scipy.sparse.csgraph.dijkstra`` from the target (dijkstra8).
+
+``solve-only`` times the solver alone (``placement.hj.solve_exposure``, whole plan) on
+each move's coverage. Times (process CPU time by default, ``--clock wall`` for
+wall-clock) are medians over the moves (the same moves for every column); ``ns/node``
+is the evaluation time divided by the number of grid cells (one solve per evaluation).
+Each graph value is checked against the baseline's: it must agree to round-off.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import time
+
+import numpy as np
+
+__all__ = ["baseline_evaluate", "main", "make_scenario"]
+
+H = 0.1
+ETA = 2.0
+
+
+def make_scenario(n: int, rng: np.random.Generator):
+    """A validated ``n x n`` exposure scenario with ~10 % rectangular obstacles."""
+    from placement.grid import Grid
+    from placement.scenario import Model, Pair, Scenario, validate
+
+    grid = Grid.from_extent(0.0, n * H, 0.0, n * H, H)
+    blocked = np.zeros((n, n), bool)
+    while blocked.mean() < 0.10:
+        y, x = rng.integers(0, n, 2)
+        hy, hx = rng.integers(1, max(2, n // 25) + 1, 2)
+        blocked[y : y + hy, x : x + hx] = True
+    # keep the corners (start and target) and their surroundings open
+    k = max(2, n // 50)
+    blocked[:k, :k] = False
+    blocked[-k:, -k:] = False
+    pair = Pair(start=(0.5 * H, 0.5 * H), target=(n * H - 0.5 * H, n * H - 0.5 * H))
+    sc = Scenario(
+        name=f"bench{n}",
+        description="bench_evaluate random plan",
+        grid=grid,
+        blocked=blocked,
+        opaque=blocked.copy(),
+        model=Model(kind="exposure", eta=ETA, backend="dijkstra8"),
+        pairs=(pair,),
+    )
+    return validate(sc)
+
+
+def _random_camera(sc, rng):
+    from placement.camera import Camera
+
+    fy, fx = np.nonzero(~sc.blocked)
+    i = int(rng.integers(len(fy)))
+    x, y = sc.grid.centre(int(fy[i]), int(fx[i]))
+    return Camera(x, y, float(rng.uniform(0.0, 360.0)), 90.0, 0.25 * sc.grid.nx * sc.grid.h)
+
+
+def baseline_evaluate(sc, layout, backend="dijkstra8"):
+    """J of ``layout`` from scratch: scopes, union, scipy graph build and csgraph dijkstra."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    from placement.hj.stencils import arcs
+    from placement.visibility import scope
+
+    grid = sc.grid
+    free = ~sc.blocked
+    v = np.zeros(grid.shape, bool)
+    for cam in layout:
+        v |= scope(cam, grid, sc.opaque, free)
+    ny, nx = grid.shape
+    tail, head, length = arcs(free, backend, grid.h)
+    vf = v.ravel().astype(np.float64)
+    w = length * (1.0 + sc.model.eta * (vf[tail] + vf[head]) / 2.0)
+    g = csr_matrix((w, (tail, head)), shape=(ny * nx, ny * nx))
+    p = sc.pairs[0]
+    s, t = grid.cell_of(*p.start), grid.cell_of(*p.target)
+    u = dijkstra(g, directed=True, indices=t[0] * nx + t[1])
+    value = float(u[s[0] * nx + s[1]])
+    cs, ct = grid.centre(*s), grid.centre(*t)
+    return value / math.hypot(ct[0] - cs[0], ct[1] - cs[1]), value
+
+
+_CLOCK = time.process_time
+
+
+def _timed(fn, *args, **kw):
+    t0 = _CLOCK()
+    out = fn(*args, **kw)
+    return _CLOCK() - t0, out
+
+
+def run_size(n: int, moves: int, backends, seed: int = 0):
+    """Rows ``(backend, ours_ms, ours_full_ms, base_ms, max_rel_err)`` for one size."""
+    from placement.hj import solve_exposure
+    from placement.objective import Evaluator
+
+    rng = np.random.default_rng(seed + n)
+    sc = make_scenario(n, rng)
+    warm = tuple(_random_camera(sc, rng) for _ in range(3))
+    layout = [_random_camera(sc, rng) for _ in range(3)]
+    # the same sequence of moves for every column
+    prev = tuple(layout)
+    seq = []
+    for _ in range(moves):
+        i = int(rng.integers(3))
+        layout = list(layout)
+        layout[i] = _random_camera(sc, rng)
+        seq.append(tuple(layout))
+
+    evs = {}
+    for b in backends:
+        evs[(b, False)] = Evaluator(sc, backend=b)
+        if b != "fmm":
+            evs[(b, True)] = Evaluator(sc, backend=b, full_fields=True)
+    for ev in evs.values():
+        ev.J0, ev.J1  # noqa: B018 - bounds and compilation outside the timings
+        ev.evaluate(warm)  # warm the kernels on this shape (warm shares no camera with prev)
+    times = {k: [] for k in evs}
+    solve_t = {b: [] for b in backends}
+    base_t = []
+    err = {b: 0.0 for b in backends}
+    target = evs[(backends[0], False)].target_cells[0]
+    keys = list(evs)
+    for m, lay in enumerate(seq):
+        # interleave so a load change on the shared cores hits every column alike, and
+        # alternate the order
+        tb, (_, ref) = _timed(baseline_evaluate, sc, lay)
+        base_t.append(tb)
+        for key in keys if m % 2 == 0 else keys[::-1]:
+            ev = evs[key]
+            # untimed: the previous layout again (its scopes are cached), so every timed
+            # call starts from warm caches, not after the baseline's large allocations,
+            # and still finds exactly one camera moved
+            ev.evaluate(prev)
+            t, e = _timed(ev.evaluate, lay)
+            times[key].append(t)
+            b = key[0]
+            if b != "fmm":
+                err[b] = max(err[b], abs(float(e.values[0]) - ref) / ref)
+            if not key[1]:
+                # the solver alone, whole plan, on this layout's coverage
+                ts, _ = _timed(solve_exposure, ev.free, e.coverage, ETA, sc.grid, target, b)
+                solve_t[b].append(ts)
+        prev = lay
+    rows = []
+    for b in backends:
+        ours = float(np.median(times[(b, False)]))
+        full = ours if b == "fmm" else float(np.median(times[(b, True)]))
+        rows.append(
+            (
+                b,
+                ours,
+                full,
+                float(np.median(solve_t[b])),
+                float(np.median(base_t)),
+                err[b] if b != "fmm" else None,
+            )
+        )
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[100, 300, 1000])
+    ap.add_argument("--moves", type=int, default=9, help="moves per size (1000: a third)")
+    ap.add_argument("--backends", nargs="+", default=["dijkstra8", "fmm"])
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--clock",
+        choices=["cpu", "wall"],
+        default="cpu",
+        help="process CPU time (default: robust on shared cores) or wall-clock time",
+    )
+    a = ap.parse_args(argv)
+    global _CLOCK
+    _CLOCK = time.process_time if a.clock == "cpu" else time.perf_counter
+    print(
+        f"{a.clock} time, median of moves; ns/node = time / (n*n); "
+        f"load average {os.getloadavg()[0]:.2f}"
+    )
+    print()
+    print(
+        "| grid | backend | ours ms | ours full ms | baseline ms | ratio | ratio full "
+        "| ours ns/node | full ns/node | solve-only full ns/node | baseline ns/node "
+        "| max rel diff |"
+    )
+    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    for n in a.sizes:
+        moves = a.moves if n < 1000 else max(3, a.moves // 3)
+        for b, ours, full, solve, base, err in run_size(n, moves, a.backends, a.seed):
+            nodes = n * n
+            e = "-" if err is None else f"{err:.1e}"
+            print(
+                f"| {n}x{n} | {b} | {ours * 1e3:.2f} | {full * 1e3:.2f} | {base * 1e3:.2f} "
+                f"| {base / ours:.1f} | {base / full:.1f} | {ours / nodes * 1e9:.0f} "
+                f"| {full / nodes * 1e9:.0f} | {solve / nodes * 1e9:.0f} "
+                f"| {base / nodes * 1e9:.0f} | {e} |",
+                flush=True,
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
