@@ -48,8 +48,12 @@ def test_greedy_is_budget_capped_and_says_so(room):
     assert "budget exhausted in round 2" in r.message
     assert len(r.layout) == 2  # the best of the partial second round is still taken
     r = registry.create("greedy").solve(room, budget=0)
-    assert r.status is Status.ERROR or len(r.layout) < room.count
-    assert "round 1" in r.message
+    # no evaluation at all: the count is still honoured, padded with unused candidates
+    # (coverage is monotone, so padding never lowers J), and the message says so
+    assert r.n_evaluations == 0
+    assert len(r.layout) == room.count
+    assert len(set(r.layout)) == room.count
+    assert "round 1" in r.message and "padded without search" in r.message
 
 
 def test_random_is_the_best_of_its_samples(room):

@@ -28,7 +28,10 @@ def _json(capsys, *argv):
     return json.loads(out.out)
 
 
-@pytest.mark.parametrize("solver", registry.names())
+SHIPPED = [n for n in registry.names() if registry.get(n).__module__.startswith("solvers.")]
+
+
+@pytest.mark.parametrize("solver", SHIPPED)
 def test_every_solver_prints_the_contract_fields(capsys, solver):
     exact = registry.get(solver).is_exact
     extra = ["--time-limit", "20"] if exact else ["--budget", str(SMALL_BUDGET)]

@@ -16,7 +16,9 @@ from solvers import HISTORY_COLUMNS, Problem, Solver, SolverResult, Status, regi
 from solvers.base import Outcome
 from tests import cases
 
-NAMES = registry.names()
+# The solvers the package ships (test modules may register fakes of their own, e.g. the
+# study runner's tests; those live outside the ``solvers`` package and are not the subject).
+NAMES = [n for n in registry.names() if registry.get(n).__module__.startswith("solvers.")]
 BUDGET = 60
 
 
@@ -177,7 +179,8 @@ def test_duplicate_registration_is_an_error():
 
 
 def test_describe_lists_capabilities_and_defaults():
-    d = {e["name"]: e for e in registry.describe()}
+    d = {e["name"]: e for e in registry.describe() if e["name"] in NAMES or
+         registry.get(e["name"]).__module__.startswith("solvers.")}
     assert set(d) == set(NAMES)
     assert d["greedy"]["is_stochastic"] is False and d["greedy"]["needs_candidates"] is True
     assert d["tdsa"]["varies_count"] is True
