@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["PlacementInputError", "ScenarioError", "UnreachableError"]
+__all__ = ["KeyedInputError", "PlacementInputError", "ScenarioError", "UnreachableError"]
 
 
 class PlacementInputError(ValueError):
@@ -12,15 +12,15 @@ class PlacementInputError(ValueError):
     """
 
 
-class ScenarioError(PlacementInputError):
-    """A scenario file (or an in-memory scenario) is invalid.
+class KeyedInputError(PlacementInputError):
+    """Bad input in a file, located by the file and the dotted key that is wrong.
 
     Parameters
     ----------
     message
         What is wrong.
     file
-        The file the scenario came from (``None`` for in-memory scenarios).
+        The file (``None`` for in-memory input).
     key
         The dotted key that is wrong, e.g. ``"obstacles[2].polygon"``.
     """
@@ -36,6 +36,10 @@ class ScenarioError(PlacementInputError):
             where.append(f"key '{key}'")
         prefix = ": ".join(where)
         super().__init__(f"{prefix}: {message}" if prefix else message)
+
+
+class ScenarioError(KeyedInputError):
+    """A scenario file (or an in-memory scenario) is invalid."""
 
 
 class UnreachableError(PlacementInputError):

@@ -762,29 +762,12 @@ def _ipopt_exposure(grid, free, v, eta, base, n_intervals, blur, margin, max_ite
 def zermelo_constant_time(d, wind, speed) -> np.ndarray:
     """Zermelo's closed-form minimum time for displacement ``d`` in a constant drift.
 
-    ``t = (-<d,W> + sqrt(<d,W>^2 + (V^2-|W|^2)|d|^2)) / (V^2-|W|^2)``, ``|W| < V``.
-
-    Parameters
-    ----------
-    d : array_like (..., 2)
-        Displacements.
-    wind : array_like (..., 2)
-        Drift, broadcast against ``d``.
-    speed : float
-        Own speed ``V``.
-
-    Returns
-    -------
-    ndarray
-        Times, shape ``d.shape[:-1]``.
+    ``t = (-<d,W> + sqrt(<d,W>^2 + (V^2-|W|^2)|d|^2)) / (V^2-|W|^2)``, ``|W| < V``;
+    the one formula the OUM also uses (:func:`placement.hj.oum.travel_time_constant`).
     """
-    d = np.asarray(d, dtype=float)
-    w = np.broadcast_to(np.asarray(wind, dtype=float), d.shape)
-    dw = np.sum(d * w, axis=-1)
-    alpha = speed * speed - np.sum(w * w, axis=-1)
-    if np.any(alpha <= 0):
-        raise ValueError("the drift must be slower than the own speed (|W| < V)")
-    return (-dw + np.sqrt(dw * dw + alpha * np.sum(d * d, axis=-1))) / alpha
+    from .hj.oum import travel_time_constant
+
+    return travel_time_constant(d, wind, speed)
 
 
 def polyline_raster_time(points, grid: Grid, free, drift, speed) -> float:

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from placement.errors import PlacementInputError
+from placement.errors import KeyedInputError, PlacementInputError
 
 __all__ = [
     "MODEL_AXES",
@@ -49,30 +49,8 @@ TOP_KEYS = ("name", "description", "scenarios", "seeds", "budget", "backend", "s
 SOLVER_RESERVED = ("name", "label", "budget")
 
 
-class StudyError(PlacementInputError):
-    """A study file (or an in-memory study) is invalid.
-
-    Parameters
-    ----------
-    message
-        What is wrong.
-    file
-        The study file (``None`` for in-memory studies).
-    key
-        The dotted key that is wrong, e.g. ``"solvers[1].t0"``.
-    """
-
-    def __init__(self, message: str, *, file: str | None = None, key: str | None = None):
-        self.file = file
-        self.key = key
-        self.reason = message
-        where = []
-        if file:
-            where.append(str(file))
-        if key:
-            where.append(f"key '{key}'")
-        prefix = ": ".join(where)
-        super().__init__(f"{prefix}: {message}" if prefix else message)
+class StudyError(KeyedInputError):
+    """A study file (or an in-memory study) is invalid (names the file and the key)."""
 
 
 # ---------------------------------------------------------------------- keys
