@@ -27,6 +27,7 @@ __all__ = [
     "plot_drift",
     "plot_evaluation",
     "plot_path",
+    "plot_refined",
     "plot_plan",
     "plot_value",
     "save_figure",
@@ -910,6 +911,33 @@ def plot_evaluation(scenario, evaluation, evaluator, ax=None, show_value=True, *
         f"{scenario.name}: J = {_fmt(evaluation.objective)}, gain = {_fmt(evaluation.gain)}"
         f"  ({len(placed)} placed" + (f", {len(fixed)} fixed)" if fixed else ")")
     )
+    _legend_outside(ax)
+    return ax
+
+
+def plot_refined(paths, ax, *, label: str = "refined path"):
+    """Overlay continuous (refined) paths as dashed lines on an existing figure.
+
+    Parameters
+    ----------
+    paths
+        Iterable of ``(k, 2)`` point arrays (e.g. ``placement.refine.refine_evaluation``'s
+        ``points``).
+    ax
+        The axes of a figure drawn by :func:`plot_evaluation`.
+    label
+        Legend entry.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    for pts in paths:
+        pts = np.asarray(pts, dtype=float).reshape(-1, 2)
+        if len(pts) < 2:
+            continue
+        ax.plot(pts[:, 0], pts[:, 1], color="black", linestyle=(0, (4, 2)), linewidth=1.6,
+                zorder=6, label=label)
     _legend_outside(ax)
     return ax
 

@@ -152,10 +152,14 @@ def cmd_show(args) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from placement.plot import plot_evaluation, save_figure
+    from placement.plot import plot_evaluation, plot_refined, save_figure
 
     scenario, ev, result = _evaluate(args, full_fields=True)
     ax = plot_evaluation(scenario, result, ev)
+    if args.refine:
+        from placement.refine import refine_evaluation
+
+        plot_refined([r["points"] for r in refine_evaluation(ev, result)], ax)
     save_figure(ax, args.out)
     print(f"wrote {args.out}")
     return 0
@@ -361,6 +365,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("scenario")
     s.add_argument("--backend", choices=BACKEND_CHOICES)
     s.add_argument("--out", required=True, help="PNG file to write")
+    s.add_argument("--refine", action="store_true", help="overlay CasADi-refined paths")
     s.set_defaults(func=cmd_show)
 
     s = sub.add_parser("optimise", aliases=["optimize"], help="place cameras with a solver")

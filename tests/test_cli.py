@@ -99,3 +99,9 @@ def test_evaluate_reports_what_the_installed_cameras_achieve(capsys):
     expected = (got["objective"] - bare.J0) / (bare.J1 - bare.J0)
     assert got["installed_gain"] == pytest.approx(expected, rel=1e-12)
     assert 0.0 < got["installed_gain"] < 1.0
+
+
+def test_show_refine_overlays_the_refined_paths(tmp_path, capsys):
+    out = tmp_path / "refined.png"
+    assert main(["show", "paper-one-camera", "--refine", "--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

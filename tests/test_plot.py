@@ -566,3 +566,22 @@ def test_plot_evaluation_with_real_evaluator(tmp_path):
     np.testing.assert_array_equal(alpha > 0, ev.coverage_mask(layout))
     out = plot.save_figure(ax, tmp_path / "eval.png", dpi=60, close=True)
     assert out.stat().st_size > 0
+
+
+def test_plot_refined_overlays_one_dashed_line_per_path():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from placement.plot import plot_refined
+
+    fig, ax = plt.subplots()
+    paths = [np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 1.5]]), np.array([[0.0, 1.0], [2.0, 0.0]]),
+             np.zeros((1, 2))]  # a one-point path draws nothing
+    plot_refined(paths, ax)
+    lines = [ln for ln in ax.get_lines() if ln.get_label() == "refined path"]
+    assert len(lines) == 2
+    assert np.array_equal(lines[0].get_xydata(), paths[0])
+    assert ax.get_legend() is not None
+    plt.close(fig)
