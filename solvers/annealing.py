@@ -23,6 +23,8 @@ __all__ = [
     "check_number",
     "make_context",
     "objective_quantum",
+    "polish_fraction",
+    "polish_phase",
     "resolve_space",
 ]
 
@@ -108,11 +110,19 @@ def make_context(problem: Problem, space, opts) -> MoveContext:
         sigma = 1.5 * max(1, int(problem.scenario.placement.stride)) * h
     else:
         sigma = 2.0 * h
+    # p_snap, p_aim and p_cover are the shares of the perturb, rotate and path-guided
+    # weights that go to their sharper variants (snap, aim, best-of-m path cover)
+    snap = min(1.0, float(getattr(opts, "p_snap", 0.0)))
+    aim = min(1.0, float(getattr(opts, "p_aim", 0.0)))
+    cover = min(1.0, float(getattr(opts, "p_cover", 0.0)))
     weights = {
         "resample": opts.p_resample,
-        "perturb": opts.p_perturb,
-        "rotate": opts.p_rotate,
-        "path_guided": opts.p_path,
+        "perturb": opts.p_perturb * (1.0 - snap),
+        "snap": opts.p_perturb * snap,
+        "rotate": opts.p_rotate * (1.0 - aim),
+        "aim": opts.p_rotate * aim,
+        "path_guided": opts.p_path * (1.0 - cover),
+        "path_cover": opts.p_path * cover,
     }
     return MoveContext(
         space=space,
@@ -136,6 +146,9 @@ def validate_annealing_options(name: str, o) -> None:
     check_number(name, "sigma_heading", o.sigma_heading, low=0.0)
     for p in ("p_resample", "p_perturb", "p_rotate", "p_path"):
         check_number(name, p, getattr(o, p), low=0.0)
+    for p in ("p_aim", "p_cover", "p_snap"):
+        check_number(name, p, getattr(o, p), low=0.0, high=1.0)
+    check_number(name, "polish", o.polish, low=0.0, high=0.9, allow_none=True)
     if o.p_resample + o.p_perturb + o.p_rotate + o.p_path <= 0:
         raise PlacementInputError(f"{name}: the mixed move needs a positive p_* weight")
     check_number(name, "n_calibration", o.n_calibration, low=1, integer=True)
@@ -148,56 +161,101 @@ def validate_annealing_options(name: str, o) -> None:
 class SAOptions:
     """Options of ``sa``.
 
+    The defaults are the tuned search; ``schedule="linear", move="resample"`` is exactly the
+    paper's algorithm (one chain from a random layout, no polish phase: ``restarts`` and
+    ``polish`` resolve to 1 and 0 for it unless given).
+
+    Measured with a budget of 2,000 evaluations, 10 seeds, continuous space, on the
+    built-ins tiny-corridor, paper-20, gallery and office (see the report of the change):
+    the previous study setting (``mixed`` + Lundy-Mees, one chain, no polish) froze after
+    about 200 steps (Lundy-Mees with ``t_final = 0.05`` quantum spends most of the run near
+    ``t_final``) and stopped in the nearest basin; the optima of these scenarios are
+    "needles" (a camera behind the adversary's start or target, looking along its path,
+    with the heading on a breakpoint within a degree or two), which uniform or
+    single-draw proposals reach rarely. Hence: path-cover proposals, snapping, three chains
+    reheated from the best, and a greedy polish phase reserved at the end.
+
     Attributes
     ----------
     t0
         Initial temperature; ``None`` calibrates it from a short random walk so that the
         mean worsening move is accepted with probability ``accept0`` (that walk's
-        evaluations count against the budget).
+        evaluations count against the budget; the later chains reheat to the same ``t0``).
     accept0
         Target initial acceptance of worsening moves for the calibration (and the start of
         the adaptive schedule's target).
     schedule
-        ``linear`` (the paper), ``geometric``, ``lundy_mees``, ``logarithmic``, ``adaptive``
-        or ``constant``.
+        ``geometric`` (default), ``linear`` (the paper), ``lundy_mees``, ``logarithmic``,
+        ``adaptive`` or ``constant``. Geometric cools evenly in log T, so every restart
+        spends time at the temperatures (about 0.3-3 one-cell quanta of ``J``) where basins
+        are chosen; Lundy-Mees with the same end points leaves that range within the first
+        fifth of the run (measured on paper-20).
     t_final
         Final temperature of geometric / Lundy-Mees (floor of adaptive); ``None``:
-        ``0.05 x`` the one-cell change of ``J`` (NOTES), capped at ``t0``.
+        ``0.05 x`` the one-cell change of ``J`` (NOTES), capped at ``t0``: the end of each
+        chain is greedy.
     move
-        ``resample`` (one camera redrawn uniformly; default), ``resample_all`` (the paper's
-        pseudocode), ``perturb`` (Gaussian pose step / nearby candidate), ``rotate`` (new
-        heading / another heading at the same position), ``path_guided`` (a camera that sees
-        a cell of the adversary's current path), ``mixed`` (weights ``p_*``).
+        ``mixed`` (default; weights ``p_*``), ``resample`` (one camera redrawn uniformly; the
+        paper), ``resample_all`` (the paper's pseudocode), ``perturb`` (Gaussian pose step /
+        nearby candidate), ``rotate`` (new heading / another heading at the same position),
+        ``path_guided`` (a camera that sees a cell of the adversary's current path),
+        ``aim`` (continuous: turn a camera to face a path cell; candidates: ``rotate``),
+        ``path_cover`` (continuous: the best of 12 path-guided draws by how many uncovered
+        path cells they see, some drawn behind a start or target looking along the path;
+        candidates: ``path_guided``), ``snap`` (continuous: heading to the next breakpoint,
+        or pose to the candidate lattice; candidates: ``rotate``).
     sigma_xy
         Perturbation step (m); for candidates the neighbour radius. ``None``: ``2 h``
         (continuous) or ``1.5 stride h`` (candidates).
     sigma_heading
         Heading perturbation (degrees, continuous space).
     p_resample, p_perturb, p_rotate, p_path
-        Weights of the kernels in ``mixed``.
+        Weights of the kernel families in ``mixed`` (defaults 0.2, 0.4, 0.3, 0.7).
+    p_snap, p_aim, p_cover
+        Shares in [0, 1] of the perturb, rotate and path weights given to ``snap``, ``aim``
+        and ``path_cover`` (defaults 0.5, 0.3, 0.4; 0 gives the plain kernels). On a
+        candidate set all of them are exact kernels, so ``mixed`` with ``hastings`` still
+        samples ``exp(J/T)`` at a constant ``T``.
+    polish
+        Share of the budget reserved for the final greedy phase (``polish_phase``: from the
+        best layout seen, small pose steps, breakpoint turns, snapping, path-guided swaps
+        and two-camera steps, accepting ties). ``None``: 0.3 (measured against 0.15: 6/10
+        instead of 3/10 seeds within 1 % on tiny-corridor, no worse elsewhere; the needle
+        optima are reached by local refinement more than by annealing), but 0 for the paper's
+        algorithm and for the ``constant`` schedule (a sampler).
     restarts
-        Independent chains; the budget is split evenly between them.
+        Chains; the annealing budget is split evenly between them. ``None``: 3, but 1 for
+        the paper's algorithm and for the ``constant`` schedule.
+    restart_from
+        Where chains after the first start: ``best`` (default; the best layout seen with
+        one camera redrawn, i.e. reheating from the incumbent) or ``random``.
     space
         ``None`` (the problem's), ``continuous`` or ``candidates``.
     n_calibration
-        Random-walk steps used to calibrate ``t0`` (at most a fifth of the budget).
+        Random-walk steps used to calibrate ``t0`` (at most a fifth of the budget, per
+        restart when ``restarts`` is given).
     hastings
-        Apply the Hastings correction where it is exact (candidate space: perturb, rotate,
-        path_guided). The continuous path-guided kernel is always a heuristic.
+        Apply the Hastings correction where it is exact (candidate space: every kernel but
+        ``resample_all``). The continuous path-guided kernels are heuristics.
     """
 
     t0: float | None = None
     accept0: float = 0.8
-    schedule: str = "linear"
+    schedule: str = "geometric"
     t_final: float | None = None
-    move: str = "resample"
+    move: str = "mixed"
     sigma_xy: float | None = None
     sigma_heading: float = 30.0
     p_resample: float = 0.2
-    p_perturb: float = 0.2
-    p_rotate: float = 0.2
-    p_path: float = 0.4
-    restarts: int = 1
+    p_perturb: float = 0.4
+    p_rotate: float = 0.3
+    p_path: float = 0.7
+    p_aim: float = 0.3
+    p_cover: float = 0.4
+    p_snap: float = 0.5
+    polish: float | None = None
+    restarts: int | None = None
+    restart_from: str = "best"
     space: str | None = None
     n_calibration: int = 30
     hastings: bool = True
@@ -205,7 +263,8 @@ class SAOptions:
     def validate(self) -> None:
         validate_annealing_options("sa", self)
         check_choice("sa", "move", self.move, MOVES)
-        check_number("sa", "restarts", self.restarts, low=1, integer=True)
+        check_number("sa", "restarts", self.restarts, low=1, integer=True, allow_none=True)
+        check_choice("sa", "restart_from", self.restart_from, ("random", "best"))
 
 
 def calibrate(
@@ -235,11 +294,153 @@ def calibrate(
     return deltas, layout, evaluation
 
 
+PAPER_SCHEDULE, PAPER_MOVE = "linear", "resample"
+T_FINAL_QUANTA = 0.05
+DEFAULT_POLISH = 0.3
+
+
+def polish_fraction(o) -> float:
+    """Share of the budget kept for the final greedy phase (``polish`` option resolved).
+
+    ``None`` (auto) gives ``DEFAULT_POLISH`` except for the paper's algorithm (``schedule =
+    "linear"`` with ``move = "resample"``, kept exactly as published) and the ``constant``
+    schedule (a sampler: a greedy tail would bias what it samples), which get 0.
+    """
+    if o.polish is not None:
+        return float(o.polish)
+    if o.schedule == "constant" or is_paper(o):
+        return 0.0
+    return DEFAULT_POLISH
+
+
+DEFAULT_RESTARTS = 3
+
+
+def is_paper(o) -> bool:
+    """Whether the options name the paper's algorithm (linear schedule, uniform resampling)."""
+    return o.schedule == PAPER_SCHEDULE and o.move == PAPER_MOVE
+
+
+def restart_count(o) -> int:
+    """``restarts`` resolved: ``None`` gives 1 for the paper's algorithm and the constant
+    schedule (one chain, as published / as a sampler), else ``DEFAULT_RESTARTS``."""
+    if o.restarts is not None:
+        return int(o.restarts)
+    return 1 if (is_paper(o) or o.schedule == "constant") else DEFAULT_RESTARTS
+
+
+def _polish_kernels(ctx):
+    """``[(weight, propose(layout, evaluation, rng) -> Proposal | None)]`` of the greedy phase.
+
+    Small steps around the incumbent: pose jitter at two scales (sub-cell and a couple of
+    cells), heading-only turns (Gaussian, or "aim" at a path cell), and path-guided
+    replacements (a camera that sees a cell of the adversary's current path). On a candidate
+    set: neighbouring positions, other headings at the same position, path-guided swaps.
+    """
+    sp = ctx.space
+
+    def fixed_size(f):  # the fixed-size kernels need a camera to move
+        return lambda lay, ev, rng: f(lay, ev, rng) if lay else None
+
+    return [(w, fixed_size(f)) for w, f in _fixed_size_polish_kernels(ctx, sp)]
+
+
+def _fixed_size_polish_kernels(ctx, sp):
+    from .moves import _CONTINUOUS, _DISCRETE, MoveContext
+    from .space import CandidateSpace
+
+    if isinstance(sp, CandidateSpace):
+        t = _DISCRETE
+        return [
+            (0.4, lambda lay, ev, rng: t["path_guided"](lay, ev, ctx, rng)),
+            (0.3, lambda lay, ev, rng: t["perturb"](lay, ev, ctx, rng)),
+            (0.3, lambda lay, ev, rng: t["rotate"](lay, ev, ctx, rng)),
+        ]
+    t = _CONTINUOUS
+    h = sp.grid.h
+
+    def scaled(sxy, shd):
+        c = MoveContext(sp, ctx.evaluator, sxy, shd, ctx.weights, ctx.hastings)
+        return lambda lay, ev, rng: t["perturb"](lay, ev, c, rng)
+
+    tiny = MoveContext(sp, ctx.evaluator, 1e-6 * h, 10.0, ctx.weights, ctx.hastings)
+    small = MoveContext(sp, ctx.evaluator, 0.5 * h, 10.0, ctx.weights, ctx.hastings)
+
+    def joint(lay, ev, rng):
+        """Two cameras stepped at once (each a small pose step, then maybe a breakpoint
+        turn): optima where the cameras trade off which route each one blocks are reached
+        only by such coupled moves from the nearby local optima."""
+        if len(lay) < 2:
+            return None
+        from .moves import _edge_step
+
+        out = list(lay)
+        for i in rng.choice(len(lay), size=2, replace=False):
+            cam = sp.perturb(out[int(i)], rng, sigma_xy=small.sigma_xy, sigma_heading=10.0)
+            if cam is None:
+                return None
+            if rng.random() < 0.5:
+                cam = _edge_step(sp, cam, rng) or cam
+            out[int(i)] = cam
+        from .moves import Proposal
+
+        return Proposal(tuple(out), "joint")
+
+    return [
+        (0.15, joint),
+        (0.10, lambda lay, ev, rng: t["path_guided"](lay, ev, ctx, rng)),
+        (0.10, lambda lay, ev, rng: t["path_cover"](lay, ev, ctx, rng)),
+        (0.10, lambda lay, ev, rng: t["aim"](lay, ev, ctx, rng)),
+        (0.25, lambda lay, ev, rng: t["snap"](lay, ev, ctx, rng)),
+        (0.10, lambda lay, ev, rng: t["perturb"](lay, ev, tiny, rng)),  # turn only
+        (0.20, scaled(0.5 * h, 10.0)),
+        (0.15, scaled(2.0 * h, 20.0)),
+    ]
+
+
+def polish_phase(
+    recorder, layout, evaluation, ctx, rng, stop_at, *, extra_kernels=(), observe=None
+):
+    """First-improvement local search until ``stop_at`` counted evaluations.
+
+    Starts from ``layout`` (normally the best seen) and accepts a proposal whose score is at
+    least the current one: ties are accepted because ``J`` is piecewise constant in the
+    poses, so a plateau is crossed by a random walk rather than mistaken for a summit.
+    ``extra_kernels`` adds ``(weight, kernel)`` pairs (``tdsa``'s births and deaths);
+    ``observe(layout, evaluation)`` is called after each evaluation. Returns the final
+    ``(layout, evaluation)``.
+    """
+    kernels = _polish_kernels(ctx) + list(extra_kernels)
+    w = np.array([k[0] for k in kernels], dtype=float)
+    w /= w.sum()
+    cur_score = recorder.score_of(layout, evaluation.objective)
+    tries = 0
+    limit = 20 * max(1, stop_at - recorder.n_evaluations) + 20
+    while recorder.n_evaluations < stop_at and tries < limit:
+        tries += 1
+        kernel = kernels[int(rng.choice(len(kernels), p=w))][1]
+        prop = kernel(layout, evaluation, rng)
+        if prop is None:
+            continue
+        new = recorder.evaluate(prop.layout, move=f"polish:{prop.move}")
+        if observe is not None:
+            observe(prop.layout, new)
+        new_score = recorder.score_of(prop.layout, new.objective)
+        ok = new_score >= cur_score
+        if ok:
+            layout, evaluation, cur_score = prop.layout, new, new_score
+        recorder.decide(accepted=ok, current=cur_score, temperature=0.0, layout=layout)
+    return layout, evaluation
+
+
 @register
 class SimulatedAnnealing(Solver):
     """Simulated annealing over a fixed camera count (the paper's SA and variants).
 
-    Each step proposes a fixed-size move, evaluates it, and accepts with probability
+    A run is: the calibration walk (``t0=None``), ``restarts`` annealing chains sharing the
+    budget left after the polish reserve (chains after the first reheat from the best layout
+    seen), then the greedy ``polish_phase`` from the best layout on the reserve. Each
+    annealing step proposes a fixed-size move, evaluates it, and accepts with probability
     ``min(1, exp((J_new - J_old)/T) * Hastings ratio)`` (maximisation; at ``T = 0`` only
     moves that are not worse). ``layout`` is the best layout seen, ``final_layout`` the
     chain's last state. Unmoved cameras keep their ``Camera`` objects, so the evaluator's
@@ -264,8 +465,11 @@ class SimulatedAnnealing(Solver):
             if budget > 0:
                 recorder.evaluate(layout, move="init")
             return Outcome(layout=layout if budget == 0 else None, message="nothing to anneal")
-        shares = [budget // o.restarts] * o.restarts
-        shares[-1] += budget - sum(shares)
+        reserve = int(round(polish_fraction(o) * budget))
+        anneal = budget - reserve
+        restarts = restart_count(o)
+        shares = [anneal // restarts] * restarts
+        shares[-1] += anneal - sum(shares)
         t0 = o.t0
         final = None
         quantum = objective_quantum(problem)
@@ -274,12 +478,23 @@ class SimulatedAnnealing(Solver):
             if share <= 0:
                 continue
             stop_at = recorder.n_evaluations + share
-            layout = space.sample_layout(n, rng)
+            if o.restart_from == "best" and recorder.best_layout is not None:
+                # reheat from the incumbent with one camera redrawn (an iterated-local-search
+                # kick): cameras that already block a route are kept
+                best = recorder.best_layout
+                i = int(rng.integers(n))
+                layout = best[:i] + space.sample_layout(1, rng) + best[i + 1 :]
+            else:
+                layout = space.sample_layout(n, rng)
             try:
                 cur = recorder.evaluate(layout, move="init")
                 recorder.decide(accepted=True, current=cur.objective, layout=layout)
                 if t0 is None:
-                    n_cal = min(o.n_calibration, max(0, share // 5))
+                    # sized on the whole budget (per explicit restart, as before), so neither
+                    # the polish reserve nor the default restarts shrink it
+                    n_cal = min(
+                        o.n_calibration, max(0, (budget // (o.restarts or 1)) // 5), share - 1
+                    )
                     deltas, layout, cur = calibrate(
                         recorder,
                         layout,
@@ -288,7 +503,7 @@ class SimulatedAnnealing(Solver):
                         n_cal,
                     )
                     t0 = calibrate_t0(deltas, o.accept0, fallback=quantum)
-                t_final = o.t_final if o.t_final is not None else 0.05 * quantum
+                t_final = o.t_final if o.t_final is not None else T_FINAL_QUANTA * quantum
                 t_final = min(t_final, t0)
                 steps = stop_at - recorder.n_evaluations
                 sched = make_schedule(
@@ -301,11 +516,19 @@ class SimulatedAnnealing(Solver):
             except BudgetExhausted:
                 pass
             final = layout
+        if reserve > 0 and recorder.best_layout is not None:
+            try:
+                final, _ = polish_phase(
+                    recorder, recorder.best_layout, recorder.best_evaluation, ctx, rng, budget
+                )
+            except BudgetExhausted:
+                pass
         return Outcome(
             final_layout=final,
             extra={
                 "t0": temps[0][0] if temps else math.nan,
                 "t_final": temps[0][1] if temps else math.nan,
+                "polish": reserve,
             },
         )
 

@@ -19,7 +19,16 @@ __all__ = [
     "propose",
 ]
 
-FIXED_SIZE_MOVES = ("resample", "resample_all", "perturb", "rotate", "path_guided")
+FIXED_SIZE_MOVES = (
+    "resample",
+    "resample_all",
+    "perturb",
+    "rotate",
+    "path_guided",
+    "aim",
+    "path_cover",
+    "snap",
+)
 MOVES = (*FIXED_SIZE_MOVES, "mixed")
 
 
@@ -110,6 +119,238 @@ def _uncovered_first(flat: np.ndarray, evaluation) -> np.ndarray:
     return flat[~seen] if not seen.all() else flat
 
 
+def _c_aim(layout, evaluation, ctx, rng):
+    """Keep one camera's position, turn it to face a cell of the adversary's current path.
+
+    Heading-only moves matter: at the optima seen on the built-ins the cameras stand in a
+    corner or by a door and the right heading is what makes them block the route. The target
+    cell is an uncovered path cell within the camera's range (any one when none is), the
+    heading points at it, jittered within a quarter of the aperture. Heuristic (no Hastings).
+    """
+    nx = ctx.space.grid.nx
+    flat = _uncovered_first(_path_cells_flat(evaluation, nx), evaluation)
+    if flat.size == 0:
+        return None
+    i = int(rng.integers(len(layout)))
+    cam = layout[i]
+    g = ctx.space.grid
+    cx = g.xmin + (flat % nx + 0.5) * g.h
+    cy = g.ymin + (flat // nx + 0.5) * g.h
+    d = np.hypot(cx - cam.x, cy - cam.y)
+    near = np.flatnonzero((d <= float(cam.range)) & (d > 1e-9))
+    if near.size == 0:
+        return None
+    k = int(near[int(rng.integers(near.size))])
+    toward = math.degrees(math.atan2(cy[k] - cam.y, cx[k] - cam.x))
+    quarter = 0.25 * min(float(cam.aperture), 360.0)
+    heading = (toward + rng.uniform(-quarter, quarter)) % 360.0
+    return Proposal(_replace(layout, i, cam.moved(heading=float(heading))), "aim")
+
+
+def _edge_step(space, cam, rng):
+    """Turn ``cam`` to the next heading breakpoint: a sector edge exactly on a cell centre.
+
+    ``J`` is piecewise constant in a camera's heading and changes only where an edge of
+    the (closed) sector crosses a cell centre; at such a breakpoint the cell on the edge is
+    in scope. One side is chosen at random, and the camera turns by the smallest angle that
+    puts either the first centre outside that edge, or the last one inside it, exactly on it.
+    """
+    a = float(cam.aperture)
+    if a >= 360.0:
+        return None
+    g = space.grid
+    iy, ix = np.nonzero(space.free)
+    cx = g.xmin + (ix + 0.5) * g.h
+    cy = g.ymin + (iy + 0.5) * g.h
+    d = np.hypot(cx - cam.x, cy - cam.y)
+    ok = (d <= float(cam.range)) & (d > 1e-9)
+    if not ok.any():
+        return None
+    theta = np.degrees(np.arctan2(cy[ok] - cam.y, cx[ok] - cam.x))
+    rel = (theta - cam.heading + 180.0) % 360.0 - 180.0  # in [-180, 180)
+    side = 1.0 if rng.random() < 0.5 else -1.0
+    off = side * rel - 0.5 * a  # > 0: outside that edge; <= 0: inside
+    eps = 1e-7
+    if rng.random() < 0.5:
+        cand = off[off > eps]
+        if cand.size == 0:
+            return None
+        turn = float(cand.min())  # bring the first outside centre onto the edge
+    else:
+        cand = off[off < -eps]
+        if cand.size == 0:
+            return None
+        turn = float(cand.max())  # bring the last inside centre onto the edge
+    return cam.moved(heading=float((cam.heading + side * turn) % 360.0))
+
+
+def _c_snap(layout, evaluation, ctx, rng):
+    """Snap one camera: to a heading breakpoint, or to the candidate lattice.
+
+    Half the time the heading goes to the next breakpoint (``_edge_step``); otherwise the
+    pose is snapped to the lattice:
+    headings go to the nearest multiple of ``360 / placement.headings`` (or a neighbouring
+    one when already there); positions to the nearest point of the half-cell lattice (cell
+    centres, edge midpoints and corners; walls mount: then onto the nearest wall). Why: the
+    scope test is a closed sector with a 1e-9 tolerance, so symmetric poses (a camera in a
+    corner looking along the diagonal) pick up whole rows of cells that every nearby generic
+    pose misses. On paper-20 the optimum J = 2.541 needs the heading within about 2 degrees
+    of 225; 5 degrees off gives 2.42. Gaussian steps find such poses rarely; snapping hits them.
+    """
+    sp = ctx.space
+    g = sp.grid
+    i = int(rng.integers(len(layout)))
+    cam = layout[i]
+    if rng.random() < 0.5:
+        new = _edge_step(sp, cam, rng)
+        return None if new is None else Proposal(_replace(layout, i, new), "snap")
+    what = int(rng.integers(3))  # 0 heading, 1 position, 2 both
+    heading, x, y = float(cam.heading), float(cam.x), float(cam.y)
+    if what != 1:
+        step = 360.0 / max(1, int(getattr(sp, "headings", 8)))
+        snapped = round(heading / step) * step
+        if abs((snapped - heading + 180.0) % 360.0 - 180.0) < 1e-9:
+            snapped = heading + step * (1 if rng.random() < 0.5 else -1)
+        heading = snapped % 360.0
+    if what != 0:
+        half = 0.5 * g.h
+        sx = g.xmin + round((x - g.xmin) / half) * half
+        sy = g.ymin + round((y - g.ymin) / half) * half
+        if abs(sx - x) < 1e-9 and abs(sy - y) < 1e-9:
+            sx += half * int(rng.integers(-1, 2))
+            sy += half * int(rng.integers(-1, 2))
+        sx = min(max(sx, g.xmin), g.xmax)
+        sy = min(max(sy, g.ymin), g.ymax)
+        if sp.mount == "walls":
+            sx, sy = sp.snap_to_wall(sx, sy)
+        elif not sp.valid_point(sx, sy):
+            return None
+        x, y = sx, sy
+    new = cam.moved(x=float(x), y=float(y), heading=float(heading))
+    if new == cam:
+        return None
+    return Proposal(_replace(layout, i, new), "snap")
+
+
+PATH_COVER_DRAWS = 12
+
+
+def _behind_end(space, path: np.ndarray, rng):
+    """A camera behind one end of a path (start or target), looking along the path.
+
+    The adversary has to leave its start and reach its target whatever route it takes, so a
+    camera looking at an end from behind covers a cone that every route crosses in full
+    (the optima of paper-20 and tiny-corridor are such layouts). The direction is from the
+    end to a path cell a few steps along; the camera stands up to half its range behind.
+    """
+    if path.size < 2:
+        return None
+    g = space.grid
+    nx = g.nx
+    if rng.random() < 0.5:
+        path = path[::-1]
+    k = int(rng.integers(1, min(len(path), 6)))
+    ex, ey = g.xmin + (path[0] % nx + 0.5) * g.h, g.ymin + (path[0] // nx + 0.5) * g.h
+    ax, ay = g.xmin + (path[k] % nx + 0.5) * g.h, g.ymin + (path[k] // nx + 0.5) * g.h
+    ux, uy = ax - ex, ay - ey
+    norm = math.hypot(ux, uy)
+    if norm == 0.0:
+        return None
+    ux, uy = ux / norm, uy / norm
+    cam = space._camera(ex, ey, 0.0, rng)
+    reach = min(float(cam.range), math.hypot(g.xmax - g.xmin, g.ymax - g.ymin))
+    r = 0.5 * reach * rng.random()
+    x = min(max(ex - r * ux, g.xmin), g.xmax)
+    y = min(max(ey - r * uy, g.ymin), g.ymax)
+    if space.mount == "walls":
+        x, y = space.snap_to_wall(x, y)
+    elif not space.valid_point(x, y):
+        return None
+    heading = math.degrees(math.atan2(ay - y, ax - x)) + rng.normal(0.0, 5.0)
+    return cam.moved(x=float(x), y=float(y), heading=float(heading % 360.0))
+
+
+def _along_path(space, path: np.ndarray, f: int, rng):
+    """A camera standing in path cell ``f`` (walls mount: the nearest wall point), looking
+    along the path at another path cell within its range (jittered by a quarter aperture)."""
+    g = space.grid
+    nx = g.nx
+    x = g.xmin + (f % nx + rng.random()) * g.h
+    y = g.ymin + (f // nx + rng.random()) * g.h
+    if space.mount == "walls":
+        x, y = space.snap_to_wall(x, y)
+    elif not space.valid_point(x, y):
+        return None
+    cam = space._camera(x, y, 0.0, rng)
+    px = g.xmin + (path % nx + 0.5) * g.h
+    py = g.ymin + (path // nx + 0.5) * g.h
+    dist = np.hypot(px - x, py - y)
+    ok = np.flatnonzero((dist <= float(cam.range)) & (dist > 0.5 * g.h))
+    if ok.size == 0:
+        return None
+    k = int(ok[int(rng.integers(ok.size))])
+    quarter = 0.25 * min(float(cam.aperture), 360.0)
+    heading = math.degrees(math.atan2(py[k] - y, px[k] - x)) + rng.uniform(-quarter, quarter)
+    return cam.moved(heading=float(heading % 360.0))
+
+
+def _c_path_cover(layout, evaluation, ctx, rng, draws: int = PATH_COVER_DRAWS):
+    """Replace one camera by the best of ``draws`` path-guided cameras (best-of-m proposal).
+
+    The cells each draw aims at are the current path cells that the *other* cameras leave
+    uncovered (all path cells when none is), half the draws weighted towards the ends of
+    the path; a third of the draws are ``seeing`` cameras, a third stand in a path cell
+    looking along the path (``_along_path``), a third stand behind a start or target
+    (``_behind_end``). The winner is the draw that sees most of those cells (ties: the
+    first drawn). Why: a camera that blocks a route usually stands on
+    or beyond the path and looks along it; a single uniform draw lands there rarely (about
+    3e-4 per step on paper-20, so 2,000 evaluations often miss the optimum's basin), while
+    scoring draws by how much of the adversary's path they see costs only scope look-ups,
+    which are cached and not objective evaluations. Heuristic: no Hastings term.
+    """
+    nx = ctx.space.grid.nx
+    paths = [np.asarray(c, dtype=np.int64).reshape(-1, 2) for c in evaluation.path_cells()]
+    paths = [c[:, 0] * nx + c[:, 1] for c in paths if len(c)]
+    if not paths:
+        return None
+    flat = np.concatenate(paths)
+    # weight 1/(1 + steps to the nearer end): the cells next to a start or a target lie on
+    # every route the adversary has, so a camera seeing them cannot be evaded by rerouting
+    weight = np.concatenate(
+        [1.0 / (1.0 + np.minimum(np.arange(len(c)), np.arange(len(c))[::-1])) for c in paths]
+    )
+    i = int(rng.integers(len(layout)))
+    others = layout[:i] + layout[i + 1 :]
+    cov = getattr(ctx.evaluator, "coverage_mask", None)
+    if cov is not None:
+        seen = np.asarray(cov(others)).ravel()[flat]
+        if not seen.all():
+            flat, weight = flat[~seen], weight[~seen]
+    weight = weight / weight.sum()
+    path = _path_cells_flat(evaluation, nx)
+    best, best_n = None, -1
+    for d in range(draws):
+        f = (
+            int(flat[int(rng.choice(flat.size, p=weight))])
+            if d % 4 < 2
+            else int(flat[int(rng.integers(flat.size))])
+        )
+        if d % 3 == 2:
+            cam = _behind_end(ctx.space, paths[int(rng.integers(len(paths)))], rng)
+        elif d % 3 == 1:
+            cam = _along_path(ctx.space, path, f, rng)
+        else:
+            cam = ctx.space.seeing((f // nx, f % nx), ctx.evaluator, rng, tries=4)
+        if cam is None:
+            continue
+        n = int(np.count_nonzero(np.asarray(ctx.evaluator.scope(cam)).ravel()[flat]))
+        if n > best_n:
+            best, best_n = cam, n
+    if best is None:
+        return None
+    return Proposal(_replace(layout, i, best), "path_cover")
+
+
 def _c_path_guided(layout, evaluation, ctx, rng):
     # Heuristic in the continuous space: the reverse density of a rejection-sampled pose
     # has no closed form, so no Hastings term is applied (documented in annealing.py).
@@ -170,6 +411,8 @@ def _eligible(sp: CandidateSpace, evaluation, present: set[int]):
     """
     nx = sp.scenario.grid.nx
     flat = _uncovered_first(_path_cells_flat(evaluation, nx), evaluation)
+    if flat.size == 0:  # no path to guide by: nothing eligible (no scope look-up needed)
+        return flat, np.zeros(0, dtype=np.int64)
     indptr, _ = sp.seers()
     n = (indptr[flat + 1] - indptr[flat]).astype(np.int64)
     for j in present:
@@ -222,6 +465,9 @@ _CONTINUOUS = {
     "perturb": _c_perturb,
     "rotate": _c_rotate,
     "path_guided": _c_path_guided,
+    "aim": _c_aim,
+    "path_cover": _c_path_cover,
+    "snap": _c_snap,
 }
 _DISCRETE = {
     "resample": _d_resample,
@@ -229,6 +475,11 @@ _DISCRETE = {
     "perturb": _d_perturb,
     "rotate": _d_rotate,
     "path_guided": _d_path_guided,
+    # on a candidate set the headings at a position are few: "aim" is the exact rotate kernel
+    "aim": _d_rotate,
+    # and "path_cover" the exact path-guided kernel (its Hastings ratio is computable)
+    "path_cover": _d_path_guided,
+    "snap": _d_rotate,
 }
 
 

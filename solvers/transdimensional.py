@@ -5,14 +5,19 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from placement.errors import PlacementInputError
 
 from .annealing import (
+    T_FINAL_QUANTA,
     calibrate,
     check_choice,
     check_number,
     make_context,
     objective_quantum,
+    polish_fraction,
+    polish_phase,
     resolve_space,
     validate_annealing_options,
 )
@@ -69,10 +74,19 @@ class TDSAOptions:
     p_birth, p_death, p_move
         Proposal probabilities (renormalised where a kind is impossible).
     move
-        The fixed-size kernel used by "move" steps (as ``sa``'s ``move``).
-    t0, accept0, schedule, t_final, sigma_xy, sigma_heading, p_resample, p_perturb,
-    p_rotate, p_path, space, n_calibration, hastings
-        As for ``sa``.
+        The fixed-size kernel used by "move" steps (as ``sa``'s ``move``); ``None``:
+        ``mixed``, but ``resample`` for the ``constant`` schedule (``tdsa_move``).
+    schedule
+        As for ``sa`` (default ``geometric``; measured on gallery, price 0.01, at most 3
+        cameras, 2,000 evaluations: median regret 6 % against 10 % with ``linear``).
+    polish
+        Share of the budget for ``sa``'s greedy finish on the priced score, with births
+        and deaths added to its kernels; ``None``: 0.3, but 0 for ``linear`` +
+        ``resample`` (the paper's kernel) and for the ``constant`` schedule.
+    t0, accept0, t_final, sigma_xy, sigma_heading, p_resample, p_perturb, p_rotate,
+    p_path, p_aim, p_cover, p_snap, space, n_calibration, hastings
+        As for ``sa``. The calibration walk only measures the worsening steps: the chain
+        starts from the initial layout of the problem's count.
     """
 
     price: float | None = None
@@ -81,17 +95,21 @@ class TDSAOptions:
     p_birth: float = 1.0 / 3.0
     p_death: float = 1.0 / 3.0
     p_move: float = 1.0 / 3.0
-    move: str = "resample"
+    move: str | None = None
     t0: float | None = None
     accept0: float = 0.8
-    schedule: str = "linear"
+    schedule: str = "geometric"
     t_final: float | None = None
     sigma_xy: float | None = None
     sigma_heading: float = 30.0
     p_resample: float = 0.2
-    p_perturb: float = 0.2
-    p_rotate: float = 0.2
-    p_path: float = 0.4
+    p_perturb: float = 0.4
+    p_rotate: float = 0.3
+    p_path: float = 0.7
+    p_aim: float = 0.3
+    p_cover: float = 0.4
+    p_snap: float = 0.5
+    polish: float | None = None
     space: str | None = None
     n_calibration: int = 30
     hastings: bool = True
@@ -109,7 +127,18 @@ class TDSAOptions:
             check_number("tdsa", p, getattr(self, p), low=0.0)
         if self.p_birth <= 0 or self.p_death <= 0:
             raise PlacementInputError("tdsa: p_birth and p_death must be > 0 (reversibility)")
-        check_choice("tdsa", "move", self.move, MOVES)
+        if self.move is not None:
+            check_choice("tdsa", "move", self.move, MOVES)
+
+
+def tdsa_move(o) -> str:
+    """``move`` resolved: ``None`` gives ``mixed`` when annealing and ``resample`` for the
+    ``constant`` schedule. A sampler needs exact stationarity, and on a small candidate set
+    the mixed kernel is not exact (its local kernels often find no free neighbour and fall
+    back to resampling, a state-dependent choice); uniform resampling always is."""
+    if o.move is not None:
+        return o.move
+    return "resample" if o.schedule == "constant" else "mixed"
 
 
 @register
@@ -154,6 +183,7 @@ class TransdimensionalSA(Solver):
                 "mount positions/candidates"
             )
         ctx = make_context(problem, space, o)
+        move = tdsa_move(o)
         discrete = isinstance(space, CandidateSpace)
         pareto: dict[int, float] = {}
         probs = {
@@ -193,9 +223,11 @@ class TransdimensionalSA(Solver):
                 log_ratio = math.log(b_rev / (K - k + 1)) - math.log(d / k)
                 return Proposal(layout[:i] + layout[i + 1 :], "death", log_ratio)
             if m > 0.0:
-                return propose(o.move, layout, evaluation, ctx, rng)
+                return propose(move, layout, evaluation, ctx, rng)
             return None
 
+        reserve = int(round(polish_fraction(o) * budget))
+        anneal = budget - reserve
         k0 = min(max(problem.count, k_min), k_max)
         layout = space.sample_layout(k0, rng)
         final = layout
@@ -207,16 +239,19 @@ class TransdimensionalSA(Solver):
             quantum = objective_quantum(problem)
             t0 = o.t0
             if t0 is None:
-                n_cal = min(o.n_calibration, max(0, budget // 5))
+                n_cal = min(o.n_calibration, max(0, budget // 5), max(0, anneal - 1))
 
                 def walk(lay, ev):
                     p = step(lay, ev)
                     return p
 
-                deltas, layout, cur = calibrate(recorder, layout, cur, walk, n_cal)
+                # the walk only measures the worsening steps; the chain starts from the
+                # initial layout of the problem's count, not from wherever the walk (which
+                # accepts everything, deaths too) ended
+                deltas, _, _ = calibrate(recorder, layout, cur, walk, n_cal)
                 t0 = calibrate_t0(deltas, o.accept0, fallback=quantum)
-            t_final = min(o.t_final if o.t_final is not None else 0.05 * quantum, t0)
-            steps = max(1, budget - recorder.n_evaluations)
+            t_final = min(o.t_final if o.t_final is not None else T_FINAL_QUANTA * quantum, t0)
+            steps = max(1, anneal - recorder.n_evaluations)
             sched = make_schedule(
                 o.schedule, t0=t0, t_final=t_final, n_steps=steps, accept0=o.accept0
             )
@@ -224,7 +259,7 @@ class TransdimensionalSA(Solver):
             final = layout
             k = 0
             tries = 0
-            while recorder.n_evaluations < budget and tries < 10 * steps + 10:
+            while recorder.n_evaluations < anneal and tries < 10 * steps + 10:
                 tries += 1
                 T = sched.temperature(min(k, steps - 1))
                 prop = step(layout, cur)
@@ -246,11 +281,72 @@ class TransdimensionalSA(Solver):
                 k += 1
         except BudgetExhausted:
             pass
+        if reserve > 0 and recorder.best_layout is not None:
+            final = self._polish(problem, space, recorder, ctx, rng, budget, k_min, k_max, note)
         return Outcome(
             final_layout=final,
             extra={
                 "pareto": dict(sorted(pareto.items())),
+                "polish": reserve,
                 "min_cameras": k_min,
                 "max_cameras": k_max,
             },
         )
+
+    @staticmethod
+    def _polish(problem, space, recorder, ctx, rng, budget, k_min, k_max, note):
+        """``sa``'s greedy finish on the priced score, with births and deaths as well.
+
+        Births add a camera that sees the adversary's current path (a path-guided draw, or
+        a uniform one), deaths drop one; like the fixed-size steps they are kept when the
+        score ``J - price * count`` does not fall. Returns the last state.
+        """
+        from .moves import _DISCRETE
+
+        discrete = isinstance(space, CandidateSpace)
+
+        def birth(lay, ev, rng):
+            if len(lay) >= k_max:
+                return None
+            if discrete:
+                j = space.sample_absent(set(space.indices(lay)), rng)
+                if j is None:
+                    return None
+                cam = space.candidates[j]
+                if lay and rng.random() < 0.5:
+                    prop = _DISCRETE["path_guided"](lay, ev, ctx, rng)
+                    if prop is not None:  # the path-guided camera, added instead of swapped
+                        cam = next(c for c in prop.layout if c not in lay)
+            else:
+                cam = None
+                if rng.random() < 0.7:
+                    flat = [np.asarray(c).reshape(-1, 2) for c in ev.path_cells()]
+                    flat = np.concatenate(flat) if flat else np.zeros((0, 2), int)
+                    if len(flat):
+                        iy, ix = flat[int(rng.integers(len(flat)))]
+                        cam = space.seeing((int(iy), int(ix)), ctx.evaluator, rng)
+                if cam is None:
+                    cam = space.sample(rng)
+            return Proposal(lay + (cam,), "birth")
+
+        def death(lay, ev, rng):
+            if len(lay) <= k_min:
+                return None
+            i = int(rng.integers(len(lay)))
+            return Proposal(lay[:i] + lay[i + 1 :], "death")
+
+        layout, evaluation = recorder.best_layout, recorder.best_evaluation
+        try:
+            layout, evaluation = polish_phase(
+                recorder,
+                layout,
+                evaluation,
+                ctx,
+                rng,
+                budget,
+                extra_kernels=[(0.1, birth), (0.1, death)],
+                observe=note,
+            )
+        except BudgetExhausted:
+            pass
+        return layout

@@ -125,7 +125,9 @@ def test_t0_calibration_formula():
 def test_sa_history_follows_the_linear_schedule(room):
     p, _ = room
     budget = 40
-    r = registry.create("sa", t0=0.9).solve(p, budget=budget, rng=np.random.default_rng(0))
+    # the paper's algorithm, named explicitly (the defaults are no longer the paper's)
+    sa = registry.create("sa", t0=0.9, schedule="linear", move="resample")
+    r = sa.solve(p, budget=budget, rng=np.random.default_rng(0))
     h = r.history
     steps = h.iloc[1:]  # the first row is the initial random layout
     K = budget - 1
@@ -160,7 +162,7 @@ def test_sa_finds_the_brute_force_optimum_on_candidates(room):
 
 def test_paper_sa_finds_the_optimum_most_of_the_time(room):
     p, best = room
-    sa = registry.create("sa")  # uniform one-camera resampling, linear schedule
+    sa = registry.create("sa", schedule="linear", move="resample")  # the paper's SA
     hits = sum(
         abs(sa.solve(p, budget=300, rng=np.random.default_rng(s)).objective - best) < 1e-9
         for s in range(20)
@@ -271,3 +273,62 @@ def test_sa_needs_a_finite_budget(room):
     with pytest.raises(PlacementInputError, match="finite budget"):
         r_err = registry.create("sa").solve(p, budget=None, rng=np.random.default_rng(0))
     assert r_err is None
+
+
+# ------------------------------------------------------------------ the defaults
+def test_default_sa_reaches_the_brute_force_optimum(room):
+    """The default sa (geometric, mixed, 3 restarts, greedy polish) on a brute-forced case."""
+    p, best = room
+    sa = registry.create("sa")
+    hits = sum(
+        sa.solve(p, budget=200, rng=np.random.default_rng(s)).objective >= best - 1e-9
+        for s in range(20)
+    )
+    assert hits >= 18
+    # continuous poses include every candidate, so the candidate optimum is a lower bound
+    pc = Problem.from_scenario(cases.scenario("room"), space="continuous")
+    hits = sum(
+        sa.solve(pc, budget=200, rng=np.random.default_rng(s)).objective >= best - 1e-9
+        for s in range(20)
+    )
+    assert hits >= 18
+
+
+def test_default_sa_reserves_a_polish_phase_and_keeps_the_budget(room):
+    p, _ = room
+    r = registry.create("sa").solve(p, budget=100, rng=np.random.default_rng(8))
+    moves = r.history["move"]
+    assert r.n_evaluations == 100 and r.extra["polish"] == 30
+    assert moves.iloc[-30:].str.startswith("polish:").all()
+    assert not moves.iloc[:-30].str.startswith("polish:").any()
+    assert (moves == "init").sum() == 3  # three chains, the later ones from the best
+    assert (r.history["temperature"].iloc[-30:] == 0.0).all()
+
+
+def test_explicit_paper_options_are_the_papers_algorithm(room):
+    p, _ = room
+    r = registry.create("sa", schedule="linear", move="resample").solve(
+        p, budget=60, rng=np.random.default_rng(9)
+    )
+    moves = set(r.history["move"])
+    assert moves <= {"init", "resample", "calibrate:resample"}
+    assert r.extra["polish"] == 0 and (r.history["move"] == "init").sum() == 1
+
+
+@pytest.mark.parametrize("move", ["aim", "path_cover", "snap"])
+def test_new_continuous_moves_keep_layouts_valid(move):
+    for name in ("room", "walls"):
+        p = Problem.from_scenario(cases.scenario(name), space="continuous")
+        r = registry.create("sa", move=move).solve(p, budget=60, rng=np.random.default_rng(3))
+        assert r.n_evaluations == 60 and len(r.layout) == p.count
+        edges = wall_edges(p.scenario)
+        for c in r.layout + r.final_layout:
+            assert 0.0 <= c.heading < 360.0
+            if p.mount == "walls":  # on a wall edge
+                ax, ay, bx, by = edges.T
+                t = ((c.x - ax) * (bx - ax) + (c.y - ay) * (by - ay)) / p.scenario.grid.h**2
+                t = np.clip(t, 0, 1)
+                assert np.hypot(ax + t * (bx - ax) - c.x, ay + t * (by - ay) - c.y).min() < 1e-9
+            else:
+                iy, ix = p.scenario.grid.cell_of(c.x, c.y)
+                assert p.scenario.free[iy, ix]

@@ -184,8 +184,9 @@ def test_describe_lists_capabilities_and_defaults():
     assert set(d) == set(NAMES)
     assert d["greedy"]["is_stochastic"] is False and d["greedy"]["needs_candidates"] is True
     assert d["tdsa"]["varies_count"] is True
-    assert d["sa"]["options"]["schedule"]["default"] == "linear"
-    assert d["sa"]["options"]["move"]["default"] == "resample"
+    # the tuned defaults (the paper's algorithm is schedule="linear", move="resample")
+    assert d["sa"]["options"]["schedule"]["default"] == "geometric"
+    assert d["sa"]["options"]["move"]["default"] == "mixed"
     json.dumps(d)
 
 
