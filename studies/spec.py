@@ -123,7 +123,7 @@ class RunSpec:
     label: str
     params: dict
     seed: int | None
-    budget: int
+    budget: int | None
     backend: str | None = None
     study: str = ""
 
@@ -181,7 +181,7 @@ class RunSpec:
             label=d["label"],
             params=dict(d["params"]),
             seed=d["seed"],
-            budget=int(d["budget"]),
+            budget=None if d["budget"] is None else int(d["budget"]),
             backend=d.get("backend"),
             study=d.get("study", ""),
         )
@@ -273,13 +273,16 @@ class StudySpec:
         registry class says ``is_stochastic = False`` runs once per point, with seed ``None``.
         """
         stochastic = {e.name: _is_stochastic(e.name) for e in self.solvers}
+        exact = {e.name: _is_exact(e.name) for e in self.solvers}
         runs: list[RunSpec] = []
         seen: dict[str, str] = {}
         for scen, source in zip(self.scenarios, self.scenario_sources, strict=True):
             for point in self.sweep_points():
                 for entry in self.solvers:
                     for params, b in entry.points():
-                        budget = self.budget if b is None else b
+                        # an exact solver's limit is its time_limit: the study's evaluation
+                        # budget would stop its proof half-way; its own entry may set one
+                        budget = (None if exact[entry.name] else self.budget) if b is None else b
                         seeds = self.seeds if stochastic[entry.name] else (None,)
                         for seed in seeds:
                             run = RunSpec(
@@ -290,7 +293,7 @@ class StudySpec:
                                 label=entry.display(params, b),
                                 params=dict(params),
                                 seed=seed,
-                                budget=int(budget),
+                                budget=None if budget is None else int(budget),
                                 backend=self.backend,
                                 study=self.name,
                             )
@@ -383,6 +386,14 @@ def _is_stochastic(name: str) -> bool:
     except Exception:  # validated at load; an in-memory spec may name an unknown solver
         return True
     return bool(getattr(cls, "is_stochastic", True))
+
+
+def _is_exact(name: str) -> bool:
+    try:
+        cls = _registry().get(name)
+    except Exception:
+        return False
+    return bool(getattr(cls, "is_exact", False))
 
 
 # ---------------------------------------------------------------------- parsing

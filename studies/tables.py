@@ -547,7 +547,8 @@ def to_markdown(summary: pd.DataFrame, spec: StudySpec | None = None, *, extra: 
     if spec is not None:
         out += [
             f"Seeds: {len(spec.seeds)} per stochastic configuration; budget {spec.budget} objective "
-            f"evaluations per run (unless a solver entry says otherwise)"
+            f"evaluations per run (unless a solver entry says otherwise; exact solvers are "
+            f"limited by their time limit instead)"
             + (f"; backend `{spec.backend}` for every scenario" if spec.backend else "")
             + ".",
             "",

@@ -259,3 +259,23 @@ def test_generator_depends_on_the_key_only():
     assert not np.array_equal(a.rng().random(5), b.rng().random(5))
     roundtrip = RunSpec.from_dict(json.loads(json.dumps(a.to_dict())))
     assert roundtrip.key == a.key
+
+
+def test_exact_solvers_get_no_evaluation_budget_unless_their_entry_sets_one():
+    from studies.spec import parse_study
+
+    spec = parse_study(
+        {
+            "name": "b",
+            "scenarios": ["tiny-corridor"],
+            "seeds": 2,
+            "budget": 50,
+            "solvers": [
+                {"name": "sa"},
+                {"name": "pathbb"},
+                {"name": "milp", "budget": 30},
+            ],
+        }
+    )
+    budgets = {(r.solver, r.seed): r.budget for r in spec.expand()}
+    assert budgets == {("sa", 0): 50, ("sa", 1): 50, ("pathbb", None): None, ("milp", None): 30}
