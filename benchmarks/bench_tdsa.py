@@ -69,21 +69,29 @@ def main(argv=None) -> None:
             best, score, k = fn(sc, args.price, args.max_cameras, args.budget, seed)
             runs.append((name, seed, best, score, k, time.perf_counter() - t))
     s_star = max(max(r[3], float(r[2].max())) for r in runs)
-    target = J0 + 0.99 * (s_star - J0)
+    targets = {f: J0 + f * (s_star - J0) for f in (0.95, 0.99)}
     print(f"# {args.scenario}: price {args.price}/camera, counts 0..{args.max_cameras}, "
           f"total budget {args.budget} evaluations per approach")
-    print(f"# J0 = {J0:.4f}, best known score S* = {s_star:.4f}, target = {target:.4f}\n")
-    print("| approach | seed | best score | cameras | evaluations to 99 % | wall s |")
-    print("| --- | ---: | ---: | ---: | ---: | ---: |")
+    print(f"# J0 = {J0:.4f}, best known score S* = {s_star:.4f}, targets "
+          + ", ".join(f"{int(f * 100)} %: {t:.4f}" for f, t in targets.items()) + "\n")
+    print("| approach | seed | best score | cameras | evaluations to 95 % | to 99 % | wall s |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
+
+    def txt(e):
+        return "not reached" if math.isinf(e) else f"{int(e)}"
+
     for name, seed, best, score, k, wall in runs:
-        e = _first_reach(best, target)
-        et = "not reached" if math.isinf(e) else f"{int(e)}"
-        print(f"| {name} | {seed} | {score:.4f} | {k} | {et} | {wall:.1f} |")
+        e95, e99 = (_first_reach(best, t) for t in targets.values())
+        print(f"| {name} | {seed} | {score:.4f} | {k} | {txt(e95)} | {txt(e99)} | {wall:.1f} |")
     for name in ("tdsa", "sa per count"):
-        es = [_first_reach(r[2], target) for r in runs if r[0] == name]
-        ok = [e for e in es if math.isfinite(e)]
-        med = f"{np.median(ok):.0f}" if ok else "-"
-        print(f"\n{name}: reached in {len(ok)}/{len(es)} seeds, median evaluations {med}")
+        mine = [r for r in runs if r[0] == name]
+        for f, t in targets.items():
+            es = [_first_reach(r[2], t) for r in mine]
+            ok = [e for e in es if math.isfinite(e)]
+            med = f"{np.median(ok):.0f}" if ok else "-"
+            print(f"{name}: {int(f * 100)} % reached in {len(ok)}/{len(es)} seeds, "
+                  f"median evaluations {med}")
+        print(f"{name}: mean best score {np.mean([r[3] for r in mine]):.4f}")
 
 
 if __name__ == "__main__":
