@@ -37,16 +37,23 @@ def plan(n: int, pairs: int, seed: int = 0) -> Scenario:
         for _ in range(max(3, n // 4)):
             w, h = rng.integers(2, max(3, n // 5), size=2)
             x, y = rng.integers(1, n - w - 1), rng.integers(1, n - h - 1)
-            blocked[y:y + h, x:x + w] = True
+            blocked[y : y + h, x : x + w] = True
         lab, _ = ndimage.label(~blocked)
         if len({lab[c] for c in corners}) == 1 and lab[corners[0]] > 0:
             break
-    pts = [((0.5, 0.5), (n - 0.5, n - 0.5)), ((n - 0.5, 0.5), (0.5, n - 0.5)),
-           ((0.5, n - 0.5), (n - 0.5, 0.5)), ((n - 0.5, n - 0.5), (0.5, 0.5 + n // 2))][:pairs]
+    pts = [
+        ((0.5, 0.5), (n - 0.5, n - 0.5)),
+        ((n - 0.5, 0.5), (0.5, n - 0.5)),
+        ((0.5, n - 0.5), (n - 0.5, 0.5)),
+        ((n - 0.5, n - 0.5), (0.5, 0.5 + n // 2)),
+    ][:pairs]
     stride, headings = PLANS[n]
     return Scenario(
-        name=f"bench{n}", description="", grid=Grid.from_extent(0, n, 0, n, 1.0),
-        blocked=blocked, opaque=blocked.copy(),
+        name=f"bench{n}",
+        description="",
+        grid=Grid.from_extent(0, n, 0, n, 1.0),
+        blocked=blocked,
+        opaque=blocked.copy(),
         model=Model(kind="exposure", eta=2.0, backend="dijkstra8"),
         pairs=tuple(Pair(s, t) for s, t in pts),
         camera_defaults=CameraSpec(aperture=90.0, range=n / 3),
@@ -87,9 +94,12 @@ def main(argv=None) -> int:
                         solver = MILP(method=m, time_limit=limit)
                     r, wall = run(solver, ev, cands, N)
                     gap = r.gap if math.isfinite(r.gap) else float("nan")
-                    print(f"| {n}x{n} | {P} | {len(cands)} ({r.extra.get('n_kept', '?')}) | {N} "
-                          f"| {m} | {r.status.name} | {r.objective:.6f} | {r.bound:.6f} "
-                          f"| {100 * gap:.2f}% | {wall:.1f} | {r.n_evaluations} |", flush=True)
+                    print(
+                        f"| {n}x{n} | {P} | {len(cands)} ({r.extra.get('n_kept', '?')}) | {N} "
+                        f"| {m} | {r.status.name} | {r.objective:.6f} | {r.bound:.6f} "
+                        f"| {100 * gap:.2f}% | {wall:.1f} | {r.n_evaluations} |",
+                        flush=True,
+                    )
     return 0
 
 

@@ -70,10 +70,15 @@ def main(argv=None) -> None:
             runs.append((name, seed, best, score, k, time.perf_counter() - t))
     s_star = max(max(r[3], float(r[2].max())) for r in runs)
     targets = {f: J0 + f * (s_star - J0) for f in (0.95, 0.99)}
-    print(f"# {args.scenario}: price {args.price}/camera, counts 0..{args.max_cameras}, "
-          f"total budget {args.budget} evaluations per approach")
-    print(f"# J0 = {J0:.4f}, best known score S* = {s_star:.4f}, targets "
-          + ", ".join(f"{int(f * 100)} %: {t:.4f}" for f, t in targets.items()) + "\n")
+    print(
+        f"# {args.scenario}: price {args.price}/camera, counts 0..{args.max_cameras}, "
+        f"total budget {args.budget} evaluations per approach"
+    )
+    print(
+        f"# J0 = {J0:.4f}, best known score S* = {s_star:.4f}, targets "
+        + ", ".join(f"{int(f * 100)} %: {t:.4f}" for f, t in targets.items())
+        + "\n"
+    )
     print("| approach | seed | best score | cameras | evaluations to 95 % | to 99 % | wall s |")
     print("| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
 
@@ -89,8 +94,10 @@ def main(argv=None) -> None:
             es = [_first_reach(r[2], t) for r in mine]
             ok = [e for e in es if math.isfinite(e)]
             med = f"{np.median(ok):.0f}" if ok else "-"
-            print(f"{name}: {int(f * 100)} % reached in {len(ok)}/{len(es)} seeds, "
-                  f"median evaluations {med}")
+            print(
+                f"{name}: {int(f * 100)} % reached in {len(ok)}/{len(es)} seeds, "
+                f"median evaluations {med}"
+            )
         print(f"{name}: mean best score {np.mean([r[3] for r in mine]):.4f}")
 
 

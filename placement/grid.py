@@ -54,7 +54,9 @@ class Grid:
                 raise ValueError(
                     f"the {axis} extent is not a whole number of cells ({f!r} cells of {cell!r})"
                 )
-        return cls(float(xmin), float(xmax), float(ymin), float(ymax), float(cell), int(nx), int(ny))
+        return cls(
+            float(xmin), float(xmax), float(ymin), float(ymax), float(cell), int(nx), int(ny)
+        )
 
     # ------------------------------------------------------------------ geometry
     @property

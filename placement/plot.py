@@ -936,8 +936,15 @@ def plot_refined(paths, ax, *, label: str = "refined path"):
         pts = np.asarray(pts, dtype=float).reshape(-1, 2)
         if len(pts) < 2:
             continue
-        ax.plot(pts[:, 0], pts[:, 1], color="black", linestyle=(0, (4, 2)), linewidth=1.6,
-                zorder=6, label=label)
+        ax.plot(
+            pts[:, 0],
+            pts[:, 1],
+            color="black",
+            linestyle=(0, (4, 2)),
+            linewidth=1.6,
+            zorder=6,
+            label=label,
+        )
     _legend_outside(ax)
     return ax
 

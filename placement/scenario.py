@@ -153,7 +153,9 @@ class Scenario:
         """A copy with ``[model]`` fields changed (e.g. ``eta``, ``backend``); validated."""
         from .scenario_io import validate_model
 
-        return validate(replace(self, model=validate_model(replace(self.model, **changes), self.source)))
+        return validate(
+            replace(self, model=validate_model(replace(self.model, **changes), self.source))
+        )
 
     def with_placement(self, **changes) -> Scenario:
         """A copy with ``[placement]`` fields changed (e.g. ``count``); validated."""

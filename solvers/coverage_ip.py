@@ -72,7 +72,9 @@ class CoverageOptions:
                 f"coverage: unknown weights {self.weights!r}; valid: {', '.join(WEIGHTS)}"
             )
         if not (isinstance(self.time_limit, int | float) and self.time_limit > 0):
-            raise PlacementInputError(f"coverage: time_limit must be > 0 s, got {self.time_limit!r}")
+            raise PlacementInputError(
+                f"coverage: time_limit must be > 0 s, got {self.time_limit!r}"
+            )
         check_mip_solver(self.mip_solver)
 
 
@@ -88,8 +90,9 @@ def _coverage_model(net: Network, w: np.ndarray, count: int) -> MipModel:
     integer = np.zeros(K + nU, dtype=bool)
     integer[:K] = True
     row_hi = np.concatenate([[float(count)], np.zeros(nU)])
-    return MipModel(c, A, np.full(1 + nU, -np.inf), row_hi, np.zeros(K + nU), np.ones(K + nU),
-                    integer)
+    return MipModel(
+        c, A, np.full(1 + nU, -np.inf), row_hi, np.zeros(K + nU), np.ones(K + nU), integer
+    )
 
 
 @register
@@ -111,19 +114,28 @@ class CoverageIP(Solver):
         net = Network(ev, cset.matrix)
         w = cell_weights(net, opts.weights)
         count = min(problem.count, len(cset.cameras))
-        extra = {"n_candidates": len(cset.original), "n_kept": len(cset.cameras),
-                 "weights": opts.weights}
+        extra = {
+            "n_candidates": len(cset.original),
+            "n_kept": len(cset.cameras),
+            "weights": opts.weights,
+        }
         if count == 0:
             chosen, cov_status = (), "optimal"
             extra["covered"] = float(w[net.fixed].sum())
         else:
-            res = solve_mip(_coverage_model(net, w, count), solver=opts.mip_solver,
-                            time_limit=opts.time_limit - (time.perf_counter() - t0),
-                            rel_gap=1e-9)
+            res = solve_mip(
+                _coverage_model(net, w, count),
+                solver=opts.mip_solver,
+                time_limit=opts.time_limit - (time.perf_counter() - t0),
+                rel_gap=1e-9,
+            )
             if res.x is None:
-                return Outcome(layout=(), status=Status.ERROR,
-                               message=f"coverage MILP ended without a solution ({res.message})")
-            chosen = tuple(int(k) for k in np.flatnonzero(res.x[:net.K] > 0.5))
+                return Outcome(
+                    layout=(),
+                    status=Status.ERROR,
+                    message=f"coverage MILP ended without a solution ({res.message})",
+                )
+            chosen = tuple(int(k) for k in np.flatnonzero(res.x[: net.K] > 0.5))
             cov_status = res.status
             base = float(w[net.fixed].sum())
             extra["covered"] = base - res.objective
@@ -133,5 +145,9 @@ class CoverageIP(Solver):
 
         layout = _pad(cset, tuple(cset.cameras[k] for k in chosen), problem.count, net)
         recorder.evaluate(layout, move="coverage")  # the interdiction value, for comparison
-        return Outcome(layout=layout, status=Status.FEASIBLE,
-                       message=f"coverage MILP {cov_status}", extra=extra)
+        return Outcome(
+            layout=layout,
+            status=Status.FEASIBLE,
+            message=f"coverage MILP {cov_status}",
+            extra=extra,
+        )

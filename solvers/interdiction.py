@@ -143,8 +143,9 @@ class Network:
         self.weight = 1.0 / (self.P * self.norm)
         # one CSR pattern for every Dijkstra: only the weights change
         m = self.tail.size
-        G = sp.csr_matrix((np.arange(1, m + 1, dtype=np.float64), (self.tail, self.head)),
-                          shape=(n, n))
+        G = sp.csr_matrix(
+            (np.arange(1, m + 1, dtype=np.float64), (self.tail, self.head)), shape=(n, n)
+        )
         self._perm = G.data.astype(np.int64) - 1
         self._G = G
         key = self.tail * n + self.head
@@ -176,8 +177,9 @@ class Network:
         """Shortest-path costs from ``roots`` under coverage ``y`` (fractional allowed)."""
         w = self.arc_costs(yU)
         self._G.data = w[self._perm]
-        return csgraph.dijkstra(self._G, directed=True, indices=np.asarray(roots),
-                                return_predecessors=predecessors)
+        return csgraph.dijkstra(
+            self._G, directed=True, indices=np.asarray(roots), return_predecessors=predecessors
+        )
 
     def bounds(self, roots) -> tuple[np.ndarray, np.ndarray]:
         """Costs from ``roots`` with no placed camera and with every cell of ``U`` covered."""
@@ -300,8 +302,15 @@ def _highs_instance():
     return h, highspy
 
 
-def _solve_highs(model: MipModel, *, lp: bool, time_limit: float, rel_gap: float,
-                 start: np.ndarray | None, save_pool: bool) -> MipResult:
+def _solve_highs(
+    model: MipModel,
+    *,
+    lp: bool,
+    time_limit: float,
+    rel_gap: float,
+    start: np.ndarray | None,
+    save_pool: bool,
+) -> MipResult:
     h, hp = _highs_instance()
     h.setOptionValue("threads", 1)
     h.setOptionValue("random_seed", 0)
@@ -350,8 +359,15 @@ def _solve_highs(model: MipModel, *, lp: bool, time_limit: float, rel_gap: float
         bound = float(info.mip_dual_bound) if is_mip else obj
         if not math.isfinite(bound):
             bound = obj
-    elif status in (S.kTimeLimit, S.kIterationLimit, S.kSolutionLimit, S.kInterrupt,
-                    S.kObjectiveBound, S.kObjectiveTarget, S.kMemoryLimit):
+    elif status in (
+        S.kTimeLimit,
+        S.kIterationLimit,
+        S.kSolutionLimit,
+        S.kInterrupt,
+        S.kObjectiveBound,
+        S.kObjectiveTarget,
+        S.kMemoryLimit,
+    ):
         st = "time_limit"
         bound = float(info.mip_dual_bound) if is_mip else -math.inf
         if not math.isfinite(bound):
@@ -387,8 +403,9 @@ def _stdout_to_stderr():
         os.close(saved)
 
 
-def _solve_cvxpy(model: MipModel, solver: str, *, lp: bool, time_limit: float,
-                 rel_gap: float) -> MipResult:
+def _solve_cvxpy(
+    model: MipModel, solver: str, *, lp: bool, time_limit: float, rel_gap: float
+) -> MipResult:
     import cvxpy as cp
 
     n = model.c.size
@@ -403,8 +420,15 @@ def _solve_cvxpy(model: MipModel, solver: str, *, lp: bool, time_limit: float,
         parts.append(cp.Variable(n - ni))
     x = cp.hstack(parts) if len(parts) > 1 else parts[0]
     integer = ni > 0
-    model = MipModel(model.c[perm], sp.csr_matrix(model.A)[:, perm], model.row_lo, model.row_hi,
-                     model.col_lo[perm], model.col_hi[perm], is_int[perm])
+    model = MipModel(
+        model.c[perm],
+        sp.csr_matrix(model.A)[:, perm],
+        model.row_lo,
+        model.row_hi,
+        model.col_lo[perm],
+        model.col_hi[perm],
+        is_int[perm],
+    )
     cons = []
     A = sp.csr_matrix(model.A)
     hi = np.isfinite(model.row_hi)
@@ -421,8 +445,12 @@ def _solve_cvxpy(model: MipModel, solver: str, *, lp: bool, time_limit: float,
     prob = cp.Problem(cp.Minimize(model.c @ x), cons)
     opts = {}
     if solver == "HIGHS":
-        opts = {"time_limit": float(max(time_limit, 1e-3)), "mip_rel_gap": float(rel_gap),
-                "threads": 1, "random_seed": 0}
+        opts = {
+            "time_limit": float(max(time_limit, 1e-3)),
+            "mip_rel_gap": float(rel_gap),
+            "threads": 1,
+            "random_seed": 0,
+        }
     try:
         with _stdout_to_stderr():
             prob.solve(solver=solver, **opts)
@@ -453,9 +481,16 @@ def _solve_cvxpy(model: MipModel, solver: str, *, lp: bool, time_limit: float,
     return MipResult(st, xv if st in ("optimal", "time_limit") else None, obj, bound, status)
 
 
-def solve_mip(model: MipModel, *, solver: str = "HIGHS", lp: bool = False,
-              time_limit: float = 60.0, rel_gap: float = 1e-7,
-              start: np.ndarray | None = None, save_pool: bool = False) -> MipResult:
+def solve_mip(
+    model: MipModel,
+    *,
+    solver: str = "HIGHS",
+    lp: bool = False,
+    time_limit: float = 60.0,
+    rel_gap: float = 1e-7,
+    start: np.ndarray | None = None,
+    save_pool: bool = False,
+) -> MipResult:
     """Solve a :class:`MipModel` (or its LP relaxation with ``lp=True``).
 
     Parameters
@@ -474,8 +509,9 @@ def solve_mip(model: MipModel, *, solver: str = "HIGHS", lp: bool = False,
     """
     name = solver.upper()
     if name == "HIGHS":
-        return _solve_highs(model, lp=lp, time_limit=time_limit, rel_gap=rel_gap,
-                            start=start, save_pool=save_pool)
+        return _solve_highs(
+            model, lp=lp, time_limit=time_limit, rel_gap=rel_gap, start=start, save_pool=save_pool
+        )
     if name.startswith("CVXPY:"):
         name = name.split(":", 1)[1]
     return _solve_cvxpy(model, name, lp=lp, time_limit=time_limit, rel_gap=rel_gap)
@@ -491,8 +527,7 @@ def check_mip_solver(solver: str) -> None:
     import cvxpy as cp
 
     installed = set(cp.installed_solvers())
-    mip = {"HIGHS", "SCIPY", "GLPK_MI", "CBC", "SCIP", "GUROBI", "CPLEX", "MOSEK", "XPRESS",
-           "COPT"}
+    mip = {"HIGHS", "SCIPY", "GLPK_MI", "CBC", "SCIP", "GUROBI", "CPLEX", "MOSEK", "XPRESS", "COPT"}
     if name not in installed or name not in mip:
         ok = sorted(installed & mip)
         raise PlacementInputError(
@@ -642,8 +677,9 @@ def build_monolithic(net: Network, count: int):
             vals.append(-net.half[sel][k])
         row_hi.append(net.base[sel])
         nrow += m
-    A = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                      shape=(nrow, ncol))
+    A = sp.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(nrow, ncol)
+    )
     row_hi = np.concatenate(row_hi)
     row_lo = np.full(nrow, -np.inf)
     col_lo = np.zeros(ncol)
@@ -668,7 +704,7 @@ def _monolithic_start(net: Network, chosen, roots, dcols, comps, ncol) -> np.nda
     x = np.zeros(ncol)
     x[list(chosen)] = 1.0
     yU = net.y_of(list(chosen)) if len(chosen) else np.zeros(net.U.size)
-    x[net.K:net.K + net.U.size] = yU
+    x[net.K : net.K + net.U.size] = yU
     dist = np.atleast_2d(net.dijkstra(roots, yU))
     for r in range(len(roots)):
         x[dcols[r][comps[r]]] = dist[r][comps[r]]
@@ -680,12 +716,21 @@ def _run_monolithic(net, tracker, count, opts, deadline, start_set):
     start = None
     if start_set is not None:
         start = _monolithic_start(net, start_set, roots, dcols, comps, model.c.size)
-    res = solve_mip(model, solver=opts.mip_solver, time_limit=deadline - time.perf_counter(),
-                    rel_gap=opts.rel_gap / 10, start=start)
-    info = {"rows": int(model.A.shape[0]), "cols": int(model.c.size), "nodes": res.nodes,
-            "mip_status": res.message}
+    res = solve_mip(
+        model,
+        solver=opts.mip_solver,
+        time_limit=deadline - time.perf_counter(),
+        rel_gap=opts.rel_gap / 10,
+        start=start,
+    )
+    info = {
+        "rows": int(model.A.shape[0]),
+        "cols": int(model.c.size),
+        "nodes": res.nodes,
+        "mip_status": res.message,
+    }
     if res.x is not None:
-        z = np.flatnonzero(res.x[:net.K] > 0.5)
+        z = np.flatnonzero(res.x[: net.K] > 0.5)
         tracker.evaluate(z, "milp")
         info["mip_objective"] = -res.objective
     ub = -res.bound if math.isfinite(res.bound) else math.inf
@@ -740,20 +785,21 @@ class _Master:
         )
         col_lo = np.zeros(self.ncol)
         col_hi = np.ones(self.ncol)
-        col_lo[-self.P:] = self.theta_lo
-        col_hi[-self.P:] = self.theta_hi
+        col_lo[-self.P :] = self.theta_lo
+        col_hi[-self.P :] = self.theta_hi
         c = np.zeros(self.ncol)
-        c[-self.P:] = -self.net.weight
+        c[-self.P :] = -self.net.weight
         integer = np.zeros(self.ncol, dtype=bool)
-        integer[:self.K] = True
-        return MipModel(c, A, np.full(self.nrow, -np.inf), np.array(self._hi), col_lo, col_hi,
-                        integer)
+        integer[: self.K] = True
+        return MipModel(
+            c, A, np.full(self.nrow, -np.inf), np.array(self._hi), col_lo, col_hi, integer
+        )
 
     def start(self, chosen, values) -> np.ndarray:
         x = np.zeros(self.ncol)
         x[list(chosen)] = 1.0
-        x[self.K:self.K + self.nU] = self.net.y_of(list(chosen)) if len(chosen) else 0.0
-        x[-self.P:] = np.clip(values, self.theta_lo, self.theta_hi)
+        x[self.K : self.K + self.nU] = self.net.y_of(list(chosen)) if len(chosen) else 0.0
+        x[-self.P :] = np.clip(values, self.theta_lo, self.theta_hi)
         return x
 
 
@@ -783,16 +829,20 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
         for rnd in range(opts.max_lp_rounds):
             if time.perf_counter() > lp_deadline:
                 break
-            res = solve_mip(master.model(), solver=opts.mip_solver, lp=True,
-                            time_limit=deadline - time.perf_counter())
+            res = solve_mip(
+                master.model(),
+                solver=opts.mip_solver,
+                lp=True,
+                time_limit=deadline - time.perf_counter(),
+            )
             if res.x is None:
                 break
             info["lp_rounds"] = rnd + 1
             # every master is a relaxation (it has a subset of the paths): a valid bound
             if res.status == "optimal":
                 ub = min(ub, -res.objective)
-            yU = res.x[net.K:net.K + net.U.size]
-            theta = res.x[-net.P:]
+            yU = res.x[net.K : net.K + net.U.size]
+            theta = res.x[-net.P :]
             dist, pred = net.dijkstra(starts, yU, predecessors=True)
             dist, pred = np.atleast_2d(dist), np.atleast_2d(pred)
             new = False
@@ -800,12 +850,13 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
                 i = srow[int(net.starts[p])]
                 cost = dist[i, net.targets[p]]
                 if theta[p] > cost + 1e-9 * max(1.0, cost):
-                    path = net.path_from_predecessors(pred[i], int(net.starts[p]),
-                                                      int(net.targets[p]))
+                    path = net.path_from_predecessors(
+                        pred[i], int(net.starts[p]), int(net.targets[p])
+                    )
                     new |= master.add_path(p, net.path_arcs(path))
             if not new or rnd % 10 == 9:
                 # round the fractional cameras: a cheap incumbent and more integer cuts
-                zf = res.x[:net.K]
+                zf = res.x[: net.K]
                 top = [int(k) for k in np.argsort(-zf, kind="stable")[:count] if zf[k] > 1e-6]
                 _add_layout_cuts(master, tracker, top, "lp-round")
             if not new:
@@ -823,8 +874,14 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
             status = "optimal"
             break
         start = master.start(tracker.best_set, tracker.evaluate(tracker.best_set)[2])
-        res = solve_mip(master.model(), solver=opts.mip_solver, time_limit=remaining,
-                        rel_gap=opts.rel_gap / 10, start=start, save_pool=True)
+        res = solve_mip(
+            master.model(),
+            solver=opts.mip_solver,
+            time_limit=remaining,
+            rel_gap=opts.rel_gap / 10,
+            start=start,
+            save_pool=True,
+        )
         info["mip_rounds"] += 1
         if math.isfinite(res.bound):
             ub = min(ub, -res.bound)
@@ -835,7 +892,7 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
             break
         new = False
         for x in [res.x, *res.pool[-5:]]:
-            z = tuple(int(k) for k in np.flatnonzero(x[:net.K] > 0.5))
+            z = tuple(int(k) for k in np.flatnonzero(x[: net.K] > 0.5))
             new |= _add_layout_cuts(master, tracker, z, "master")
         if res.status == "optimal" and not new:
             # the master's own optimum is already priced exactly: it is the optimum
@@ -954,9 +1011,13 @@ def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
     extra = {
         "n_candidates": len(cset.original),
         "n_kept": len(cset.cameras),
-        "pruned": None if cset.pruning is None else {
-            "empty": cset.pruning.n_empty, "duplicate": cset.pruning.n_duplicate,
-            "dominated": cset.pruning.n_dominated},
+        "pruned": None
+        if cset.pruning is None
+        else {
+            "empty": cset.pruning.n_empty,
+            "duplicate": cset.pruning.n_duplicate,
+            "dominated": cset.pruning.n_dominated,
+        },
     }
     notes = []
     if count > len(cset.original):
@@ -970,8 +1031,14 @@ def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
         gap = (ub - best) / abs(ub) if math.isfinite(ub) and ub != 0 else math.nan
         extra["wall_model_s"] = time.perf_counter() - t0
         extra["mip_objective_of_incumbent"] = best
-        return Outcome(layout=layout, status=status, bound=ub, gap=gap,
-                       message="; ".join(m for m in (*notes, msg) if m), extra=extra)
+        return Outcome(
+            layout=layout,
+            status=status,
+            bound=ub,
+            gap=gap,
+            message="; ".join(m for m in (*notes, msg) if m),
+            extra=extra,
+        )
 
     try:
         if count == 0 or len(cset.cameras) <= count:

@@ -89,9 +89,7 @@ def _search(tracker: _Tracker, count: int, deadline: float, rel_gap: float) -> t
         branch = branch[np.argsort(-G[branch], kind="stable")]
         Gb = G[branch]
         # per-pair cap: a path cannot gain more than its uncovered part
-        per_pair = sum(
-            net.weight[p] * min(cap[p], _topsum(g[branch, p], r)) for p in range(net.P)
-        )
+        per_pair = sum(net.weight[p] * min(cap[p], _topsum(g[branch, p], r)) for p in range(net.P))
         bound = J + min(_topsum(Gb, r), per_pair)
         if bound <= tracker.best_value + tol():
             return -math.inf
@@ -99,18 +97,19 @@ def _search(tracker: _Tracker, count: int, deadline: float, rel_gap: float) -> t
         for i, k in enumerate(branch):
             # completions through child i contain k and r-1 of the later siblings (the
             # earlier ones are excluded; non-branch candidates add nothing to these paths)
-            pre = J + Gb[i] + float(Gb[i + 1:i + r].sum())
+            pre = J + Gb[i] + float(Gb[i + 1 : i + r].sum())
             if pre <= tracker.best_value + tol():
                 break  # later siblings have smaller gains and tails
             if time.perf_counter() > deadline:
-                rest = [J + Gb[j] + float(Gb[j + 1:j + r].sum()) for j in range(i, branch.size)]
+                rest = [J + Gb[j] + float(Gb[j + 1 : j + r].sum()) for j in range(i, branch.size)]
                 raise _TimeUp(max(rest))
             child_allowed[k] = False
             try:
                 left = node(tuple(sorted((*chosen, int(k)))), child_allowed.copy())
             except _TimeUp as up:
-                rest = [J + Gb[j] + float(Gb[j + 1:j + r].sum())
-                        for j in range(i + 1, branch.size)]
+                rest = [
+                    J + Gb[j] + float(Gb[j + 1 : j + r].sum()) for j in range(i + 1, branch.size)
+                ]
                 raise _TimeUp(max([up.args[0], *rest])) from None
             if left > -math.inf:
                 return max(left, bound)
@@ -155,8 +154,14 @@ def solve_pathbb(problem, recorder, opts: PathBBOptions) -> Outcome:
     gap = (ub - best) / abs(ub) if math.isfinite(ub) and ub != 0 else math.nan
     layout = _pad(cset, tuple(cset.cameras[k] for k in tracker.best_set), count, net)
     extra["evaluations_in_search"] = tracker.count
-    return Outcome(layout=layout, status=status, bound=ub, gap=gap,
-                   message="; ".join(m for m in (*notes, msg) if m), extra=extra)
+    return Outcome(
+        layout=layout,
+        status=status,
+        bound=ub,
+        gap=gap,
+        message="; ".join(m for m in (*notes, msg) if m),
+        extra=extra,
+    )
 
 
 @register

@@ -82,7 +82,9 @@ def cmd_scenarios(args) -> int:
     print(f"{'name':<{w}}  {'cells':>9}  {'cell':>5}  {'pairs':>5}  description")
     for r in rows:
         cells = f"{r['nx']}x{r['ny']}"
-        print(f"{r['name']:<{w}}  {cells:>9}  {r['cell']:>5g}  {r['n_pairs']:>5}  {r['description']}")
+        print(
+            f"{r['name']:<{w}}  {cells:>9}  {r['cell']:>5g}  {r['n_pairs']:>5}  {r['description']}"
+        )
     return 0
 
 
@@ -223,9 +225,7 @@ def cmd_optimise(args) -> int:
         ) from None
     solver = registry.create(args.solver, **_solver_options(args))
     space = args.space or ("candidates" if cls.needs_candidates else "continuous")
-    problem = Problem.from_scenario(
-        scenario, count=args.cameras, backend=args.backend, space=space
-    )
+    problem = Problem.from_scenario(scenario, count=args.cameras, backend=args.backend, space=space)
     # exact solvers are limited by --time-limit, not by evaluations, unless asked
     budget = args.budget if args.budget is not None else (None if cls.is_exact else 1000)
     rng = np.random.default_rng(args.seed)
@@ -272,7 +272,9 @@ def cmd_optimise(args) -> int:
         out["gap"] = result.gap
     pareto = result.extra.get("pareto") if isinstance(result.extra, dict) else None
     if pareto:
-        out["pareto"] = [{"count": int(k), "objective": float(v)} for k, v in sorted(pareto.items())]
+        out["pareto"] = [
+            {"count": int(k), "objective": float(v)} for k, v in sorted(pareto.items())
+        ]
     if args.history:
         _atomic_csv(result.history, args.history)
     if args.out:
@@ -305,7 +307,9 @@ def cmd_optimise(args) -> int:
             f"aperture {c.aperture:g} range {rng_txt}{typ}{tag}"
         )
     if pareto:
-        print("  best J per count: " + ", ".join(f"{k}: {v:.4f}" for k, v in sorted(pareto.items())))
+        print(
+            "  best J per count: " + ", ".join(f"{k}: {v:.4f}" for k, v in sorted(pareto.items()))
+        )
     return 0
 
 

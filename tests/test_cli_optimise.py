@@ -47,9 +47,16 @@ def test_every_solver_prints_the_contract_fields(capsys, solver):
     # the printed objective is the evaluator's value of the printed cameras
     sc = load("tiny-corridor")
     placed = tuple(
-        Camera(c["x"], c["y"], c["heading"], c["aperture"],
-               float("inf") if c["range"] is None else c["range"], type=c["type"])
-        for c in got["cameras"] if not c.get("fixed")
+        Camera(
+            c["x"],
+            c["y"],
+            c["heading"],
+            c["aperture"],
+            float("inf") if c["range"] is None else c["range"],
+            type=c["type"],
+        )
+        for c in got["cameras"]
+        if not c.get("fixed")
     )
     assert Evaluator(sc).evaluate(placed).objective == pytest.approx(got["objective"], rel=1e-12)
     if not registry.get(solver).varies_count:
@@ -110,8 +117,18 @@ def test_exact_solver_on_a_non_graph_backend_is_bad_input(capsys):
 def test_history_and_figure_files(tmp_path, capsys):
     hist = tmp_path / "h" / "history.csv"
     fig = tmp_path / "best.png"
-    code, out = _run(capsys, "tiny-corridor", "--solver", "sa", "--budget", "30",
-                     "--history", str(hist), "--out", str(fig))
+    code, out = _run(
+        capsys,
+        "tiny-corridor",
+        "--solver",
+        "sa",
+        "--budget",
+        "30",
+        "--history",
+        str(hist),
+        "--out",
+        str(fig),
+    )
     assert code == 0, out.err
     df = pd.read_csv(hist)
     assert len(df) == 30
@@ -122,8 +139,18 @@ def test_history_and_figure_files(tmp_path, capsys):
 
 
 def test_tdsa_reports_its_pareto_front(capsys):
-    got = _json(capsys, "tiny-corridor", "--solver", "tdsa", "--budget", "80", "--price", "0.1",
-                "--max-cameras", "3")
+    got = _json(
+        capsys,
+        "tiny-corridor",
+        "--solver",
+        "tdsa",
+        "--budget",
+        "80",
+        "--price",
+        "0.1",
+        "--max-cameras",
+        "3",
+    )
     assert got["pareto"]
     counts = [p["count"] for p in got["pareto"]]
     assert counts == sorted(counts) and max(counts) <= 3

@@ -25,8 +25,18 @@ from solvers.space import generate_candidates
 CORNERS = ((0.5, 0.5), (-0.5, -0.5), (-0.5, 0.5), (0.5, -0.5))  # offsets from the edges
 
 
-def random_scenario(n=10, seed=0, backend="dijkstra8", pairs=1, fixed=0, eta=2.0,
-                    density=0.2, kind="exposure", aperture=90.0, rng_range=5.0):
+def random_scenario(
+    n=10,
+    seed=0,
+    backend="dijkstra8",
+    pairs=1,
+    fixed=0,
+    eta=2.0,
+    density=0.2,
+    kind="exposure",
+    aperture=90.0,
+    rng_range=5.0,
+):
     """A random ``n x n`` plan (1 m cells) whose four corners are connected."""
     rng = np.random.default_rng(seed)
     while True:
@@ -36,20 +46,29 @@ def random_scenario(n=10, seed=0, backend="dijkstra8", pairs=1, fixed=0, eta=2.0
         lab, _ = ndimage.label(~blocked)  # 4-connected, so every backend can walk it
         if lab[0, 0] == lab[-1, -1] == lab[0, -1] == lab[-1, 0]:
             break
-    ends = [((0.5, 0.5), (n - 0.5, n - 0.5)), ((n - 0.5, 0.5), (0.5, n - 0.5)),
-            ((0.5, n - 0.5), (n - 0.5, n - 0.5))][:pairs]
+    ends = [
+        ((0.5, 0.5), (n - 0.5, n - 0.5)),
+        ((n - 0.5, 0.5), (0.5, n - 0.5)),
+        ((0.5, n - 0.5), (n - 0.5, n - 0.5)),
+    ][:pairs]
     free = np.argwhere(~blocked)
     cams = []
     for _ in range(fixed):
         iy, ix = free[rng.integers(len(free))]
-        cams.append(Camera(ix + 0.5, iy + 0.5, 45.0 * rng.integers(8), aperture, rng_range,
-                           fixed=True))
+        cams.append(
+            Camera(ix + 0.5, iy + 0.5, 45.0 * rng.integers(8), aperture, rng_range, fixed=True)
+        )
     model = Model(kind=kind, eta=eta, backend=backend)
     return Scenario(
-        name=f"random{seed}", description="", grid=Grid.from_extent(0, n, 0, n, 1.0),
-        blocked=blocked, opaque=blocked.copy(), model=model,
+        name=f"random{seed}",
+        description="",
+        grid=Grid.from_extent(0, n, 0, n, 1.0),
+        blocked=blocked,
+        opaque=blocked.copy(),
+        model=model,
         pairs=tuple(Pair(s, t) for s, t in ends),
-        camera_defaults=CameraSpec(aperture=aperture, range=rng_range), cameras=tuple(cams),
+        camera_defaults=CameraSpec(aperture=aperture, range=rng_range),
+        cameras=tuple(cams),
         placement=PlacementRules(count=1, stride=2, headings=4),
     )
 
@@ -97,8 +116,11 @@ def greedy_value(ev, cands, count):
     from solvers.interdiction import Network, _Tracker, greedy
 
     cset = prepare(ev, cands)
-    tr = _Tracker(Recorder(Problem(ev, count=count, candidates=cands), None), cset.cameras,
-                  Network(ev, cset.matrix))
+    tr = _Tracker(
+        Recorder(Problem(ev, count=count, candidates=cands), None),
+        cset.cameras,
+        Network(ev, cset.matrix),
+    )
     return tr.evaluate(greedy(tr, count))[0]
 
 
@@ -110,9 +132,13 @@ def test_exact_solvers_match_brute_force(n, seed, backend, pairs, fixed, count, 
     best, _ = brute_force(ev, cands, count)
     if (n, seed, backend, pairs, fixed, count, k) in HARD:
         assert greedy_value(ev, cands, count) < best - 1e-9
-    solvers = (MILP(method="monolithic"), MILP(method="benders"),
-               MILP(method="monolithic", warm_start="none"),
-               MILP(method="benders", warm_start="none", lp_phase=False), PathBB())
+    solvers = (
+        MILP(method="monolithic"),
+        MILP(method="benders"),
+        MILP(method="monolithic", warm_start="none"),
+        MILP(method="benders", warm_start="none", lp_phase=False),
+        PathBB(),
+    )
     for solver in solvers:
         r = solve(solver, ev, cands, count)
         assert r.status is Status.OPTIMAL, (solver, r.message)
@@ -198,12 +224,21 @@ def _bigger():
     return sc, generate_candidates(sc.with_placement(stride=2, headings=8))
 
 
-@pytest.mark.parametrize("solver", [MILP(method="monolithic", time_limit=0.5),
-                                    MILP(method="benders", time_limit=0.5),
-                                    PathBB(time_limit=0.2)], ids=["mono", "benders", "pathbb"])
+@pytest.mark.parametrize(
+    "solver",
+    [
+        MILP(method="monolithic", time_limit=0.5),
+        MILP(method="benders", time_limit=0.5),
+        PathBB(time_limit=0.2),
+    ],
+    ids=["mono", "benders", "pathbb"],
+)
 def test_time_limit_keeps_the_incumbent(solver):
     sc, cands = _bigger()
     ev = Evaluator(sc)
+    # compile the scope and Dijkstra kernels first (a cold numba cache in a fresh clone
+    # would otherwise spend the whole sub-second limit compiling, before any incumbent)
+    ev.evaluate((cands[0],))
     r = solve(solver, ev, cands, 3)
     assert r.status is Status.TIME_LIMIT, r.message
     assert len(r.layout) == 3

@@ -37,12 +37,31 @@ target = [{tx}, {ty}]
 """
 
 
-def _open(tmp_path, backend="dijkstra8", eta=2.0, W=10.0, H=6.0, cell=0.5, s=(0.3, 0.3),
-          t=(9.6, 4.1), extra=""):
+def _open(
+    tmp_path,
+    backend="dijkstra8",
+    eta=2.0,
+    W=10.0,
+    H=6.0,
+    cell=0.5,
+    s=(0.3, 0.3),
+    t=(9.6, 4.1),
+    extra="",
+):
     return _scenario(
         tmp_path,
-        OPEN.format(W=W, H=H, cell=cell, eta=eta, backend=backend, sx=s[0], sy=s[1], tx=t[0],
-                    ty=t[1], extra=extra),
+        OPEN.format(
+            W=W,
+            H=H,
+            cell=cell,
+            eta=eta,
+            backend=backend,
+            sx=s[0],
+            sy=s[1],
+            tx=t[0],
+            ty=t[1],
+            extra=extra,
+        ),
     )
 
 
@@ -57,8 +76,10 @@ def test_closed_forms_on_open_plan(tmp_path, backend):
     (sy, sx), (ty, tx) = _cells(sc)
     dx, dy = abs(tx - sx), abs(ty - sy)
     h = sc.grid.h
-    expected = (dx + dy) * h if backend == "dijkstra4" else (
-        (max(dx, dy) - min(dx, dy)) * h + min(dx, dy) * h * math.sqrt(2.0)
+    expected = (
+        (dx + dy) * h
+        if backend == "dijkstra4"
+        else ((max(dx, dy) - min(dx, dy)) * h + min(dx, dy) * h * math.sqrt(2.0))
     )
     ev = Evaluator(sc)
     e = ev.evaluate(())
@@ -99,8 +120,15 @@ def _random_cams(rng, sc, k):
     for _ in range(k):
         iy, ix = free[rng.integers(len(free))]
         x, y = sc.grid.centre(iy, ix)
-        cams.append(Camera(x, y, float(rng.uniform(0, 360)), float(rng.uniform(30, 180)),
-                           float(rng.uniform(2, 9))))
+        cams.append(
+            Camera(
+                x,
+                y,
+                float(rng.uniform(0, 360)),
+                float(rng.uniform(30, 180)),
+                float(rng.uniform(2, 9)),
+            )
+        )
     return tuple(cams)
 
 
@@ -132,14 +160,34 @@ see_through = true
 """
     sm = _scenario(
         tmp_path,
-        OPEN.format(W=W, H=6.0, cell=0.5, eta=2.0, backend=backend, sx=W - 0.25, sy=0.25,
-                    tx=0.25, ty=4.25, extra=mirrored_walls),
+        OPEN.format(
+            W=W,
+            H=6.0,
+            cell=0.5,
+            eta=2.0,
+            backend=backend,
+            sx=W - 0.25,
+            sy=0.25,
+            tx=0.25,
+            ty=4.25,
+            extra=mirrored_walls,
+        ),
         name="m",
     )
     so = _scenario(
         tmp_path,
-        OPEN.format(W=W, H=6.0, cell=0.5, eta=2.0, backend=backend, sx=0.25, sy=0.25,
-                    tx=W - 0.25, ty=4.25, extra=WALLS),
+        OPEN.format(
+            W=W,
+            H=6.0,
+            cell=0.5,
+            eta=2.0,
+            backend=backend,
+            sx=0.25,
+            sy=0.25,
+            tx=W - 0.25,
+            ty=4.25,
+            extra=WALLS,
+        ),
         name="o",
     )
     rng = np.random.default_rng(3)
@@ -174,8 +222,18 @@ def test_incremental_coverage_equals_fresh_evaluation(tmp_path):
 
 
 def test_pairs_sharing_a_target_share_one_solve(tmp_path):
-    body = OPEN.format(W=10.0, H=6.0, cell=0.5, eta=1.0, backend="dijkstra8", sx=0.25, sy=0.25,
-                       tx=9.75, ty=5.75, extra=WALLS)
+    body = OPEN.format(
+        W=10.0,
+        H=6.0,
+        cell=0.5,
+        eta=1.0,
+        backend="dijkstra8",
+        sx=0.25,
+        sy=0.25,
+        tx=9.75,
+        ty=5.75,
+        extra=WALLS,
+    )
     body += "\n[[pairs]]\nstart = [0.25, 5.75]\ntarget = [9.75, 5.75]\n"
     sc = _scenario(tmp_path, body)
     e = Evaluator(sc).evaluate(())
@@ -189,8 +247,18 @@ def test_pairs_sharing_a_target_share_one_solve(tmp_path):
 
 @pytest.mark.parametrize("backend", ["dijkstra4", "dijkstra8", "dijkstra16"])
 def test_early_exit_gives_the_full_solve_values_and_paths(tmp_path, backend):
-    body = OPEN.format(W=10.0, H=6.0, cell=0.5, eta=1.5, backend=backend, sx=0.25, sy=0.25,
-                       tx=9.75, ty=5.75, extra=WALLS)
+    body = OPEN.format(
+        W=10.0,
+        H=6.0,
+        cell=0.5,
+        eta=1.5,
+        backend=backend,
+        sx=0.25,
+        sy=0.25,
+        tx=9.75,
+        ty=5.75,
+        extra=WALLS,
+    )
     body += "\n[[pairs]]\nstart = [2.25, 5.75]\ntarget = [9.75, 5.75]\n"
     sc = _scenario(tmp_path, body)
     rng = np.random.default_rng(5)

@@ -577,8 +577,11 @@ def test_plot_refined_overlays_one_dashed_line_per_path():
     from placement.plot import plot_refined
 
     fig, ax = plt.subplots()
-    paths = [np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 1.5]]), np.array([[0.0, 1.0], [2.0, 0.0]]),
-             np.zeros((1, 2))]  # a one-point path draws nothing
+    paths = [
+        np.array([[0.0, 0.0], [1.0, 1.0], [2.0, 1.5]]),
+        np.array([[0.0, 1.0], [2.0, 0.0]]),
+        np.zeros((1, 2)),
+    ]  # a one-point path draws nothing
     plot_refined(paths, ax)
     lines = [ln for ln in ax.get_lines() if ln.get_label() == "refined path"]
     assert len(lines) == 2

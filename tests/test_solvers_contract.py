@@ -179,8 +179,11 @@ def test_duplicate_registration_is_an_error():
 
 
 def test_describe_lists_capabilities_and_defaults():
-    d = {e["name"]: e for e in registry.describe() if e["name"] in NAMES or
-         registry.get(e["name"]).__module__.startswith("solvers.")}
+    d = {
+        e["name"]: e
+        for e in registry.describe()
+        if e["name"] in NAMES or registry.get(e["name"]).__module__.startswith("solvers.")
+    }
     assert set(d) == set(NAMES)
     assert d["greedy"]["is_stochastic"] is False and d["greedy"]["needs_candidates"] is True
     assert d["tdsa"]["varies_count"] is True

@@ -158,3 +158,17 @@ def test_tdsa_max_beyond_candidates_raises():
     p = Problem.from_scenario(cases.scenario("two-routes"), count=1, space="candidates")
     with pytest.raises(PlacementInputError, match="max_cameras=5"):
         registry.create("tdsa", max_cameras=5).solve(p, budget=10, rng=np.random.default_rng(0))
+
+
+def test_default_tdsa_polishes_the_priced_score(priced_room):
+    p, price, best, arg, front = priced_room
+    hits = 0
+    for s in range(10):
+        r = registry.create("tdsa", price=price).solve(p, budget=300, rng=np.random.default_rng(s))
+        assert r.n_evaluations == 300 and r.extra["polish"] == 90
+        assert r.history["move"].iloc[-90:].str.startswith("polish:").all()
+        assert r.score == pytest.approx(r.objective - price * len(r.layout))
+        for k, j in r.extra["pareto"].items():
+            assert j <= front[k] + 1e-12
+        hits += abs(r.score - best) < 1e-9
+    assert hits >= 6
