@@ -270,10 +270,13 @@ def eta_tradeoff_data(
     Returns
     -------
     pandas.DataFrame
-        ``eta, label, objective, gain, path_length, exposed_length, row`` sorted by eta
-        (``row`` holds the run's log row for drawing).
+        ``eta, label, objective, gain, path_length, exposed_length, fixed_path_length,
+        fixed_exposed_length, row`` sorted by eta (``row`` holds the run's log row for
+        drawing). The ``fixed_*`` columns hold the paper's trade-off: the best layout of the
+        smallest eta kept, and the adversary's path length and length in view as eta grows.
     """
     recs = []
+    reference = None  # the layout of the smallest eta's best run
     etas = sorted(
         {(r.get("sweep") or {}).get("eta") for r in rows if "eta" in (r.get("sweep") or {})}
     )
@@ -296,6 +299,10 @@ def eta_tradeoff_data(
         evaluation = ev.evaluate(_cameras(best.get("layout")))
         v = np.asarray(ev.coverage_mask(evaluation.layout), dtype=bool)
         total, exposed = _path_lengths(evaluation.paths()[0], scen.grid, v)
+        if reference is None:
+            reference = evaluation.layout
+        same = ev.evaluate(reference)
+        f_total, f_exposed = _path_lengths(same.paths()[0], scen.grid, same.coverage)
         recs.append(
             {
                 "eta": eta,
@@ -304,11 +311,24 @@ def eta_tradeoff_data(
                 "gain": evaluation.gain,
                 "path_length": total,
                 "exposed_length": exposed,
+                "fixed_path_length": f_total,
+                "fixed_exposed_length": f_exposed,
                 "row": best,
             }
         )
     return pd.DataFrame(
-        recs, columns=["eta", "label", "objective", "gain", "path_length", "exposed_length", "row"]
+        recs,
+        columns=[
+            "eta",
+            "label",
+            "objective",
+            "gain",
+            "path_length",
+            "exposed_length",
+            "fixed_path_length",
+            "fixed_exposed_length",
+            "row",
+        ],
     )
 
 
@@ -337,11 +357,41 @@ def plot_eta_tradeoff(data: pd.DataFrame, spec: StudySpec, axes=None, *, title: 
             fontsize="small",
         )
     ax = axes[n]
-    ax.plot(data["eta"], data["path_length"], "o-", label="path length (m)")
-    ax.plot(data["eta"], data["exposed_length"], "s-", label="length in view (m)")
+    ax.plot(
+        data["eta"], data["fixed_path_length"], "o-", color="C0", label="path length, same cameras"
+    )
+    ax.plot(
+        data["eta"],
+        data["fixed_exposed_length"],
+        "s-",
+        color="C1",
+        label="length in view, same cameras",
+    )
+    ax.plot(
+        data["eta"],
+        data["path_length"],
+        "o:",
+        color="C0",
+        alpha=0.6,
+        label="path length, best layout per eta",
+    )
+    ax.plot(
+        data["eta"],
+        data["exposed_length"],
+        "s:",
+        color="C1",
+        alpha=0.6,
+        label="length in view, best layout per eta",
+    )
     ax.set_xlabel("eta (cost per metre in view)")
     ax.set_ylabel("metres, pair 1")
-    ax.set_xscale("log" if (data["eta"] > 0).all() and len(data) > 2 else "linear")
+    if (data["eta"] > 0).all() and len(data) > 2:
+        from matplotlib.ticker import FixedLocator, NullLocator
+
+        ax.set_xscale("log")
+        ax.xaxis.set_major_locator(FixedLocator(list(data["eta"])))
+        ax.xaxis.set_minor_locator(NullLocator())
+        ax.set_xticklabels([_short(e) for e in data["eta"]])
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")
     ax.set_title("the adversary's trade-off", fontsize="small")

@@ -332,3 +332,42 @@ def test_spec_without_sweep_has_one_point():
     )
     assert spec.sweep_points() == [{}]
     assert tables.point_label("s", {"eta": 2.0, "count": 3}) == "s, eta = 2, count = 3"
+
+
+def test_eta_tradeoff_keeps_one_layout_and_the_adversary_trades_exposure_for_length():
+    """With the cameras held, raising eta never lengthens the exposed part of the best path
+    nor shortens the path (parametric shortest paths); the figure's data must show that."""
+    from studies.figures import eta_tradeoff_data
+    from studies.spec import parse_study
+
+    spec = parse_study(
+        {
+            "name": "eta",
+            "scenarios": ["paper-one-camera"],
+            "seeds": 1,
+            "budget": 10,
+            "sweep": {"eta": [0.5, 2.0, 8.0]},
+            "solvers": [{"name": "random"}],
+        }
+    )
+    cam = {"x": 0.5, "y": 0.5, "heading": 45.0, "aperture": 90.0, "range": 11.0, "type": None}
+    rows = [
+        {
+            "scenario": "paper-one-camera",
+            "sweep": {"eta": eta},
+            "solver": "random",
+            "label": "random",
+            "params": {},
+            "seed": 0,
+            "budget": 10,
+            "status": "feasible",
+            "objective": 1.0,
+            "layout": [cam],
+        }
+        for eta in (0.5, 2.0, 8.0)
+    ]
+    d = eta_tradeoff_data(rows, spec, scenario="paper-one-camera", fixed={})
+    assert list(d["eta"]) == [0.5, 2.0, 8.0]
+    length, exposed = d["fixed_path_length"].to_numpy(), d["fixed_exposed_length"].to_numpy()
+    assert np.all(np.diff(length) >= -1e-9) and np.all(np.diff(exposed) <= 1e-9)
+    assert exposed[-1] < exposed[0]  # at eta = 8 the adversary detours out of view
