@@ -336,6 +336,7 @@ def cmd_study(args) -> int:
         progress=not args.quiet,
         retry_errors=args.retry_errors,
         figures=not args.no_figures,
+        fresh=args.fresh,
     )
     print(f"wrote {out}")
     return 0
@@ -406,6 +407,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--executor", choices=("local", "dask", "serial"), default="local")
     s.add_argument("--scheduler", help="address of a Dask scheduler (implies dask)")
     s.add_argument("--retry-errors", action="store_true", help="rerun runs logged as errors")
+    s.add_argument(
+        "--fresh",
+        action="store_true",
+        help="redo every run (the old log is kept as runs.previous.jsonl) instead of resuming",
+    )
     s.add_argument("--no-figures", action="store_true", help="tables only")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=cmd_study)

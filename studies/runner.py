@@ -248,8 +248,12 @@ def run_study(
     figures: bool = True,
     imports: Iterable[str] = (),
     max_runs: int | None = None,
+    fresh: bool = False,
 ) -> pd.DataFrame:
     """Run (or resume) a study and write its log, tables and figures.
+
+    With ``fresh`` every run is done again: the existing log is kept as
+    ``runs.previous.jsonl`` and a new one started (otherwise finished runs are skipped).
 
     Parameters
     ----------
@@ -302,7 +306,7 @@ def run_study(
 
     log = RunLog(out / LOG_FILE)
     try:
-        log.open()  # takes the folder's lock before anything in it is touched
+        log.open(fresh=fresh)  # takes the folder's lock before anything in it is touched
     except StoreError as e:
         raise StudyError(str(e)) from None
     bar = None

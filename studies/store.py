@@ -103,7 +103,12 @@ class RunLog:
         self.rows: dict[str, dict] = {}
         self.n_torn_bytes = 0
 
-    def open(self) -> RunLog:
+    def open(self, *, fresh: bool = False) -> RunLog:
+        """Open (and lock) the log; with ``fresh`` start empty, keeping the old log beside it.
+
+        The old rows go to ``runs.previous.jsonl`` (written whole, then renamed into place)
+        before the log is emptied, so a fresh start loses nothing.
+        """
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fh = open(self.path, "a+b")  # noqa: SIM115 - kept open for the study's lifetime
         if fcntl is not None:
@@ -116,6 +121,18 @@ class RunLog:
                 ) from None
         fh.seek(0)
         data = fh.read()
+        if fresh and data:
+            previous = self.path.with_name(self.path.stem + ".previous" + self.path.suffix)
+            tmp = previous.with_name(previous.name + ".tmp")
+            with open(tmp, "wb") as out:
+                out.write(data)
+                out.flush()
+                os.fsync(out.fileno())
+            os.replace(tmp, previous)
+            fh.truncate(0)
+            fh.flush()
+            os.fsync(fh.fileno())
+            data = b""
         rows, good = _scan(data, self.path)
         if good < len(data):
             self.n_torn_bytes = len(data) - good

@@ -355,3 +355,19 @@ def test_local_processes_and_dask_give_identical_rows(tmp_path):
     for k in a:
         assert a[k] == b[k], (a[k]["solver"], a[k]["seed"])
     assert sum(r["status"] == "error" for r in a.values()) == 10  # count = 500, both etas
+
+
+def test_fresh_redoes_every_run_and_keeps_the_old_log(tmp_path):
+    from studies.store import RunLog
+
+    spec = study(seeds=2, budget=5, solvers=[{"name": "random"}])
+    run_study(spec, tmp_path, executor="serial", figures=False)
+    first = (tmp_path / "runs.jsonl").read_bytes()
+    run_study(spec, tmp_path, executor="serial", figures=False, fresh=True)
+    assert (tmp_path / "runs.previous.jsonl").read_bytes() == first
+    rows = RunLog(tmp_path / "runs.jsonl").open().rows
+    assert len(rows) == len(spec.expand())
+    # the redone runs give the same results (seeded by their keys)
+    old = {json.loads(line)["key"]: json.loads(line) for line in first.splitlines()}
+    for k, r in rows.items():
+        assert r["objective"] == old[k]["objective"]
