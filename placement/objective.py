@@ -17,14 +17,13 @@ import numpy as np
 from .camera import Camera, Layout, as_layout
 from .coverage import Coverage
 from .errors import PlacementInputError, UnreachableError
-from .hj import solve_exposure, solve_headwind
+from .hj import EXPOSURE_BACKENDS, solve_exposure, solve_headwind
 from .hj.stencils import GRAPH_BACKENDS
 from .scenario import Pair, Scenario
 from .visibility import ScopeCache
 
 __all__ = ["Evaluation", "Evaluator", "EXPOSURE_BACKENDS", "HEADWIND_BACKENDS"]
 
-EXPOSURE_BACKENDS = (*GRAPH_BACKENDS, "fmm")
 HEADWIND_BACKENDS = ("oum",)
 
 
@@ -304,11 +303,16 @@ class Evaluator:
         return (J - self._J0) / span
 
     # ------------------------------------------------------------------ public
-    def evaluate(self, layout=()) -> Evaluation:
-        """Score ``layout`` (placed cameras; the scenario's fixed ones are added). Counts one."""
+    def evaluate(self, layout=(), *, count: bool = True) -> Evaluation:
+        """Score ``layout`` (placed cameras; the scenario's fixed ones are added).
+
+        Counts one evaluation, unless ``count=False`` (a re-scoring of a known layout,
+        e.g. the fresh evaluation a solver's result reports).
+        """
         layout = as_layout(layout)
         self._ensure_bounds()
-        self.n_evaluations += 1
+        if count:
+            self.n_evaluations += 1
         return self._evaluate_layout(layout)
 
     def _evaluate_layout(self, layout: Layout) -> Evaluation:

@@ -977,6 +977,10 @@ def save_figure(fig_or_ax, path, dpi: int = 150, *, close: bool = False) -> Path
     try:
         with os.fdopen(fd, "wb") as fh:
             fig.savefig(fh, dpi=dpi, format=fmt, bbox_inches="tight")
+        # mkstemp creates the file 0600; give the figure the mode an ordinary write would
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         try:

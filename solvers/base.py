@@ -616,7 +616,7 @@ class Solver(ABC):
         layout = as_layout(layout)
         final = as_layout(outcome.final_layout) if outcome.final_layout is not None else layout
         try:
-            fresh = problem.evaluator.evaluate(layout)  # fresh, uncounted (documented)
+            fresh = problem.evaluator.evaluate(layout, count=False)  # fresh, uncounted
             objective, gain = float(fresh.objective), float(fresh.gain)
         except Exception as exc:
             objective, gain = math.nan, math.nan

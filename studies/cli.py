@@ -19,7 +19,7 @@ from pathlib import Path
 
 __all__ = ["main"]
 
-BACKEND_CHOICES = ("dijkstra4", "dijkstra8", "dijkstra16", "fmm", "oum")
+BACKEND_CHOICES = ("dijkstra4", "dijkstra8", "dijkstra16", "fmm", "oum")  # SPEC 8
 
 
 class _Parser(argparse.ArgumentParser):
@@ -150,10 +150,25 @@ def cmd_evaluate(args) -> int:
     return 0
 
 
+def _check_figure_path(path) -> None:
+    """Reject an output file matplotlib cannot write, before any work is done (exit 2)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fmt = Path(path).suffix[1:].lower()
+    supported = FigureCanvasAgg(Figure()).get_supported_filetypes()
+    if fmt not in supported:
+        raise _bad(
+            f"--out {path}: cannot write figures as {fmt or 'files without a suffix'!r}; "
+            f"use one of {', '.join('.' + k for k in sorted(supported))}"
+        )
+
+
 def cmd_show(args) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
+    _check_figure_path(args.out)
     from placement.plot import plot_evaluation, plot_refined, save_figure
 
     scenario, ev, result = _evaluate(args, full_fields=True)
@@ -213,6 +228,8 @@ def cmd_optimise(args) -> int:
     from solvers.base import Problem
 
     scenario = _load(args.scenario)
+    if args.out:
+        _check_figure_path(args.out)
     if args.budget is not None and args.budget < 0:
         raise _bad(f"--budget must be >= 0, got {args.budget}")
     if args.cameras is not None and args.cameras < 0:

@@ -105,3 +105,35 @@ def test_show_refine_overlays_the_refined_paths(tmp_path, capsys):
     out = tmp_path / "refined.png"
     assert main(["show", "paper-one-camera", "--refine", "--out", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_unwritable_figure_format_is_bad_input_before_any_work(tmp_path, capsys):
+    assert main(["show", "tiny-corridor", "--out", str(tmp_path / "x.txt")]) == 2
+    err = capsys.readouterr().err
+    assert "x.txt" in err and ".png" in err
+    code = main(
+        [
+            "optimise",
+            "tiny-corridor",
+            "--solver",
+            "random",
+            "--budget",
+            "2",
+            "--out",
+            str(tmp_path / "y.nope"),
+            "--json",
+        ]
+    )
+    out = capsys.readouterr()
+    assert code == 2 and out.out == "" and "y.nope" in out.err
+
+
+def test_figures_get_the_ordinary_file_mode(tmp_path, capsys):
+    import os
+    import stat
+
+    out = tmp_path / "plan.png"
+    assert main(["show", "tiny-corridor", "--out", str(out)]) == 0
+    umask = os.umask(0)
+    os.umask(umask)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~umask

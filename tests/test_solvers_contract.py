@@ -81,8 +81,8 @@ def test_budget_is_never_exceeded(problem, name, budget):
     r = run(problem, name, 2, budget=budget)
     used = problem.evaluator.n_evaluations - before
     assert r.n_evaluations <= budget
-    # the only uncounted evaluation is the documented fresh one of the returned layout
-    assert used <= r.n_evaluations + 1
+    # the fresh re-evaluation of the returned layout is not counted by the evaluator either
+    assert used == r.n_evaluations  # the fresh re-evaluation is not counted
     if len(r.history):
         assert len(r.history) == r.n_evaluations
         assert list(r.history["evaluation"]) == list(range(1, r.n_evaluations + 1))
