@@ -589,12 +589,18 @@ class _Tracker:
         return g @ self.net.weight, g, W.sum(axis=0)
 
 
-def greedy(tracker: _Tracker, count: int, allowed: np.ndarray | None = None) -> tuple[int, ...]:
+def greedy(
+    tracker: _Tracker,
+    count: int,
+    allowed: np.ndarray | None = None,
+    deadline: float | None = None,
+) -> tuple[int, ...]:
     """Path-guided greedy: add the candidate with the best evaluated gain, ``count`` times.
 
     Only candidates that see an uncovered cell of a current best-response path can change
     the value, so only they are evaluated. When none improves, the one with the largest
-    path gain bound is added (it may pay off with later cameras).
+    path gain bound is added (it may pay off with later cameras). Past ``deadline``
+    (a ``time.perf_counter`` value) a round takes the best candidate evaluated so far.
     """
     chosen: list[int] = []
     K = tracker.net.K
@@ -614,6 +620,8 @@ def greedy(tracker: _Tracker, count: int, allowed: np.ndarray | None = None) -> 
             continue
         best_k, best = order[0], -math.inf
         for k in order:
+            if deadline is not None and math.isfinite(best) and time.perf_counter() > deadline:
+                break  # out of time: the best of this round so far
             Jk, _, _ = tracker.evaluate((*chosen, k), "greedy")
             if Jk > best + 1e-12 * abs(best if math.isfinite(best) else 1.0):
                 best_k, best = k, Jk
@@ -1058,9 +1066,18 @@ def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
             start_set = tuple(sorted(set(idx)))[:count]
             tracker.evaluate(start_set, "incumbent")
         if opts.warm_start == "greedy":
-            tracker.evaluate(greedy(tracker, count), "greedy")
+            tracker.evaluate(greedy(tracker, count, deadline=deadline), "greedy")
         if start_set is None or tracker.best_set != start_set:
             start_set = tracker.best_set
+        if time.perf_counter() > deadline:
+            # preparing the candidates and the warm start used the whole limit: keep the
+            # incumbent rather than start a model that cannot be solved in no time
+            return finish(
+                Status.TIME_LIMIT,
+                math.inf,
+                f"time limit {opts.time_limit:g} s reached before the MIP (candidates and "
+                "warm start); no bound",
+            )
         method = opts.method
         if method == "auto":
             method = choose_method(net, len(net.roots()[0]))
