@@ -600,7 +600,8 @@ def greedy(
     Only candidates that see an uncovered cell of a current best-response path can change
     the value, so only they are evaluated. When none improves, the one with the largest
     path gain bound is added (it may pay off with later cameras). Past ``deadline``
-    (a ``time.perf_counter`` value) a round takes the best candidate evaluated so far.
+    (a ``time.perf_counter`` value) a round after the first takes the best candidate
+    evaluated so far.
     """
     chosen: list[int] = []
     K = tracker.net.K
@@ -620,8 +621,11 @@ def greedy(
             continue
         best_k, best = order[0], -math.inf
         for k in order:
-            if deadline is not None and math.isfinite(best) and time.perf_counter() > deadline:
-                break  # out of time: the best of this round so far
+            # out of time: the best of this round so far; the first round always runs to
+            # the end, so the incumbent is at least the best single camera
+            if deadline is not None and chosen and math.isfinite(best):
+                if time.perf_counter() > deadline:
+                    break
             Jk, _, _ = tracker.evaluate((*chosen, k), "greedy")
             if Jk > best + 1e-12 * abs(best if math.isfinite(best) else 1.0):
                 best_k, best = k, Jk
