@@ -293,7 +293,9 @@ def cmd_optimise(args) -> int:
             {"count": int(k), "objective": float(v)} for k, v in sorted(pareto.items())
         ]
     if args.history:
-        _atomic_csv(result.history, args.history)
+        from studies.tables import atomic_csv
+
+        atomic_csv(result.history, args.history)
     if args.out:
         import matplotlib
 
@@ -328,14 +330,6 @@ def cmd_optimise(args) -> int:
             "  best J per count: " + ", ".join(f"{k}: {v:.4f}" for k, v in sorted(pareto.items()))
         )
     return 0
-
-
-def _atomic_csv(df, path) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    df.to_csv(tmp, index=False)
-    os.replace(tmp, path)
 
 
 def cmd_study(args) -> int:

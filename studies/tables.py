@@ -38,6 +38,7 @@ import pandas as pd
 from .spec import StudySpec, canonical_json
 
 __all__ = [
+    "atomic_csv",
     "TARGETS",
     "evaluations_to_reach",
     "point_label",
@@ -674,7 +675,10 @@ def _atomic(path: Path, text: str) -> Path:
     return path
 
 
-def _atomic_csv(df: pd.DataFrame, path: Path) -> Path:
+def atomic_csv(df: pd.DataFrame, path) -> Path:
+    """Write ``df`` as CSV so a reader never sees half a file (temporary, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
     df.to_csv(tmp, index=False)
     os.replace(tmp, path)
@@ -691,10 +695,10 @@ def write_report(
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    written = [_atomic_csv(runs_frame(rows, spec), out / "runs.csv")]
+    written = [atomic_csv(runs_frame(rows, spec), out / "runs.csv")]
     summary = summarise(rows, spec)
-    written.append(_atomic_csv(summary, out / "summary.csv"))
-    written.append(_atomic_csv(ranks_table(summary), out / "ranks.csv"))
+    written.append(atomic_csv(summary, out / "summary.csv"))
+    written.append(atomic_csv(ranks_table(summary), out / "ranks.csv"))
     extra = _errors_section(rows)
     if figures and rows:
         from .figures import write_figures
