@@ -1010,8 +1010,12 @@ def _pad(cset: CandidateSet, layout: tuple[Camera, ...], count: int, net: Networ
     return tuple(out)
 
 
-def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
-    """The body of ``milp``: prepare candidates, warm start, run the chosen method."""
+def exact_setup(problem, recorder, opts):
+    """What every exact solver starts from: the clock, the pruned candidates, the network.
+
+    Returns ``(t0, deadline, count, cset, net, tracker, notes)``; ``opts`` needs
+    ``time_limit`` and ``prune``.
+    """
     t0 = time.perf_counter()
     deadline = t0 + float(opts.time_limit)
     ev = problem.evaluator
@@ -1020,6 +1024,15 @@ def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
     cset = prepare(ev, problem.candidates, do_prune=opts.prune)
     net = Network(ev, cset.matrix)
     tracker = _Tracker(recorder, cset.cameras, net)
+    notes = []
+    if count > len(cset.original):
+        notes.append(f"count {count} exceeds the {len(cset.original)} candidates: all placed")
+    return t0, deadline, count, cset, net, tracker, notes
+
+
+def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
+    """The body of ``milp``: prepare candidates, warm start, run the chosen method."""
+    t0, deadline, count, cset, net, tracker, notes = exact_setup(problem, recorder, opts)
     extra = {
         "n_candidates": len(cset.original),
         "n_kept": len(cset.cameras),
@@ -1031,9 +1044,6 @@ def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
             "dominated": cset.pruning.n_dominated,
         },
     }
-    notes = []
-    if count > len(cset.original):
-        notes.append(f"count {count} exceeds the {len(cset.original)} candidates: all placed")
 
     def finish(status, ub, msg=""):
         chosen = tracker.best_set

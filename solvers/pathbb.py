@@ -21,8 +21,7 @@ import numpy as np
 from placement.errors import PlacementInputError
 
 from .base import Outcome, Solver, Status
-from .candidates import prepare
-from .interdiction import Network, _Budget, _pad, _Tracker, check_supported, greedy
+from .interdiction import _Budget, _pad, _Tracker, exact_setup, greedy
 from .registry import register
 
 __all__ = ["PathBB", "PathBBOptions", "solve_pathbb"]
@@ -125,18 +124,8 @@ def _search(tracker: _Tracker, count: int, deadline: float, rel_gap: float) -> t
 
 def solve_pathbb(problem, recorder, opts: PathBBOptions) -> Outcome:
     """The body of ``pathbb``."""
-    t0 = time.perf_counter()
-    deadline = t0 + float(opts.time_limit)
-    ev = problem.evaluator
-    check_supported(ev)
-    count = problem.count
-    cset = prepare(ev, problem.candidates, do_prune=opts.prune)
-    net = Network(ev, cset.matrix)
-    tracker = _Tracker(recorder, cset.cameras, net)
+    t0, deadline, count, cset, net, tracker, notes = exact_setup(problem, recorder, opts)
     extra = {"n_candidates": len(cset.original), "n_kept": len(cset.cameras)}
-    notes = []
-    if count > len(cset.original):
-        notes.append(f"count {count} exceeds the {len(cset.original)} candidates: all placed")
     status, left, msg = Status.OPTIMAL, -math.inf, ""
     try:
         if count == 0 or len(cset.cameras) <= count:
