@@ -36,8 +36,14 @@ Defaults of optional keys
   ``[[placement.candidates]]`` entries need ``x``, ``y``, ``heading`` and may give
   ``aperture``, ``range``, ``type`` (resolved like installed cameras, ``fixed=False``).
 * ``[obstacles]``: ``see_through = false``.
-* ``[floorplan]``: ``image`` required (relative to the scenario file), ``threshold = 0.5``.
-  Dark pixels are blocked and opaque; see :mod:`placement.floorplan` for the mapping.
+* ``[floorplan]``: either ``image`` (relative to the scenario file), ``threshold = 0.5``:
+  dark pixels are blocked and opaque, see :mod:`placement.floorplan` for the mapping; or
+  ``dxf`` (relative to the scenario file) with ``walls`` (required), ``glass = []``,
+  ``ignore = []`` layer lists, ``units`` (default: the drawing's ``$INSUNITS``),
+  ``wall_thickness`` (metres, needed for walls drawn as lines) and ``margin = 1.0`` (metres):
+  the drawing's shapes become obstacles, see :mod:`placement.dxf`. With ``dxf``, ``[region]``
+  may give ``cell`` alone: the region is then the drawing's extent grown by ``margin`` on every
+  side and snapped outwards to whole multiples of ``cell``.
 
 Geometry rules
 --------------
@@ -121,6 +127,7 @@ _TOP_KEYS = (
 _REGION_KEYS = ("xmin", "xmax", "ymin", "ymax", "cell")
 _OBSTACLE_KEYS = ("polygon", "see_through")
 _FLOORPLAN_KEYS = ("image", "threshold")
+_DXF_KEYS = ("dxf", "walls", "glass", "ignore", "units", "wall_thickness", "margin")
 _MODEL_KEYS = ("kind", "eta", "backend", "speed", "gain", "wind_cap", "wind_law")
 _PAIR_KEYS = ("start", "target")
 _DEFAULTS_KEYS = ("aperture", "range", "price")
@@ -562,16 +569,22 @@ class _Parser(_Checker):
         default_name = Path(self.file).stem if self.file else "scenario"
         name = self.string(data.get("name", default_name), "name")
         description = self.string(data.get("description", ""), "description")
-        grid = self.region(data["region"])
+        plan, margin = None, 0.0
+        if isinstance(data.get("floorplan"), dict) and "dxf" in data["floorplan"]:
+            plan, margin = self.dxf_plan(data["floorplan"], data.get("region"), base_dir)
+        grid = self.region(data["region"], plan=plan, margin=margin)
 
         obstacles = tuple(
             self.obstacle(ob, f"obstacles[{i}]", grid)
             for i, ob in enumerate(self.tables(data.get("obstacles", []), "obstacles"))
         )
+        if plan is not None:
+            self.dxf_inside(plan, grid, data["floorplan"]["dxf"])
+            obstacles += plan.obstacles
         from .floorplan import load_image_mask, rasterize_polygons
 
         blocked, opaque = rasterize_polygons(grid, obstacles)
-        if "floorplan" in data:
+        if "floorplan" in data and plan is None:
             dark = self.floorplan(data["floorplan"], grid, base_dir, load_image_mask)
             blocked |= dark
             opaque |= dark
@@ -610,8 +623,17 @@ class _Parser(_Checker):
             source=self.file,
         )
 
-    def region(self, value) -> Grid:
+    def region(self, value, *, plan=None, margin: float = 0.0) -> Grid:
         t = self.table(value, "region")
+        if plan is not None and set(t) == {"cell"}:
+            # bounds omitted next to a DXF plan: the drawing's extent plus the margin
+            from .dxf import region_around
+
+            cell = self.number(t["cell"], "region.cell")
+            if not cell > 0:
+                self.fail(f"cell must be > 0, got {cell!r}", "region.cell")
+            t = dict(zip(_REGION_KEYS[:4], region_around(plan.extent, cell, margin), strict=True))
+            t["cell"] = cell
         self.keys(t, _REGION_KEYS, "region", required=_REGION_KEYS)
         xmin, xmax, ymin, ymax, cell = (self.number(t[k], f"region.{k}") for k in _REGION_KEYS)
         if not xmax > xmin:
@@ -638,6 +660,68 @@ class _Parser(_Checker):
         self.polygon_ok(poly, f"{key}.polygon", grid)
         see = self.boolean(value.get("see_through", False), f"{key}.see_through")
         return Obstacle(polygon=poly, see_through=see)
+
+    def dxf_plan(self, value: dict, region, base_dir: Path):
+        """Read ``[floorplan] dxf``; returns the plan and the region margin (metres)."""
+        from .dxf import DxfError, read_dxf
+
+        t = value
+        self.keys(t, _DXF_KEYS, "floorplan", required=("dxf", "walls"))
+        name = self.string(t["dxf"], "floorplan.dxf")
+        layers = {}
+        for k in ("walls", "glass", "ignore"):
+            v = t.get(k, [])
+            if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
+                self.fail(f"must be a list of layer names, got {_describe(v)}", f"floorplan.{k}")
+            layers[k] = v
+        units = self.string(t["units"], "floorplan.units") if "units" in t else None
+        thickness = None
+        if "wall_thickness" in t:
+            thickness = self.number(t["wall_thickness"], "floorplan.wall_thickness")
+        margin = self.number(t.get("margin", 1.0), "floorplan.margin")
+        if margin < 0:
+            self.fail(f"margin must be >= 0 metres, got {margin!r}", "floorplan.margin")
+        cell = region.get("cell") if isinstance(region, dict) else None
+        # chords within 1 % of a cell of the true curve: far below what a cell centre resolves
+        flatten = 0.01 * cell if isinstance(cell, int | float) and cell > 0 else 0.01
+        path = Path(name)
+        if not path.is_absolute():
+            path = base_dir / path
+        try:
+            plan = read_dxf(
+                path,
+                walls=layers["walls"],
+                glass=layers["glass"],
+                ignore=layers["ignore"],
+                units=units,
+                wall_thickness=thickness,
+                flatten=flatten,
+            )
+        except DxfError as exc:
+            self.fail(f"{path}: {exc.reason}", exc.key)
+        return plan, margin
+
+    def dxf_inside(self, plan, grid: Grid, name: str) -> None:
+        """Every vertex of the drawing's obstacles inside the closed region, else name the layer."""
+        tol = 1e-9 * grid.cell
+        for ob, layer in zip(plan.obstacles, plan.layers, strict=True):
+            v = ob.polygon
+            out = ~(
+                (v[:, 0] >= grid.xmin - tol)
+                & (v[:, 0] <= grid.xmax + tol)
+                & (v[:, 1] >= grid.ymin - tol)
+                & (v[:, 1] <= grid.ymax + tol)
+            )
+            if np.any(out):
+                j = int(np.argmax(out))
+                e = plan.extent
+                self.fail(
+                    f"{name}: layer {layer!r} reaches ({v[j, 0]:.6g}, {v[j, 1]:.6g}) m, outside "
+                    f"the region {_region(grid)} (the drawing spans x {e[0]:.6g}..{e[1]:.6g}, "
+                    f"y {e[2]:.6g}..{e[3]:.6g} m, thickness included); widen [region] or omit "
+                    "its bounds",
+                    "region",
+                )
 
     def floorplan(self, value, grid: Grid, base_dir: Path, load_image_mask) -> np.ndarray:
         t = self.table(value, "floorplan")
