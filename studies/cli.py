@@ -230,6 +230,10 @@ def cmd_optimise(args) -> int:
     scenario = _load(args.scenario)
     if args.out:
         _check_figure_path(args.out)
+    if args.schedule_out and Path(args.schedule_out).suffix.lower() not in (".csv", ".json"):
+        raise _bad(f"--schedule-out must end in .csv or .json, got {args.schedule_out!r}")
+    if args.report and Path(args.report).exists() and not Path(args.report).is_dir():
+        raise _bad(f"--report names a folder, but {args.report!r} is a file")
     if args.budget is not None and args.budget < 0:
         raise _bad(f"--budget must be >= 0, got {args.budget}")
     if args.cameras is not None and args.cameras < 0:
@@ -296,16 +300,37 @@ def cmd_optimise(args) -> int:
         from studies.tables import atomic_csv
 
         atomic_csv(result.history, args.history)
+    if args.out or args.schedule_out or args.report:
+        from placement.objective import Evaluator
+
+        ev = Evaluator(scenario, backend=args.backend, full_fields=True)
+        evaluation = ev.evaluate(result.layout)
     if args.out:
         import matplotlib
 
         matplotlib.use("Agg")
-        from placement.objective import Evaluator
         from placement.plot import plot_evaluation, save_figure
 
-        ev = Evaluator(scenario, backend=args.backend, full_fields=True)
-        evaluation = ev.evaluate(result.layout)
         save_figure(plot_evaluation(scenario, evaluation, ev), args.out)
+    if args.schedule_out or args.report:
+        from placement.schedule import camera_schedule, write_schedule
+
+        schedule = camera_schedule(
+            scenario,
+            result.layout,
+            evaluator=ev,
+            evaluation=evaluation,
+            status=out["status"],
+            bound=out.get("bound"),
+        )
+        if args.schedule_out:
+            write_schedule(schedule, args.schedule_out)
+        if args.report:
+            from studies.report_html import write_layout_report
+
+            write_layout_report(
+                args.report, scenario, ev, evaluation, schedule, out, argv=sys.argv[1:]
+            )
     if args.json:
         _print_json(out)
         return 0
@@ -349,6 +374,9 @@ def cmd_study(args) -> int:
         figures=not args.no_figures,
         fresh=args.fresh,
     )
+    from studies.report_html import write_study_report
+
+    write_study_report(out)
     print(f"wrote {out}")
     return 0
 
@@ -356,7 +384,10 @@ def cmd_study(args) -> int:
 def cmd_report(args) -> int:
     from studies.runner import rebuild_report
 
+    from studies.report_html import write_study_report
+
     rebuild_report(Path(args.dir), figures=not args.no_figures)
+    write_study_report(Path(args.dir))
     print(f"rebuilt {args.dir}")
     return 0
 
@@ -396,6 +427,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.add_argument("--out", help="PNG figure of the best layout")
     s.add_argument("--history", help="CSV file for the run's history")
+    s.add_argument(
+        "--schedule-out", metavar="FILE", help="camera schedule of the best layout (.csv or .json)"
+    )
+    s.add_argument(
+        "--report", metavar="DIR", help="HTML report of the best layout (DIR/index.html)"
+    )
     s.add_argument("--t0", type=float)
     s.add_argument("--schedule")
     s.add_argument("--move")
