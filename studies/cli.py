@@ -376,7 +376,7 @@ def cmd_study(args) -> int:
     )
     from studies.report_html import write_study_report
 
-    write_study_report(out)
+    write_study_report(out, figures=not args.no_figures)
     print(f"wrote {out}")
     return 0
 
@@ -387,7 +387,7 @@ def cmd_report(args) -> int:
     from studies.report_html import write_study_report
 
     rebuild_report(Path(args.dir), figures=not args.no_figures)
-    write_study_report(Path(args.dir))
+    write_study_report(Path(args.dir), figures=not args.no_figures)
     print(f"rebuilt {args.dir}")
     return 0
 
