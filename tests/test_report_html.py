@@ -3,8 +3,8 @@
 The browser tests render each page with the Debian ``chromium`` package (``.ci/run`` installs
 it): ``--dump-dom`` gives the DOM after the page's script ran (it marks every image as loaded
 or not and sorts a table named in the URL hash), ``--screenshot`` a PNG that must not be blank.
-Without chromium they skip, unless ``PLACEMENT_REQUIRE_BROWSER=1`` (set by ``.ci/run`` where it
-could install it), where they fail.
+Without chromium they skip with the reason, unless ``PLACEMENT_REQUIRE_BROWSER=1`` (``.ci/run``
+sets it once chromium is on its PATH, so a browser the tests cannot find is a failure there).
 """
 
 from __future__ import annotations
