@@ -180,7 +180,7 @@ def _point_key(row: dict) -> tuple[str, str]:
 
 
 def _slug(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.=-]+", "_", text).strip("_") or "point"
+    return re.sub(r"[^A-Za-z0-9_.=-]+", "_", text.replace(" = ", "=")).strip("_") or "point"
 
 
 def _best_rows(rows: list[dict]) -> list[dict]:
