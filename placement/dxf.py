@@ -48,7 +48,15 @@ import numpy as np
 
 from .errors import KeyedInputError
 
-__all__ = ["UNITS", "DxfError", "DxfPlan", "read_dxf", "region_around", "thick_polyline", "thick_segment"]
+__all__ = [
+    "UNITS",
+    "DxfError",
+    "DxfPlan",
+    "read_dxf",
+    "region_around",
+    "thick_polyline",
+    "thick_segment",
+]
 
 UNITS: dict[str, float] = {
     "mm": 0.001,

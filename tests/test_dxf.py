@@ -49,9 +49,10 @@ def _drawing(path, *, scale=1.0, insunits=6, extra=None):
     def s(pts):
         return [(x * scale, y * scale) for x, y in pts]
 
-    msp.add_lwpolyline(s([(2, 2), (4, 2), (4, 3), (2, 3)]), close=True, dxfattribs={"layer": "A-WALL"})
+    wall, glaz = {"layer": "A-WALL"}, {"layer": "A-GLAZ"}
+    msp.add_lwpolyline(s([(2, 2), (4, 2), (4, 3), (2, 3)]), close=True, dxfattribs=wall)
     msp.add_line(*s([(6, 1), (6, 7)]), dxfattribs={"layer": "A-WALL"})
-    msp.add_lwpolyline(s([(8, 2), (9, 2), (9, 6), (8, 6)]), close=True, dxfattribs={"layer": "A-GLAZ"})
+    msp.add_lwpolyline(s([(8, 2), (9, 2), (9, 6), (8, 6)]), close=True, dxfattribs=glaz)
     block = doc.blocks.new("PILLAR")
     # on layer 0: takes the INSERT's layer (the DXF convention)
     block.add_lwpolyline(s([(0, 0), (1, 0), (1, 1), (0, 1)]), close=True)
@@ -69,7 +70,8 @@ def _drawing(path, *, scale=1.0, insunits=6, extra=None):
 
 def _dxf_toml(tmp_path, floorplan: str, region: str = "xmin = 0\nxmax = 12\nymin = 0\nymax = 10\n"):
     f = tmp_path / "plan.toml"
-    f.write_text(f"[region]\ncell = 0.5\n{region}\n[floorplan]\n{textwrap.dedent(floorplan)}\n{PAIRS}")
+    fp = textwrap.dedent(floorplan)
+    f.write_text(f"[region]\ncell = 0.5\n{region}\n[floorplan]\n{fp}\n{PAIRS}")
     return f
 
 
@@ -147,7 +149,8 @@ def test_arc_and_circle_rasterise_like_the_analytic_shapes(tmp_path):
     disk = np.hypot(X - 3.5, Y - 6)
     # the flattened circle: inside a cell centre when the distance is clearly below the radius
     margin = 0.02  # chords lie within 1 % of a cell (0.005 m) of the curve
-    assert np.all(new[disk < 1.0 - margin]) and not np.any(new[(disk > 1.0 + margin) & (disk < 1.5)])
+    assert np.all(new[disk < 1.0 - margin])
+    assert not np.any(new[(disk > 1.0 + margin) & (disk < 1.5)])
     # the arc as a 1 m thick wall: |r - 1.2| <= 0.5 over the upper half (away from the caps)
     r = np.hypot(X - 9, Y - 7)
     upper = (Y > 7 + 0.6) & (np.abs(X - 9) < 3)
@@ -169,7 +172,8 @@ def _fails(capsys, path, *needles):
 
 def test_empty_layer_exits_2_naming_file_and_layer(tmp_path, capsys):
     _drawing(tmp_path / "plan.dxf")
-    f = _dxf_toml(tmp_path, FLOORPLAN.replace('glass = ["A-GLAZ"]', 'glass = ["A-GLAZ", "GLASS-2"]'))
+    two = FLOORPLAN.replace('glass = ["A-GLAZ"]', 'glass = ["A-GLAZ", "GLASS-2"]')
+    f = _dxf_toml(tmp_path, two)
     _fails(capsys, f, "plan.dxf", "'GLASS-2'", "floorplan.glass")
 
 

@@ -223,7 +223,8 @@ def test_sorting_a_column_in_chromium_reorders_rows(study_page):
     label_col = heads.index("label")
     dom = _strict_parse(_dom(study_page, f"#sort=summary:{label_col}"))
     labels = _column(dom, "summary", label_col)
-    assert labels == sorted(labels, key=str.lower) and labels != _column(source, "summary", label_col)
+    assert labels == sorted(labels, key=str.lower)
+    assert labels != _column(source, "summary", label_col)
     pairs_before = sorted(zip(_column(source, "summary", label_col), before, strict=True))
     pairs_after = sorted(
         zip(labels, [float(v) for v in _column(dom, "summary", col)], strict=True)

@@ -23,7 +23,8 @@ def _optimise(capsys, tmp_path, *argv):
     code = main(["optimise", *argv, "--json", "--schedule-out", str(json_path)])
     again = capsys.readouterr()
     assert code == 0, again.err
-    assert json.loads(again.out) == {**json.loads(out.out), "wall_s": json.loads(again.out)["wall_s"]}
+    second = json.loads(again.out)
+    assert second == {**json.loads(out.out), "wall_s": second["wall_s"]}  # same seed, same run
     with open(csv_path, newline="") as fh:
         rows = list(csv.DictReader(fh))
     return json.loads(out.out), rows, json.loads(json_path.read_text())

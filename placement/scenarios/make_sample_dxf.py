@@ -3,9 +3,10 @@
 Run ``python -m placement.scenarios.make_sample_dxf`` to regenerate the committed file (a test
 checks that it still matches). The drawing is laid out the way an architect's DXF usually is:
 millimetres (``$INSUNITS = 4``), the AIA-style layers ``A-WALL`` (outer walls as closed
-300 mm polylines, partitions as single lines), ``A-GLAZ`` (300 mm closed
-polylines: the meeting room's glass front and a glazed lobby screen), ``S-COLS`` (round columns), ``A-DOOR`` (door blocks: leaf and swing arc,
-inserted rotated), ``A-FURN`` (desk blocks) and ``A-ANNO`` (room names). The scenario lists
+300 mm polylines, partitions as single lines), ``A-GLAZ`` (300 mm closed polylines: the
+meeting room's glass front and a glazed lobby screen), ``S-COLS`` (round columns), ``A-DOOR``
+(door blocks: leaf and swing arc, inserted rotated), ``A-FURN`` (desk blocks) and ``A-ANNO``
+(room names). The scenario lists
 ``A-DOOR``, ``A-FURN`` and ``A-ANNO`` as ignored: doors are openings, desks are low.
 
 The building is 20 m x 12 m: offices south of an east-west corridor, a glass meeting room, an
@@ -44,7 +45,9 @@ def write_sample(path) -> Path:
 
     def wall_box(x0, y0, x1, y1):
         msp.add_lwpolyline(
-            _mm([(x0, y0), (x1, y0), (x1, y1), (x0, y1)]), close=True, dxfattribs={"layer": "A-WALL"}
+            _mm([(x0, y0), (x1, y0), (x1, y1), (x0, y1)]),
+            close=True,
+            dxfattribs={"layer": "A-WALL"},
         )
 
     # ---- outer walls, 0.3 m, closed polylines; openings: south x 9-11, west y 5-6.2, east y 8-9.2
