@@ -224,7 +224,11 @@ def _walk(entities, layer_of_insert: str | None, ignore, depth: int = 0):
                 continue
             if depth > 32:  # a block that inserts itself: ezdxf guards too, be explicit
                 continue
-            yield from _walk(e.virtual_entities(), layer, ignore, depth + 1)
+            # a MINSERT (rows x columns array) explodes one copy per cell of the array;
+            # virtual_entities alone would give only the first
+            copies = e.multi_insert() if e.mcount > 1 else (e,)
+            for one in copies:
+                yield from _walk(one.virtual_entities(), layer, ignore, depth + 1)
         else:
             yield e, layer
 

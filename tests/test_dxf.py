@@ -254,3 +254,22 @@ def test_thick_polyline_has_mitred_corners_and_capped_ends():
     # more than half the thickness
     pieces = thick_polyline([(0, 0), (4, 0), (0, 0.2)], 1.0)
     assert max(float(np.max(q[:, 0])) for q in pieces) <= 4.5 + 1e-12
+
+
+def test_minsert_array_explodes_every_copy(tmp_path):
+    def extra(doc, msp):
+        # a 2 x 3 array (rows x columns) of 0.5 m column blocks, 1 m apart, from (1, 8)
+        col = doc.blocks.new("COL")
+        col.add_lwpolyline([(0, 0), (0.5, 0), (0.5, 0.5), (0, 0.5)], close=True)
+        ins = msp.add_blockref("COL", (1, 8), dxfattribs={"layer": "A-WALL"})
+        ins.grid(size=(2, 3), spacing=(1, 1))
+
+    _drawing(tmp_path / "plan.dxf", extra=extra)
+    sc = load(_dxf_toml(tmp_path, FLOORPLAN))
+    ref = _reference(tmp_path)
+    want = np.zeros_like(ref.blocked)
+    for r in range(2):
+        for c in range(3):
+            iy, ix = sc.grid.cell_of(1 + c + 0.25, 8 + r + 0.25)
+            want[iy, ix] = True  # each 0.5 m square covers exactly one cell centre
+    np.testing.assert_array_equal(sc.blocked & ~ref.blocked, want)
