@@ -9,6 +9,7 @@ sets it once chromium is on its PATH, so a browser the tests cannot find is a fa
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import shutil
@@ -230,3 +231,23 @@ def test_sorting_a_column_in_chromium_reorders_rows(study_page):
         zip(labels, [float(v) for v in _column(dom, "summary", col)], strict=True)
     )
     assert pairs_after == pairs_before
+
+
+def test_placement_study_writes_the_page_too(tmp_path, capsys):
+    spec = tmp_path / "mini.toml"
+    spec.write_text(
+        'name = "mini"\nscenarios = ["tiny-corridor"]\nseeds = 1\nbudget = 20\n'
+        '[[solvers]]\nname = "random"\nlabel = "random search"\n'
+    )
+    out = tmp_path / "out"
+    code = main(["study", str(spec), "--out", str(out), "--executor", "serial", "--quiet",
+                 "--no-figures"])
+    assert code == 0, capsys.readouterr().err
+    doc = _strict_parse((out / "index.html").read_text(encoding="utf-8"))
+    heads = [th.text for th in doc.find(".//table[@id='summary']/thead/tr").findall("th")]
+    assert _column(doc, "summary", heads.index("label")) == ["random search"]
+    # the single run's layout and schedule; no picture asked for
+    row = json.loads((out / "runs.jsonl").read_text().splitlines()[0])
+    ids = _column(doc, "schedule-0", 0)
+    assert ids == [f"P{i + 1}" for i in range(len(row["layout"]))]
+    assert not doc.findall(".//img")
