@@ -29,10 +29,36 @@ TIMING = ("wall_time_s", "run_time_s")
 # ---------------------------------------------------------------------- a test solver
 @dataclass(frozen=True, kw_only=True)
 class SlowOptions:
-    """``delay``: seconds to sleep first (so a study can be killed mid-way); ``fail``: raise."""
+    """``delay``: seconds to sleep first; ``fail``: raise; ``gate``/``free``: see `wait_at_gate`."""
 
     delay: float = 0.0
     fail: bool = False
+    gate: str = ""
+    free: int = 0
+
+
+def wait_at_gate(gate: str, free: int, timeout: float = 300.0) -> None:
+    """Let the first ``free`` runs through, then block until ``gate/open`` exists.
+
+    Each run takes a numbered ticket (an exclusive file create, so it holds across worker
+    processes). A test that must interrupt a study part-way waits for the free runs to be
+    logged and then signals it: the study cannot finish first, however fast the machine.
+    """
+    folder = Path(gate)
+    ticket = 0
+    while True:
+        try:
+            os.close(os.open(folder / f"ticket-{ticket}", os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+            break
+        except FileExistsError:
+            ticket += 1
+    if ticket < free:
+        return
+    deadline = time.monotonic() + timeout
+    while not (folder / "open").exists():
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"the test gate {folder} never opened")
+        time.sleep(0.02)
 
 
 class SlowRandom(Solver):
@@ -46,6 +72,8 @@ class SlowRandom(Solver):
         if self.options.fail:
             raise RuntimeError("deliberate failure")
         time.sleep(self.options.delay)
+        if self.options.gate:
+            wait_at_gate(self.options.gate, self.options.free)
         for _ in range(budget):
             recorder.evaluate(problem.space.sample_layout(problem.count, rng), move="random")
         return Outcome()
@@ -262,12 +290,17 @@ def test_torn_last_line_is_cut_and_its_run_redone(tmp_path):
 
 
 def test_a_killed_study_resumes_to_the_same_summary(tmp_path):
+    gate = tmp_path / "gate"
+    gate.mkdir()
     spec_dict = {
         "name": "killed",
         "scenarios": ["tiny-corridor"],
         "seeds": 4,
         "budget": 30,
-        "solvers": [{"name": "study-test-slow", "delay": 0.3}, {"name": "random"}],
+        "solvers": [
+            {"name": "study-test-slow", "gate": str(gate), "free": 3},
+            {"name": "random"},
+        ],
     }
     spec = parse_study(spec_dict)
     killed, clean = tmp_path / "killed", tmp_path / "clean"
@@ -277,6 +310,7 @@ def test_a_killed_study_resumes_to_the_same_summary(tmp_path):
     finally:
         os.killpg(proc.pid, signal.SIGKILL)  # the parent and its workers, no clean-up at all
         proc.wait(timeout=30)
+    (gate / "open").touch()  # the reruns below must not block
     n_logged = len(log_keys(killed))
     assert 3 <= n_logged < len(spec.expand())
     run_study(spec, killed, executor="serial", imports=(THIS,), figures=False)
@@ -288,12 +322,16 @@ def test_a_killed_study_resumes_to_the_same_summary(tmp_path):
 
 
 def test_ctrl_c_stops_cleanly_and_keeps_finished_runs(tmp_path):
+    # Runs after the first two block at a gate that never opens, so the study is still
+    # running when the signal arrives, however fast or loaded the machine is.
+    gate = tmp_path / "gate"
+    gate.mkdir()
     spec_dict = {
         "name": "interrupted",
         "scenarios": ["tiny-corridor"],
         "seeds": 8,
         "budget": 10,
-        "solvers": [{"name": "study-test-slow", "delay": 0.4}],
+        "solvers": [{"name": "study-test-slow", "gate": str(gate), "free": 2}],
     }
     out = tmp_path / "out"
     proc = start_study(tmp_path, spec_dict, out, workers=2)
