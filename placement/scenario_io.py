@@ -40,7 +40,8 @@ Defaults of optional keys
   dark pixels are blocked and opaque, see :mod:`placement.floorplan` for the mapping; or
   ``dxf`` (relative to the scenario file) with ``walls`` (required), ``glass = []``,
   ``ignore = []`` layer lists, ``units`` (default: the drawing's ``$INSUNITS``),
-  ``wall_thickness`` (metres, needed for walls drawn as lines) and ``margin = 1.0`` (metres):
+  ``wall_thickness`` (metres, at least one cell, needed for walls drawn as lines) and
+  ``margin = 1.0`` (metres):
   the drawing's shapes become obstacles, see :mod:`placement.dxf`. With ``dxf``, ``[region]``
   may give ``cell`` alone: the region is then the drawing's extent grown by ``margin`` on every
   side and snapped outwards to whole multiples of ``cell``.
@@ -683,7 +684,16 @@ class _Parser(_Checker):
             self.fail(f"margin must be >= 0 metres, got {margin!r}", "floorplan.margin")
         cell = region.get("cell") if isinstance(region, dict) else None
         # chords within 1 % of a cell of the true curve: far below what a cell centre resolves
-        flatten = 0.01 * cell if isinstance(cell, int | float) and cell > 0 else 0.01
+        ok_cell = isinstance(cell, int | float) and not isinstance(cell, bool) and cell > 0
+        flatten = 0.01 * cell if ok_cell else 0.01
+        if thickness is not None and ok_cell and thickness < cell * (1 - 1e-9):
+            # a band thinner than a cell can fall between two rows of cell centres
+            # (docs/model.md §2) and leave a wall the adversary walks through
+            self.fail(
+                f"wall_thickness {thickness!r} m is thinner than the cell ({cell!r} m): a wall "
+                "drawn as a line could cover no cell centre; use at least one cell",
+                "floorplan.wall_thickness",
+            )
         path = Path(name)
         if not path.is_absolute():
             path = base_dir / path

@@ -273,3 +273,11 @@ def test_minsert_array_explodes_every_copy(tmp_path):
             iy, ix = sc.grid.cell_of(1 + c + 0.25, 8 + r + 0.25)
             want[iy, ix] = True  # each 0.5 m square covers exactly one cell centre
     np.testing.assert_array_equal(sc.blocked & ~ref.blocked, want)
+
+
+def test_wall_thickness_below_a_cell_exits_2(tmp_path, capsys):
+    # 0.3 m walls on a 0.5 m grid: a line at x = 6 would cover x 5.85..6.15, between the
+    # centres 5.75 and 6.25, and block nothing
+    _drawing(tmp_path / "plan.dxf")
+    f = _dxf_toml(tmp_path, FLOORPLAN.replace("wall_thickness = 1.0", "wall_thickness = 0.3"))
+    _fails(capsys, f, "floorplan.wall_thickness", "thinner than the cell")
