@@ -251,3 +251,17 @@ def test_placement_study_writes_the_page_too(tmp_path, capsys):
     ids = _column(doc, "schedule-0", 0)
     assert ids == [f"P{i + 1}" for i in range(len(row["layout"]))]
     assert not doc.findall(".//img")
+
+
+STUDY_DIRS = sorted(p.parent for p in (ROOT / "reports").glob("*/study.json"))
+
+
+@pytest.mark.parametrize("folder", STUDY_DIRS, ids=[p.name for p in STUDY_DIRS])
+def test_every_committed_study_has_a_valid_self_contained_page(folder):
+    page = folder / "index.html"
+    assert page.is_file(), f"run `placement report {folder.relative_to(ROOT)}`"
+    doc = _strict_parse(page.read_text(encoding="utf-8"))
+    files = _check_self_contained(page, doc)
+    # every figure of the folder is on the page
+    shown = {f.resolve() for f in files if f.suffix == ".png"}
+    assert {p.resolve() for p in (folder / "figures").glob("*.png")} <= shown
