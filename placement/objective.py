@@ -136,6 +136,24 @@ class Evaluator:
         graph backends stop once the target's start cells are settled: the pairs' values
         and paths are then exactly those of the full solve (Dijkstra settles in the same
         order), at a fraction of the cost, but other cells hold upper bounds only.
+
+    Examples
+    --------
+    Score the built-in ``tiny-corridor`` plan with no camera, then with one camera in the
+    wall's gap looking east; ``J0`` and ``J1`` bracket every layout and are not counted:
+
+    >>> from placement.objective import Evaluator
+    >>> from placement.scenario import load
+    >>> scenario = load("tiny-corridor")
+    >>> ev = Evaluator(scenario)
+    >>> round(ev.J0, 4), round(ev.J1, 4)
+    (1.2226, 3.6678)
+    >>> camera = scenario.make_camera(6.0, 4.0, 0.0)
+    >>> result = ev.evaluate((camera,))
+    >>> round(result.objective, 4), round(result.gain, 4), int(result.coverage.sum())
+    (1.912, 0.2819, 32)
+    >>> ev.n_evaluations
+    1
     """
 
     def __init__(

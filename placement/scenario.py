@@ -170,7 +170,34 @@ def validate(scenario: Scenario) -> Scenario:
 
 
 def load(source) -> Scenario:
-    """Load a scenario from a TOML path or a built-in name (see ``placement.scenarios``)."""
+    """Load a scenario from a TOML path or a built-in name (see ``placement.scenarios``).
+
+    Parameters
+    ----------
+    source
+        A path (``str`` or ``pathlib.Path``) of a scenario TOML file, or the name of a
+        built-in scenario (``placement.scenarios.builtin_names()``).
+
+    Returns
+    -------
+    Scenario
+        Validated and frozen.
+
+    Raises
+    ------
+    placement.errors.ScenarioError
+        The file is missing or breaks a rule of ``docs/scenario-format.md``; the message
+        names the file and the key.
+
+    Examples
+    --------
+    >>> from placement.scenario import load
+    >>> sc = load("tiny-corridor")
+    >>> sc.grid.shape, sc.model.kind, sc.model.backend, sc.placement.count
+    ((8, 12), 'exposure', 'dijkstra8', 2)
+    >>> int(sc.free.sum())
+    90
+    """
     from .scenario_io import load_scenario
 
     return load_scenario(source)

@@ -582,6 +582,26 @@ class Solver(ABC):
         PlacementInputError
             Bad budget, options or problem. Other exceptions inside the search become a
             result with ``Status.ERROR`` and the best layout seen so far.
+
+        Examples
+        --------
+        The exact path branch and bound proves the best pair of cameras of
+        ``tiny-corridor`` over its candidate set; simulated annealing with 50 evaluations
+        and a fixed seed gives the same answer every time:
+
+        >>> import numpy as np
+        >>> from placement.scenario import load
+        >>> from solvers import registry
+        >>> from solvers.base import Problem
+        >>> scenario = load("tiny-corridor")
+        >>> problem = Problem.from_scenario(scenario, space="candidates")
+        >>> exact = registry.create("pathbb").solve(problem, budget=None)
+        >>> exact.status.value, round(exact.objective, 4), round(exact.bound, 4), exact.count
+        ('optimal', 3.3554, 3.3554, 2)
+        >>> sa = registry.create("sa")
+        >>> res = sa.solve(Problem.from_scenario(scenario), budget=50, rng=np.random.default_rng(0))
+        >>> res.status.value, res.n_evaluations, round(res.objective, 4)
+        ('feasible', 50, 2.7876)
         """
         budget = check_budget(budget)
         if self.is_stochastic and not isinstance(rng, np.random.Generator):

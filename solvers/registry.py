@@ -88,7 +88,38 @@ def names() -> list[str]:
 
 
 def create(name: str, **options: Any) -> Solver:
-    """Instantiate solver ``name`` with validated options (unknown options raise)."""
+    """Instantiate solver ``name`` with validated options (unknown options raise).
+
+    Parameters
+    ----------
+    name
+        A registered name (``names()``).
+    **options
+        Fields of the solver's ``Options`` dataclass; anything else raises.
+
+    Returns
+    -------
+    Solver
+
+    Raises
+    ------
+    PlacementInputError
+        Unknown solver name, unknown option (the message lists the valid ones) or a bad
+        option value.
+
+    Examples
+    --------
+    >>> from solvers import registry
+    >>> sa = registry.create("sa", schedule="linear", move="resample")
+    >>> sa.name, sa.options.schedule, sa.is_stochastic
+    ('sa', 'linear', True)
+    >>> registry.create("pathbb", time_limit=5).options.time_limit
+    5
+    >>> registry.create("sa", temperature=1.0)
+    Traceback (most recent call last):
+    ...
+    placement.errors.PlacementInputError: unknown option(s) 'temperature' for solver 'sa'; ...
+    """
     return get(name)(**options)
 
 

@@ -293,6 +293,27 @@ def run_study(
         Bad study file, or the output folder is in use by another study.
     StudyInterrupted
         On Ctrl-C, after the finished runs are safely logged (a ``KeyboardInterrupt``).
+
+    Examples
+    --------
+    Two seeds of random search and one run of (deterministic) greedy on ``tiny-corridor``,
+    20 evaluations each, in this process; a rerun into the same folder skips all three:
+
+    >>> import tempfile
+    >>> from studies.runner import run_study
+    >>> from studies.spec import parse_study
+    >>> spec = parse_study({"name": "demo", "scenarios": ["tiny-corridor"], "seeds": 2,
+    ...                     "budget": 20, "solvers": [{"name": "random"}, {"name": "greedy"}]})
+    >>> with tempfile.TemporaryDirectory() as out:
+    ...     df = run_study(spec, out, executor="serial", progress=False, figures=False)
+    ...     again = run_study(spec, out, executor="serial", progress=False, figures=False)
+    >>> print(df[["solver", "seed", "status", "evaluations"]].to_string(index=False))
+    solver  seed   status  evaluations
+    random     0 feasible           20
+    random     1 feasible           20
+    greedy  <NA> feasible           20
+    >>> [round(j, 4) for j in df["objective"]], again["objective"].equals(df["objective"])
+    ([2.1786, 2.1786, 1.8205], True)
     """
     from . import tables
     from .executors import make_executor
