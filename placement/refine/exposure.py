@@ -24,7 +24,7 @@ _COST_SLACK = 1e-12
 
 
 def polyline_exposure_cost(points, grid: Grid, free, v, eta) -> tuple[float, float, float]:
-    """Exact SPEC 4 cost of a polyline on the raster: ``(cost, length, exposed_length)``.
+    """Exact exposure cost (docs/model.md §4) of a polyline on the raster: ``(cost, length, exposed_length)``.
 
     Uses :func:`placement.paths.path_cost` with ``v`` read as 1 on blocked cells, so that a
     piece running along a wall takes the ``v`` of its free side (``paths`` takes the smaller
@@ -275,7 +275,7 @@ def refine_exposure_path(
     polish: bool = True,
     max_iter: int = 300,
 ) -> RefinedPath:
-    """Turn a grid path into a smooth path of lower exact exposure cost (SPEC 4).
+    """Turn a grid path into a smooth path of lower exact exposure cost (docs/model.md §4).
 
     Candidates are built and all measured *exactly on the raster* (length plus ``eta`` times
     the length inside cells with ``v = 1``, see :func:`polyline_exposure_cost`) and checked to
@@ -371,7 +371,7 @@ def refine_exposure_path(
                     candidates.append(("ipopt+shortcut", _shortcut(r, pb, eta)))
                 else:
                     info["ipopt_rejected"] = "the IPOPT path crosses a blocked cell"
-        except Exception as exc:  # a failed solve is a value, not a crash (DESIGN 2)
+        except Exception as exc:  # a failed solve is a value, not a crash
             solver_status = f"error: {type(exc).__name__}: {exc}"
         info["ipopt_s"] = _time.perf_counter() - t
 

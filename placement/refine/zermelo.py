@@ -151,7 +151,7 @@ def zermelo_min_time(
     max_iter: int = 500,
     tol: float = 1e-10,
 ) -> RefinedPath:
-    """Zermelo's minimum-time problem by direct multiple shooting with IPOPT (SPEC 5).
+    """Zermelo's minimum-time problem by direct multiple shooting with IPOPT (docs/model.md §5).
 
     State ``x`` in R^2, heading ``a = (cos th, sin th)``, ``dx/dt = V a + W(x)``, free final
     time ``T``; ``W`` is a CasADi interpolant of the cell-centred drift (``"linear"``: bilinear,
@@ -295,7 +295,7 @@ def zermelo_min_time(
         )
         sol = solver(x0=z0, lbx=lbz, ubx=ubz, lbg=lbg, ubg=ubg)
         stats = solver.stats()
-    except Exception as exc:  # a failed solve is a value (DESIGN 2)
+    except Exception as exc:  # a failed solve is a value, not a crash
         return keep_initial(
             f"error: {type(exc).__name__}: {exc}", "IPOPT raised; kept the initial path"
         )
