@@ -24,7 +24,9 @@ _COST_SLACK = 1e-12
 
 
 def polyline_exposure_cost(points, grid: Grid, free, v, eta) -> tuple[float, float, float]:
-    """Exact exposure cost (docs/model.md §4) of a polyline on the raster: ``(cost, length, exposed_length)``.
+    """Exact exposure cost of a polyline on the raster: ``(cost, length, exposed_length)``.
+
+    The cost is that of docs/model.md §4, ``length + eta * exposed_length``.
 
     Uses :func:`placement.paths.path_cost` with ``v`` read as 1 on blocked cells, so that a
     piece running along a wall takes the ``v`` of its free side (``paths`` takes the smaller
