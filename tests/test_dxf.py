@@ -281,3 +281,19 @@ def test_wall_thickness_below_a_cell_exits_2(tmp_path, capsys):
     _drawing(tmp_path / "plan.dxf")
     f = _dxf_toml(tmp_path, FLOORPLAN.replace("wall_thickness = 1.0", "wall_thickness = 0.3"))
     _fails(capsys, f, "floorplan.wall_thickness", "thinner than the cell")
+
+
+def test_mirrored_entities_are_read_in_world_coordinates(tmp_path):
+    # CAD programs write mirrored shapes with extrusion (0, 0, -1): their own coordinates
+    # (OCS) have x reversed. This square at OCS x -5..-4 is at world x 4..5.
+    def extra(doc, msp):
+        msp.add_lwpolyline([(-5, 8), (-4, 8), (-4, 9), (-5, 9)], close=True,
+                           dxfattribs={"layer": "A-WALL", "extrusion": (0, 0, -1)})
+
+    _drawing(tmp_path / "plan.dxf", extra=extra)
+    sc = load(_dxf_toml(tmp_path, FLOORPLAN))
+    ref = _reference(tmp_path)
+    want = np.zeros_like(ref.blocked)
+    X, Y = np.meshgrid(sc.grid.xc, sc.grid.yc)
+    want[(X > 4) & (X < 5) & (Y > 8) & (Y < 9)] = True
+    np.testing.assert_array_equal(sc.blocked & ~ref.blocked, want)
