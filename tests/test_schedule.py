@@ -68,33 +68,45 @@ def test_schedule_totals_equal_the_json_output(capsys, tmp_path, scenario, solve
     assert float(total["price"]) == pytest.approx(sum(float(r["price"]) for r in placed))
 
 
+def _sampled_share(pts, grid, mask, n=20000) -> float:
+    """Share of a polyline's length over ``mask`` cells, by n equally spaced samples."""
+    length = polyline_length(pts)
+    seg = np.diff(pts, axis=0)
+    cum = np.concatenate([[0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
+    s = (np.arange(n) + 0.5) / n * length
+    j = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
+    f = (s - cum[j]) / np.maximum(cum[j + 1] - cum[j], 1e-300)
+    p = pts[j] + f[:, None] * seg[j]
+    return float(np.mean([mask[grid.cell_of(x, y)] for x, y in p]))
+
+
 def test_cells_and_path_shares_against_a_direct_count():
     from placement.camera import Camera
     from placement.schedule import camera_schedule
 
     sc = load("tiny-corridor")
-    layout = (Camera(6.0, 0.0, 90.0, 90.0, 6.0),)
+    # two cameras that each watch part of the escape path (one sees 28 %, one 39 % alone)
+    layout = (Camera(10.5, 0.0, 120.96, 90.0, 6.0), Camera(0.0, 2.6, 26.8, 90.0, 6.0))
     ev = Evaluator(sc, full_fields=True)
     schedule = camera_schedule(sc, layout, evaluator=ev)
-    (row,) = [r for r in schedule["cameras"] if r["placement"] == "placed"]
-    mask = ev.scope(layout[0]) & sc.free
-    assert row["cells_watched"] == int(mask.sum())
-    # share of the escape path inside the scope, by sampling the polyline densely
-    evaluation = ev.evaluate(layout)
-    for i, pts in enumerate(evaluation.paths()):
-        length = polyline_length(pts)
-        seg = np.diff(pts, axis=0)
-        t = (np.arange(20000) + 0.5) / 20000
-        cum = np.concatenate([[0], np.cumsum(np.hypot(seg[:, 0], seg[:, 1]))])
-        s = t * length
-        j = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
-        f = (s - cum[j]) / np.maximum(cum[j + 1] - cum[j], 1e-300)
-        p = pts[j] + f[:, None] * seg[j]
-        cells = [sc.grid.cell_of(x, y) for x, y in p]
-        inside = np.array([mask[c] for c in cells])
-        assert row[f"path_share_{i}"] == pytest.approx(inside.mean(), abs=2e-3)
-        assert 0.0 <= schedule["totals"][f"path_share_{i}"] <= 1.0
-    assert not math.isnan(schedule["totals"]["objective"])
+    paths = ev.evaluate(layout).paths()
+    rows = [r for r in schedule["cameras"] if r["placement"] == "placed"]
+    assert len(rows) == 2
+    for row, cam in zip(rows, layout, strict=True):
+        mask = ev.scope(cam) & sc.free
+        assert row["cells_watched"] == int(mask.sum())
+        for i, pts in enumerate(paths):
+            want = _sampled_share(pts, sc.grid, mask)
+            assert row[f"path_share_{i}"] == pytest.approx(want, abs=2e-3)
+    shares = [r["path_share_0"] for r in rows]
+    assert all(0.0 < v < 1.0 for v in shares)
+    union = ev.coverage_mask(layout) & sc.free
+    total = schedule["totals"]
+    assert total["cells_watched"] == int(union.sum())
+    want = _sampled_share(paths[0], sc.grid, union)
+    assert total["path_share_0"] == pytest.approx(want, abs=2e-3)
+    assert total["path_share_0"] <= sum(shares) + 1e-12
+    assert not math.isnan(total["objective"])
 
 
 def test_bad_schedule_suffix_exits_2(capsys, tmp_path):
