@@ -18,7 +18,10 @@ Geometry rules
   width ``wall_thickness`` centred on it; the entity's two ends are extended by half the
   thickness ("square caps", so two lines meeting at a right-angled corner leave no gap) and
   its interior vertices get mitre joints (:func:`thick_polyline`). A drawing with lines on a
-  wall or glass layer needs ``wall_thickness``.
+  wall or glass layer needs ``wall_thickness``, except an open LWPOLYLINE drawn with a
+  constant width (``const_width``, CAD's "wide polyline"): that width is its thickness, and
+  its ends stop flush as CAD draws them. (Per-vertex widths are not read; a closed
+  polyline's width is ignored, its inside is filled.)
 * **Blocks**: an INSERT is exploded with its transform (ezdxf's ``virtual_entities``;
   nested blocks recursively, MINSERT arrays included). Following the DXF convention, block
   content on layer ``0`` takes the layer of the INSERT. An INSERT on an ignored layer is
@@ -126,10 +129,11 @@ def thick_segment(a, b, thickness: float) -> np.ndarray | None:
     return np.array([a0 - w, b0 - w, b0 + w, a0 + w])
 
 
-def thick_polyline(points, thickness: float) -> list[np.ndarray]:
+def thick_polyline(points, thickness: float, *, caps: bool = True) -> list[np.ndarray]:
     """Convex pieces covering an open polyline drawn ``thickness`` wide.
 
-    One rectangle per segment (square caps only at the polyline's two ends) and, at each
+    One rectangle per segment (with ``caps``, square caps at the polyline's two ends; without,
+    the ends stop flush, as CAD draws a wide polyline) and, at each
     interior vertex where the line turns, a mitre joint filling the wedge on the outer side
     (a bevel when the mitre would reach farther than one thickness from the vertex, i.e.
     turns sharper than 120 degrees). Consecutive repeated points are dropped.
@@ -148,8 +152,8 @@ def thick_polyline(points, thickness: float) -> list[np.ndarray]:
     pieces = []
     last = p.shape[0] - 2
     for i in range(p.shape[0] - 1):
-        a = p[i] - (d[i] * h if i == 0 else 0.0)
-        b = p[i + 1] + (d[i] * h if i == last else 0.0)
+        a = p[i] - (d[i] * h if caps and i == 0 else 0.0)
+        b = p[i + 1] + (d[i] * h if caps and i == last else 0.0)
         pieces.append(np.array([a - h * n[i], b - h * n[i], b + h * n[i], a + h * n[i]]))
     for i in range(1, p.shape[0] - 1):
         d1, d2 = d[i - 1], d[i]
@@ -242,6 +246,7 @@ def read_dxf(
     units: str | None = None,
     wall_thickness: float | None = None,
     flatten: float = 0.01,
+    min_thickness: float = 0.0,
 ) -> DxfPlan:
     """Read a DXF floor plan into obstacle polygons (rules in the module docstring).
 
@@ -257,6 +262,9 @@ def read_dxf(
         Metres; width given to entities drawn as single lines. Required when there are any.
     flatten
         Metres; largest distance between a curve and the chords that replace it.
+    min_thickness
+        Metres; an open LWPOLYLINE drawn with a constant width below this is an error (the
+        loader passes the cell: a thinner band can miss every cell centre).
 
     Returns
     -------
@@ -362,6 +370,22 @@ def read_dxf(
                     layer=layer,
                 )
             polys[group].append((pts, layer))
+            continue
+        width = 0.0
+        if kind == "LWPOLYLINE":
+            width = float(e.dxf.get("const_width", 0.0) or 0.0) * scale
+        if width > 0.0:
+            # a polyline drawn with its own width: that is the wall's thickness
+            if width < min_thickness * (1 - 1e-9):
+                raise DxfError(
+                    f"{where} is {width:.6g} m wide, thinner than a cell "
+                    f"({min_thickness:.6g} m): it could cover no cell centre",
+                    file=file,
+                    key=f"floorplan.{group}",
+                    layer=layer,
+                )
+            for piece in thick_polyline(pts, width, caps=False):
+                polys[group].append((piece, layer))
             continue
         if wall_thickness is None:
             raise DxfError(

@@ -705,6 +705,7 @@ class _Parser(_Checker):
                 ignore=layers["ignore"],
                 units=units,
                 wall_thickness=thickness,
+                min_thickness=float(cell) if ok_cell else 0.0,
                 flatten=flatten,
             )
         except DxfError as exc:

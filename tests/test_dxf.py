@@ -297,3 +297,26 @@ def test_mirrored_entities_are_read_in_world_coordinates(tmp_path):
     X, Y = np.meshgrid(sc.grid.xc, sc.grid.yc)
     want[(X > 4) & (X < 5) & (Y > 8) & (Y < 9)] = True
     np.testing.assert_array_equal(sc.blocked & ~ref.blocked, want)
+
+
+def test_wide_polyline_uses_its_own_width_with_flush_ends(tmp_path, capsys):
+    def extra(doc, msp):
+        # a wide polyline (CAD's way to draw a thick wall), no wall_thickness needed for it
+        msp.add_lwpolyline([(1, 8), (5, 8), (5, 9.5)], dxfattribs={"layer": "A-WALL",
+                                                                   "const_width": 1.0})
+
+    _drawing(tmp_path / "plan.dxf", extra=extra)
+    sc = load(_dxf_toml(tmp_path, FLOORPLAN))
+    ref = _reference(tmp_path)
+    X, Y = np.meshgrid(sc.grid.xc, sc.grid.yc)
+    # 1 m wide, ends flush at x = 1 and y = 9.5, the corner filled by the mitre
+    want = ((X > 1) & (X < 5.5) & (Y > 7.5) & (Y < 8.5)) | (
+        (X > 4.5) & (X < 5.5) & (Y > 7.5) & (Y < 9.5)
+    )
+    np.testing.assert_array_equal(sc.blocked & ~ref.blocked, want)
+    # a width below the cell is refused, naming the layer
+    def thin(doc, msp):
+        msp.add_lwpolyline([(1, 8), (5, 8)], dxfattribs={"layer": "A-WALL", "const_width": 0.2})
+
+    _drawing(tmp_path / "plan.dxf", extra=thin)
+    _fails(capsys, _dxf_toml(tmp_path, FLOORPLAN), "plan.dxf", "'A-WALL'", "thinner than a cell")
