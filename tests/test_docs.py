@@ -212,6 +212,8 @@ def test_the_json_keys_of_evaluate_and_optimise_are_documented():
 def test_every_solver_and_option_is_documented():
     text = _text("solvers")
     for d in registry.describe():
+        if not registry.get(d["name"]).__module__.startswith("solvers."):
+            continue  # a fake that another test module registered, not a shipped solver
         head = f"## `{d['name']}`"
         assert head in text, f"no section for solver {d['name']}"
         section = text.split(head, 1)[1].split("\n## ", 1)[0]
