@@ -4,17 +4,31 @@ Importing the package is cheap; the built-in solvers register themselves on the 
 lookup (``solvers.registry.get/names/create/describe``).
 """
 
-from .base import HISTORY_COLUMNS, Outcome, Problem, Recorder, Solver, SolverResult, Status
+from .base import (
+    HISTORY_COLUMNS,
+    BudgetExhausted,
+    Outcome,
+    Problem,
+    Recorder,
+    Solver,
+    SolverResult,
+    Status,
+    StopRequested,
+    TimeLimitReached,
+)
 from .registry import create, describe, get, names, register
 
 __all__ = [
     "HISTORY_COLUMNS",
+    "BudgetExhausted",
     "Outcome",
     "Problem",
     "Recorder",
     "Solver",
     "SolverResult",
     "Status",
+    "StopRequested",
+    "TimeLimitReached",
     "create",
     "describe",
     "get",

@@ -26,6 +26,7 @@ __all__ = [
     "SolverResult",
     "Status",
     "StopRequested",
+    "TimeLimitReached",
     "check_budget",
     "check_options",
 ]
@@ -193,14 +194,38 @@ class StopRequested(Exception):
     """Raised when the callback returns ``True``; ``Solver.solve`` catches it."""
 
 
+class TimeLimitReached(Exception):
+    """Raised by a solver's search when its wall-clock limit passes; ``Solver.solve`` catches it.
+
+    The run then ends with ``Status.TIME_LIMIT`` and the best layout the recorder saw.
+
+    Parameters
+    ----------
+    limit_s
+        The limit that was reached, seconds (``None``: not said).
+    bound
+        Upper bound on ``J`` of what the search left unexplored (``nan``: unknown). The
+        result's ``bound`` is the larger of it and the best ``J`` seen.
+    """
+
+    def __init__(self, limit_s: float | None = None, *, bound: float = math.nan):
+        super().__init__(limit_s, bound)
+        self.limit_s = limit_s
+        self.bound = float(bound)
+
+
 def check_budget(budget: Any) -> int | None:
-    """Validate a budget in objective evaluations (``None`` = no cap, for exact solvers)."""
+    """Validate a budget in objective evaluations (``None`` = no cap, for exact solvers).
+
+    A budget is ``>= 1``: a search that may not evaluate anything has nothing to return
+    but an unscored guess, so ``0`` is bad input for every solver alike (docs/solvers.md).
+    """
     if budget is None:
         return None
     if isinstance(budget, bool) or not isinstance(budget, int | np.integer):
         raise PlacementInputError(f"budget must be a whole number of evaluations, got {budget!r}")
-    if budget < 0:
-        raise PlacementInputError(f"budget must be >= 0 evaluations, got {budget}")
+    if budget < 1:
+        raise PlacementInputError(f"budget must be >= 1 evaluation, got {budget}")
     return int(budget)
 
 
@@ -541,6 +566,47 @@ class Solver(ABC):
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.options})"
 
+    # ---------------------------------------------------------------- capabilities
+    @classmethod
+    def supported_spaces(cls) -> tuple[str, ...]:
+        """The search spaces a caller may ask this solver for.
+
+        A solver that ``needs_candidates`` works on the candidate set whatever the space,
+        so asking it for the continuous space would be silently ignored: only
+        ``"candidates"`` is offered.
+        """
+        return ("candidates",) if cls.needs_candidates else Problem.SPACES
+
+    @classmethod
+    def check_space(cls, space: Any, *, key: str = "space") -> str:
+        """Reject a requested search space this solver cannot use; return it.
+
+        The one check behind ``placement optimise --space`` and a study's ``space``.
+
+        Parameters
+        ----------
+        space
+            The requested space.
+        key
+            How the caller names the request in messages (``"--space"``, ``"space"``).
+
+        Raises
+        ------
+        PlacementInputError
+            Naming the solver and ``key``, with the valid spaces.
+        """
+        if space not in Problem.SPACES:
+            raise PlacementInputError(
+                f"{key}: unknown search space {space!r}; valid: {', '.join(Problem.SPACES)}"
+            )
+        valid = cls.supported_spaces()
+        if space not in valid:
+            raise PlacementInputError(
+                f"solver {cls.name!r} cannot use {key} {space!r}: it works on the candidate "
+                f"set only; valid: {', '.join(valid)}"
+            )
+        return space
+
     # ---------------------------------------------------------------- hooks
     def _penalty(self, problem: Problem) -> Callable[[Layout], float] | None:
         """Score penalty for the recorder (``tdsa`` overrides); ``None`` = score is ``J``."""
@@ -568,9 +634,10 @@ class Solver(ABC):
         problem
             Evaluator plus search space.
         budget
-            Maximum objective evaluations charged to the run (never exceeded). ``None``
-            means no cap (only exact solvers accept it). The final fresh evaluation of the
-            returned layout is not charged.
+            Maximum objective evaluations charged to the run (never exceeded), ``>= 1``
+            for every solver (``0`` is bad input). ``None`` means no cap (only exact
+            solvers accept it). The final fresh evaluation of the returned layout is not
+            charged.
         rng
             Source of every random choice; required for stochastic solvers, ignored by
             deterministic ones.
@@ -581,7 +648,9 @@ class Solver(ABC):
         ------
         PlacementInputError
             Bad budget, options or problem. Other exceptions inside the search become a
-            result with ``Status.ERROR`` and the best layout seen so far.
+            result with ``Status.ERROR`` and the best layout seen so far. The stop
+            signals ``BudgetExhausted``, ``StopRequested`` and ``TimeLimitReached`` end the
+            search with the best layout seen (the last with ``Status.TIME_LIMIT``).
 
         Examples
         --------
@@ -620,6 +689,15 @@ class Solver(ABC):
             note = "budget exhausted"
         except StopRequested:
             note = "stopped by callback"
+        except TimeLimitReached as exc:
+            best = recorder.best_score if recorder.best_layout is not None else -math.inf
+            bound = max(exc.bound, best) if not math.isnan(exc.bound) else math.nan
+            limit = f" {exc.limit_s:g} s" if exc.limit_s is not None else ""
+            gap = math.nan
+            if math.isfinite(bound) and bound != 0 and recorder.best_layout is not None:
+                gap = (bound - best) / abs(bound)
+            outcome = Outcome(status=Status.TIME_LIMIT, bound=bound, gap=gap)
+            note = f"time limit{limit} reached"
         except PlacementInputError:
             raise
         except Exception as exc:  # failure is a value (DESIGN 2)
