@@ -221,21 +221,46 @@ def _bad(msg):
     return PlacementInputError(msg)
 
 
+def _candidate_rules(scenario, args):
+    """The scenario with ``--stride``/``--headings``/``--mount`` written into ``[placement]``.
+
+    Validated by the scenario loader's own rules (``Scenario.with_placement``), so a flag is
+    the same as the key in the file; a bad value is exit 2 naming the flag.
+    """
+    from placement.errors import ScenarioError
+
+    changes = {
+        k: getattr(args, k) for k in ("stride", "headings", "mount") if getattr(args, k) is not None
+    }
+    if not changes:
+        return scenario
+    try:
+        return scenario.with_placement(**changes)
+    except ScenarioError as e:
+        flag = (e.key or "").removeprefix("placement.")
+        if flag not in changes:
+            raise
+        raise _bad(f"--{flag} {changes[flag]!r}: {e.reason}") from None
+
+
 def cmd_optimise(args) -> int:
     import numpy as np
 
+    from placement.errors import PlacementInputError
     from solvers import registry
-    from solvers.base import Problem
+    from solvers.base import Problem, check_budget
 
-    scenario = _load(args.scenario)
+    scenario = _candidate_rules(_load(args.scenario), args)
     if args.out:
         _check_figure_path(args.out)
     if args.schedule_out and Path(args.schedule_out).suffix.lower() not in (".csv", ".json"):
         raise _bad(f"--schedule-out must end in .csv or .json, got {args.schedule_out!r}")
     if args.report and Path(args.report).exists() and not Path(args.report).is_dir():
         raise _bad(f"--report names a folder, but {args.report!r} is a file")
-    if args.budget is not None and args.budget < 0:
-        raise _bad(f"--budget must be >= 0, got {args.budget}")
+    try:
+        check_budget(args.budget)  # the solvers' own rule: >= 1 evaluation
+    except PlacementInputError as e:
+        raise _bad(f"--budget: {e}") from None
     if args.cameras is not None and args.cameras < 0:
         raise _bad(f"--cameras must be >= 0, got {args.cameras}")
     try:
@@ -245,6 +270,8 @@ def cmd_optimise(args) -> int:
             f"unknown solver {args.solver!r}; choose from {', '.join(registry.names())}"
         ) from None
     solver = registry.create(args.solver, **_solver_options(args))
+    if args.space is not None:
+        cls.check_space(args.space, key="--space")  # a solver that cannot use it says so
     space = args.space or ("candidates" if cls.needs_candidates else "continuous")
     problem = Problem.from_scenario(scenario, count=args.cameras, backend=args.backend, space=space)
     # exact solvers are limited by --time-limit, not by evaluations, unless asked
@@ -396,77 +423,149 @@ def cmd_report(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="placement", description="Adversarial camera placement toolkit.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    backend = f"path backend, one of {', '.join(BACKEND_CHOICES)} (default: the scenario's)"
+    scen = "a scenario TOML file or a built-in name (see `placement scenarios`)"
 
     s = sub.add_parser("scenarios", help="list the built-in scenarios")
-    s.add_argument("--json", action="store_true")
+    s.add_argument("--json", action="store_true", help="print a JSON list (default: off)")
     s.set_defaults(func=cmd_scenarios)
 
     s = sub.add_parser("evaluate", help="score a scenario's installed cameras")
-    s.add_argument("scenario", help="a scenario file or a built-in name")
-    s.add_argument("--backend", choices=BACKEND_CHOICES)
-    s.add_argument("--json", action="store_true")
-    s.add_argument("--refine", action="store_true", help="refine paths with CasADi")
+    s.add_argument("scenario", help=scen)
+    s.add_argument("--backend", choices=BACKEND_CHOICES, metavar="B", help=backend)
+    s.add_argument("--json", action="store_true", help="print one JSON object (default: off)")
+    s.add_argument(
+        "--refine", action="store_true", help="refine paths with CasADi (default: off)"
+    )
     s.set_defaults(func=cmd_evaluate)
 
     s = sub.add_parser("show", help="draw a scenario, its cameras, value map and paths")
-    s.add_argument("scenario")
-    s.add_argument("--backend", choices=BACKEND_CHOICES)
-    s.add_argument("--out", required=True, help="PNG file to write")
-    s.add_argument("--refine", action="store_true", help="overlay CasADi-refined paths")
+    s.add_argument("scenario", help=scen)
+    s.add_argument("--backend", choices=BACKEND_CHOICES, metavar="B", help=backend)
+    s.add_argument(
+        "--out",
+        required=True,
+        metavar="FILE",
+        help="image to write, format from its suffix (required)",
+    )
+    s.add_argument(
+        "--refine", action="store_true", help="overlay CasADi-refined paths (default: off)"
+    )
     s.set_defaults(func=cmd_show)
 
     s = sub.add_parser("optimise", aliases=["optimize"], help="place cameras with a solver")
-    s.add_argument("scenario")
-    s.add_argument("--solver", required=True)
-    s.add_argument("--cameras", type=int, help="cameras to place (default: placement.count)")
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--budget", type=int, help="objective evaluations (default 1000)")
-    s.add_argument("--backend", choices=BACKEND_CHOICES)
-    s.add_argument("--space", choices=("continuous", "candidates"))
-    s.add_argument("--json", action="store_true")
-    s.add_argument("--quiet", action="store_true", help="no progress bar")
-    s.add_argument("--out", help="PNG figure of the best layout")
-    s.add_argument("--history", help="CSV file for the run's history")
+    s.add_argument("scenario", help=scen)
     s.add_argument(
-        "--schedule-out", metavar="FILE", help="camera schedule of the best layout (.csv or .json)"
+        "--solver", required=True, metavar="NAME", help="registered solver name (required)"
     )
     s.add_argument(
-        "--report", metavar="DIR", help="HTML report of the best layout (DIR/index.html)"
+        "--cameras", type=int, metavar="N", help="cameras to place (default: placement.count)"
     )
-    s.add_argument("--t0", type=float)
-    s.add_argument("--schedule")
-    s.add_argument("--move")
-    s.add_argument("--restarts", type=int)
-    s.add_argument("--price", type=float)
-    s.add_argument("--min-cameras", type=int)
-    s.add_argument("--max-cameras", type=int)
-    s.add_argument("--time-limit", type=float)
-    s.add_argument("--mip-solver")
-    s.add_argument("--method")
     s.add_argument(
-        "-o", "--option", action="append", metavar="KEY=VALUE", help="any other solver option"
+        "--seed", type=int, default=0, metavar="K", help="random seed (default: %(default)s)"
+    )
+    s.add_argument(
+        "--budget",
+        type=int,
+        metavar="E",
+        help="objective evaluations, >= 1 (default: 1000; exact solvers: none)",
+    )
+    s.add_argument("--backend", choices=BACKEND_CHOICES, metavar="B", help=backend)
+    s.add_argument(
+        "--space",
+        choices=("continuous", "candidates"),
+        help="search space (default: candidates if the solver needs them, else continuous)",
+    )
+    s.add_argument(
+        "--stride",
+        type=_parse_value,
+        metavar="K",
+        help="candidates every K-th cell, >= 1 (default: placement.stride)",
+    )
+    s.add_argument(
+        "--headings",
+        type=_parse_value,
+        metavar="H",
+        help="candidate headings per position, >= 1 (default: placement.headings)",
+    )
+    s.add_argument(
+        "--mount", metavar="M", help="where cameras stand: free or walls (default: placement.mount)"
+    )
+    s.add_argument("--json", action="store_true", help="print one JSON object (default: off)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar (default: off)")
+    s.add_argument("--out", metavar="FILE", help="image of the best layout (default: none)")
+    s.add_argument("--history", metavar="FILE", help="CSV of the run's history (default: none)")
+    s.add_argument(
+        "--schedule-out",
+        metavar="FILE",
+        help="camera schedule of the best layout, .csv or .json (default: none)",
+    )
+    s.add_argument(
+        "--report",
+        metavar="DIR",
+        help="HTML report of the best layout, DIR/index.html (default: none)",
+    )
+    mine = "(default: the solver's, see docs/solvers.md)"
+    s.add_argument(
+        "--t0", type=float, metavar="T", help=f"sa, tdsa: initial temperature, units of J {mine}"
+    )
+    s.add_argument("--schedule", metavar="S", help=f"sa, tdsa: cooling schedule {mine}")
+    s.add_argument("--move", metavar="M", help=f"sa, tdsa: proposal kernel {mine}")
+    s.add_argument("--restarts", type=int, metavar="R", help=f"sa: annealing chains {mine}")
+    s.add_argument(
+        "--price", type=float, metavar="P", help=f"tdsa: price of one camera, units of J {mine}"
+    )
+    s.add_argument("--min-cameras", type=int, metavar="N", help=f"tdsa: fewest cameras {mine}")
+    s.add_argument("--max-cameras", type=int, metavar="N", help=f"tdsa: most cameras {mine}")
+    s.add_argument(
+        "--time-limit",
+        type=float,
+        metavar="S",
+        help=f"milp, pathbb, coverage: wall-clock limit, seconds {mine}",
+    )
+    s.add_argument("--mip-solver", metavar="S", help=f"milp, coverage: MIP solver {mine}")
+    s.add_argument("--method", metavar="M", help=f"milp: auto, monolithic or benders {mine}")
+    s.add_argument(
+        "-o",
+        "--option",
+        action="append",
+        metavar="KEY=VALUE",
+        help="any other solver option, repeatable (default: none)",
     )
     s.set_defaults(func=cmd_optimise)
 
     s = sub.add_parser("study", help="run a study file and write its tables and figures")
-    s.add_argument("spec")
-    s.add_argument("--out", help="output folder (default reports/<study name>)")
-    s.add_argument("--workers", type=int)
-    s.add_argument("--executor", choices=("local", "dask", "serial"), default="local")
-    s.add_argument("--scheduler", help="address of a Dask scheduler (implies dask)")
-    s.add_argument("--retry-errors", action="store_true", help="rerun runs logged as errors")
+    s.add_argument("spec", help="a study TOML file")
+    s.add_argument("--out", metavar="DIR", help="output folder (default: reports/<study name>)")
+    s.add_argument(
+        "--workers", type=int, metavar="N", help="worker processes (default: the CPU count)"
+    )
+    s.add_argument(
+        "--executor",
+        choices=("local", "dask", "serial"),
+        default="local",
+        help="where runs execute (default: %(default)s)",
+    )
+    s.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="address of a Dask scheduler, implies dask (default: none)",
+    )
+    s.add_argument(
+        "--retry-errors", action="store_true", help="rerun runs logged as errors (default: off)"
+    )
     s.add_argument(
         "--fresh",
         action="store_true",
-        help="redo every run (the old log is kept as runs.previous.jsonl) instead of resuming",
+        help="redo every run, keeping the old log as runs.previous.jsonl (default: off, resume)",
     )
-    s.add_argument("--no-figures", action="store_true", help="tables only")
-    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument("--no-figures", action="store_true", help="tables only (default: off)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar (default: off)")
     s.set_defaults(func=cmd_study)
 
     s = sub.add_parser("report", help="rebuild tables and figures from a study's runs.jsonl")
-    s.add_argument("dir")
-    s.add_argument("--no-figures", action="store_true", help="tables only")
+    s.add_argument("dir", help="a study's output folder")
+    s.add_argument("--no-figures", action="store_true", help="tables only (default: off)")
     s.set_defaults(func=cmd_report)
     return p
 

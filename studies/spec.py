@@ -586,8 +586,8 @@ def _is_number(v) -> bool:
 
 
 def _budget(v, key, err) -> int:
-    if not _is_int(v) or v < 0:
-        raise err("must be a non-negative integer (objective evaluations)", key)
+    if not _is_int(v) or v < 1:  # as solvers.base.check_budget: 0 evaluations is no run
+        raise err("must be a positive integer (objective evaluations, >= 1)", key)
     return int(v)
 
 
@@ -679,12 +679,17 @@ def _check_solver(entry: SolverEntry, base: str, err) -> None:
     except ImportError as e:  # pragma: no cover - the package is broken, not the file
         raise err(f"cannot check solver names: {e}", f"{base}.name") from None
     try:
-        registry.get(entry.name)
+        cls = registry.get(entry.name)
     except Exception:
         names = ", ".join(sorted(registry.names()))
         raise err(f"unknown solver {entry.name!r}; choose from {names}", f"{base}.name") from None
     # build each point once: unknown options and bad values fail here, not in every run
     for params, _b in entry.points():
+        if "space" in params:  # the check behind `placement optimise --space`, not a copy
+            try:
+                cls.check_space(params["space"], key="space")
+            except PlacementInputError as e:
+                raise err(f"{e}", f"{base}.space") from None
         try:
             registry.create(entry.name, **solver_options(params))
         except PlacementInputError as e:

@@ -53,7 +53,7 @@ def base(**top):
     [
         ("colour = 1\n" + BASE, "colour", "unknown key"),
         (BASE.replace("budget = 50", 'budget = "many"'), "budget", "integer"),
-        (BASE.replace("budget = 50", "budget = -1"), "budget", "non-negative"),
+        (BASE.replace("budget = 50", "budget = -1"), "budget", "positive"),
         (BASE.replace("seeds = 2", "seeds = 0"), "seeds", "at least 1"),
         (BASE.replace("seeds = 2", "seeds = []"), "seeds", "empty"),
         (BASE.replace("seeds = 2", "seeds = [1, 1]"), "seeds", "twice"),
