@@ -47,10 +47,11 @@ def test_greedy_is_budget_capped_and_says_so(room):
     assert r.n_evaluations == 30
     assert "budget exhausted in round 2" in r.message
     assert len(r.layout) == 2  # the best of the partial second round is still taken
-    r = registry.create("greedy").solve(room, budget=0)
-    # no evaluation at all: the count is still honoured, padded with unused candidates
-    # (coverage is monotone, so padding never lowers J), and the message says so
-    assert r.n_evaluations == 0
+    r = registry.create("greedy").solve(room, budget=1)
+    # the budget ends inside round 1: the count is still honoured, padded with unused
+    # candidates (coverage is monotone, so padding never lowers J), and the message says so
+    # (budget 0 is bad input for every solver: tests/test_solver_uniform.py)
+    assert r.n_evaluations == 1
     assert len(r.layout) == room.count
     assert len(set(r.layout)) == room.count
     assert "round 1" in r.message and "padded without search" in r.message
