@@ -489,7 +489,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="candidate headings per position, >= 1 (default: placement.headings)",
     )
     s.add_argument(
-        "--mount", metavar="M", help="where cameras stand: free or walls (default: placement.mount)"
+        "--mount",
+        type=_parse_value,
+        metavar="M",
+        help="where cameras stand: free or walls (default: placement.mount)",
     )
     s.add_argument("--json", action="store_true", help="print one JSON object (default: off)")
     s.add_argument("--quiet", action="store_true", help="no progress bar (default: off)")
