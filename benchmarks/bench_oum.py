@@ -1,12 +1,13 @@
-"""Benchmark the OUM headwind solver: time and error against Zermelo's closed form.
+"""Benchmark the headwind solvers: time and error against Zermelo's closed form, new vs reference.
 
-Run ``python benchmarks/bench_oum.py [--repeat R] [--angle DEG]``. Open unit square, target at
-the centre cell, constant drift ``|W|/V`` in {0.5, 0.9} at ``angle`` degrees, grids 100^2,
-200^2, 400^2. Columns: median wall and CPU solve time over ``R`` runs after a warm-up run (CPU
-time is the fairer one on shared cores); ``radius`` the near-front radius in cells; ``rel``
-the max relative error over cells at least a quarter side from the target (the brief's
-measure); ``sup`` the sup-norm error over ``max T``; ``corner`` the relative error at the
-four corner cells. Orders are ``log2(e(n)/e(2n))``.
+Run ``python benchmarks/bench_oum.py [--repeat R] [--angle DEG] [--sizes 100,200,400]``. Open
+unit square, target at the centre cell, constant drift ``|W|/V`` in {0.5, 0.9} at ``angle``
+degrees. Each case is solved by the reference ordered upwind method (``oum``) and by the
+adaptive-stencil Randers fast marching (``randers``), in the same run. Columns: median wall
+and CPU solve time over ``R`` runs after a warm-up run (CPU time is the fairer one on shared
+cores); ``rel`` the max relative error over cells at least a quarter side from the target;
+``sup`` the sup-norm error over ``max T``; ``corner`` the relative error at the four corner
+cells; ``speed-up`` the reference's CPU time over the new one's.
 """
 
 from __future__ import annotations
@@ -18,24 +19,26 @@ import time
 import numpy as np
 
 from placement.grid import Grid
-from placement.hj.oum import oum_radius, solve_oum, travel_time_constant
+from placement.hj.oum import solve_oum, travel_time_constant
+from placement.hj.randers import solve_randers
 
 SIZES = (100, 200, 400)
 RATIOS = (0.5, 0.9)
+SOLVERS = {"oum": solve_oum, "randers": solve_randers}
 
 
-def run_case(n, ratio, angle, repeat):
+def run_case(solver, n, ratio, angle, repeat):
     """Solve one case; return (median wall s, median CPU s, rel, sup, corner)."""
     g = Grid.from_extent(0.0, 1.0, 0.0, 1.0, 1.0 / n)
     free = np.ones(g.shape, dtype=bool)
     w = ratio * np.array([math.cos(math.radians(angle)), math.sin(math.radians(angle))])
     drift = np.broadcast_to(w, (n, n, 2)).copy()
     tc = (n // 2, n // 2)
-    solve_oum(free, drift, 1.0, g, tc)  # warm-up (numba cache load, page faults)
+    solver(free, drift, 1.0, g, tc)  # warm-up (numba cache load, page faults)
     times, cpus = [], []
     for _ in range(repeat):
         t0, c0 = time.perf_counter(), time.process_time()
-        f = solve_oum(free, drift, 1.0, g, tc)
+        f = solver(free, drift, 1.0, g, tc)
         times.append(time.perf_counter() - t0)
         cpus.append(time.process_time() - c0)
     X, Y = g.centres()
@@ -51,31 +54,29 @@ def run_case(n, ratio, angle, repeat):
 
 
 def main(argv=None):
-    """Print the table and the observed orders."""
+    """Print the table: both solvers per case, and the CPU-time ratio."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--angle", type=float, default=30.0)
+    ap.add_argument("--sizes", default=",".join(map(str, SIZES)))
     args = ap.parse_args(argv)
-    print(f"OUM, open unit square, constant drift at {args.angle:g} deg, V = 1")
+    sizes = [int(s) for s in args.sizes.split(",")]
+    print(f"headwind solvers, open unit square, constant drift at {args.angle:g} deg, V = 1")
     print(
-        f"{'|W|/V':>6} {'grid':>8} {'radius':>7} {'wall s':>8} {'cpu s':>8} {'cpu us/node':>11} "
-        f"{'rel':>9} {'sup':>9} {'corner':>9}"
+        f"{'|W|/V':>6} {'grid':>8} {'solver':>8} {'wall s':>8} {'cpu s':>8} {'cpu us/node':>11} "
+        f"{'rel':>9} {'sup':>9} {'corner':>9} {'speed-up':>9}"
     )
     for ratio in RATIOS:
-        rows = []
-        for n in SIZES:
-            t, cpu, rel, sup, corner = run_case(n, ratio, args.angle, args.repeat)
-            rows.append((n, rel, sup, corner))
-            print(
-                f"{ratio:>6.2f} {f'{n}x{n}':>8} {oum_radius(ratio, 1.0):>7.1f} {t:>8.3f} {cpu:>8.3f} "
-                f"{1e6 * cpu / (n * n):>11.2f} {rel:>9.2e} {sup:>9.2e} {corner:>9.2e}"
-            )
-        for (n1, *e1), (n2, *e2) in zip(rows, rows[1:], strict=False):
-            orders = ", ".join(
-                f"{name} {math.log2(a / b):.2f}"
-                for name, a, b in zip(("rel", "sup", "corner"), e1, e2, strict=True)
-            )
-            print(f"{'':>6} order {n1}->{n2}: {orders}")
+        for n in sizes:
+            ref_cpu = None
+            for name, solver in SOLVERS.items():
+                t, cpu, rel, sup, corner = run_case(solver, n, ratio, args.angle, args.repeat)
+                ref_cpu = cpu if ref_cpu is None else ref_cpu
+                print(
+                    f"{ratio:>6.2f} {f'{n}x{n}':>8} {name:>8} {t:>8.3f} {cpu:>8.3f} "
+                    f"{1e6 * cpu / (n * n):>11.2f} {rel:>9.2e} {sup:>9.2e} {corner:>9.2e} "
+                    f"{ref_cpu / cpu:>8.2f}x"
+                )
 
 
 if __name__ == "__main__":

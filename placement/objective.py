@@ -24,7 +24,7 @@ from .visibility import ScopeCache
 
 __all__ = ["Evaluation", "Evaluator", "EXPOSURE_BACKENDS", "HEADWIND_BACKENDS"]
 
-HEADWIND_BACKENDS = ("oum",)
+HEADWIND_BACKENDS = ("oum", "randers")
 
 
 @dataclass(frozen=True, eq=False)
@@ -247,7 +247,9 @@ class Evaluator:
                 cell, point = key
                 d = drift_fn(point)
                 drifts[key] = d
-                fields[key] = solve_headwind(self.free, d, self.model.speed, self.grid, cell)
+                fields[key] = solve_headwind(
+                    self.free, d, self.model.speed, self.grid, cell, self.backend
+                )
         return fields, drifts
 
     def _score(self, fields: dict) -> tuple[np.ndarray, np.ndarray]:

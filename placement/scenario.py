@@ -25,7 +25,7 @@ __all__ = [
     "Scenario",
 ]
 
-BACKENDS = ("dijkstra4", "dijkstra8", "dijkstra16", "fmm", "oum")
+BACKENDS = ("dijkstra4", "dijkstra8", "dijkstra16", "fmm", "oum", "randers")
 MODEL_KINDS = ("exposure", "headwind")
 WIND_LAWS = ("inverse_square", "constant")
 MOUNTS = ("free", "walls")

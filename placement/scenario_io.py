@@ -91,7 +91,7 @@ __all__ = [
 
 BACKENDS_FOR_KIND = {
     "exposure": ("dijkstra4", "dijkstra8", "dijkstra16", "fmm"),
-    "headwind": ("oum",),
+    "headwind": ("oum", "randers"),
 }
 """Backends that can solve each model kind (SPEC 4 and 5)."""
 

@@ -30,7 +30,7 @@ __all__ = [
     "solver_options",
 ]
 
-BACKENDS = ("dijkstra4", "dijkstra8", "dijkstra16", "fmm", "oum")
+BACKENDS = ("dijkstra4", "dijkstra8", "dijkstra16", "fmm", "oum", "randers")
 WIND_LAWS = ("inverse_square", "constant")
 
 # [sweep] axes and the type each value must have; model fields go through Scenario.with_model

@@ -55,8 +55,12 @@ def solve_exposure(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop
     )
 
 
-def solve_headwind(free, drift, speed, grid, target_cell):
-    """Headwind-model arrival-time field toward one target cell (SPEC 5, backend ``oum``).
+def solve_headwind(free, drift, speed, grid, target_cell, backend="oum"):
+    """Headwind-model arrival-time field toward one target cell (SPEC 5).
+
+    ``backend`` is ``"oum"`` (the ordered upwind method, the reference) or ``"randers"``
+    (adaptive-stencil Randers fast marching, :mod:`placement.hj.randers`: several times faster
+    under strong drift, same accuracy on the constant-wind benchmark).
 
     Parameters
     ----------
@@ -75,6 +79,12 @@ def solve_headwind(free, drift, speed, grid, target_cell):
     -------
     ValueField
     """
+    if backend == "randers":
+        from .randers import solve_randers
+
+        return solve_randers(free, drift, speed, grid, target_cell)
+    if backend != "oum":
+        raise ValueError(f"unknown headwind backend {backend!r}; choose from oum, randers")
     from .oum import solve_oum
 
     return solve_oum(free, drift, speed, grid, target_cell)
