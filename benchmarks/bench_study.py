@@ -1,49 +1,102 @@
-"""Benchmark of the study runner: runs per minute on the smoke study with 1 and 2 workers."""
+"""Benchmark of the study runner: runs per minute with 1 and 2 workers, and the speed-up.
+
+Run ``python benchmarks/bench_study.py [--spec studies/smoke.toml] [--budget N]
+[--mode warm|cold|both] [--repeats R]``.
+
+* ``warm``: in this process, the fork server started and warmed first (imports and compiled
+  kernels loaded once, ``studies.warm``), then one whole study per setting: the pool, its
+  persistent workers and their per-point problems are created and torn down inside the timed
+  part. This is the steady state of a long study or of several studies in one process.
+* ``cold``: every setting in a fresh interpreter, ``python -m studies.cli study ...``:
+  everything counted, interpreter start-up and imports included.
+
+The settings alternate (1, 2, 1, 2, ...) so a change in the machine's load hits both; the
+median of ``repeats`` is kept. The load average before and after is printed: the machine is
+shared, and a loaded machine cannot show a 2-worker speed-up.
+"""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import os
 import shutil
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 __all__ = ["main"]
 
-SMOKE = Path(__file__).resolve().parents[1] / "studies" / "smoke.toml"
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE = ROOT / "studies" / "smoke.toml"
 
 
-def _one(spec, workers: int, executor: str) -> tuple[float, int]:
+def _warm_one(spec, workers: int) -> tuple[float, int]:
     from studies.runner import run_study
 
     out = Path(tempfile.mkdtemp(prefix="bench-study-"))
     try:
         t0 = time.perf_counter()
-        # report=False: measure running (process start-up included), not drawing
-        df = run_study(spec, out, workers=workers, executor=executor, progress=False, report=False)
+        # report=False: measure running, not drawing
+        df = run_study(spec, out, workers=workers, executor="local", progress=False, report=False)
         return time.perf_counter() - t0, len(df)
     finally:
         shutil.rmtree(out, ignore_errors=True)
 
 
-def main(argv=None) -> int:
-    """Print runs/minute for each worker count and the speed-up of 2 workers over 1."""
-    p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--spec", default=str(SMOKE), help="study file (default: studies/smoke.toml)")
-    p.add_argument(
-        "--repeats", type=int, default=1, help="runs of each setting; the median is kept"
-    )
-    p.add_argument("--executor", default="local", choices=("local", "dask"))
-    p.add_argument("--workers", default="1,2", help="comma-separated worker counts")
-    p.add_argument(
-        "--budget",
-        type=int,
-        help="override the study's budget (the smoke runs are so short that worker start-up, "
-        "about 3 s per process, dominates; a larger budget shows the steady state)",
-    )
-    args = p.parse_args(argv)
+def _cold_one(spec_path: str, budget: int | None, workers: int) -> tuple[float, int]:
+    out = Path(tempfile.mkdtemp(prefix="bench-study-"))
+    try:
+        path = spec_path
+        if budget is not None:
+            # a copy of the study file with the budget replaced (the CLI has no override);
+            # built-in scenario names resolve from anywhere
+            import re
 
-    import dataclasses
+            text = Path(spec_path).read_text(encoding="utf-8")
+            text, k = re.subn(r"(?m)^budget\s*=.*$", f"budget = {budget}", text)
+            if not k:
+                text = f"budget = {budget}\n" + text
+            path = str(out / "study.toml")
+            Path(path).write_text(text, encoding="utf-8")
+        cmd = [sys.executable, "-m", "studies.cli", "study", path, "--out", str(out / "r"),
+               "--workers", str(workers), "--no-figures", "--quiet"]
+        env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, cwd=ROOT, env=env, capture_output=True)
+        dt = time.perf_counter() - t0
+        n = sum(1 for _ in open(out / "r" / "runs.jsonl", encoding="utf-8"))
+        return dt, n
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+
+
+def _table(name: str, times: dict, n: int) -> None:
+    rates = {}
+    for w, ts in times.items():
+        ts = sorted(ts)
+        dt = ts[len(ts) // 2]
+        rates[w] = 60.0 * n / dt
+        print(f"{name}: {w} worker(s): {n} runs in {dt:.2f} s = {rates[w]:.1f} runs/min "
+              f"(all: {', '.join(f'{t:.2f}' for t in ts)})")
+    base = rates.get(1)
+    if base:
+        for w, r in rates.items():
+            if w != 1:
+                print(f"{name}: speed-up {w} workers / 1 worker: {r / base:.2f}x")
+
+
+def main(argv=None) -> int:
+    """Print runs/minute per worker count and the speed-up over 1 worker."""
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--spec", default=str(SMOKE), help="study file (default: studies/smoke.toml)")
+    p.add_argument("--repeats", type=int, default=3, help="runs of each setting; median kept")
+    p.add_argument("--workers", default="1,2", help="comma-separated worker counts")
+    p.add_argument("--mode", default="warm", choices=("warm", "cold", "both"))
+    p.add_argument("--budget", type=int, help="override the study's budget (evaluations per run)")
+    args = p.parse_args(argv)
 
     from studies.spec import load_study
 
@@ -51,22 +104,34 @@ def main(argv=None) -> int:
     if args.budget is not None:
         spec = dataclasses.replace(spec, budget=args.budget)
         print(f"budget overridden: {args.budget} evaluations per run")
-    rates = {}
-    for w in (int(x) for x in args.workers.split(",")):
-        times = []
+    counts = [int(x) for x in args.workers.split(",")]
+    print("load average before:", " ".join(f"{x:.2f}" for x in os.getloadavg()))
+    if args.mode in ("warm", "both"):
+        from multiprocessing import forkserver
+
+        from studies.executors import _context
+
+        _context(warm=True)
+        t0 = time.perf_counter()
+        forkserver.ensure_running()  # the one-off warm-up, outside the timed part
+        _warm_one(spec, 1)  # and one untimed study: the scenarios' files in the page cache
+        print(f"fork server warm-up and an untimed study: {time.perf_counter() - t0:.2f} s")
+        times: dict = {w: [] for w in counts}
+        n = 0
         for _ in range(args.repeats):
-            dt, n = _one(spec, w, args.executor)
-            times.append(dt)
-        times.sort()
-        dt = times[len(times) // 2]
-        rates[w] = 60.0 * n / dt
-        print(
-            f"{args.executor} executor, {w} worker(s): {n} runs in {dt:.1f} s = {rates[w]:.1f} runs/min"
-        )
-    if 1 in rates:
-        for w, r in rates.items():
-            if w != 1:
-                print(f"speed-up {w} workers / 1 worker: {r / rates[1]:.2f}x")
+            for w in counts:
+                dt, n = _warm_one(spec, w)
+                times[w].append(dt)
+        _table("warm", times, n)
+    if args.mode in ("cold", "both"):
+        times = {w: [] for w in counts}
+        n = 0
+        for _ in range(args.repeats):
+            for w in counts:
+                dt, n = _cold_one(args.spec, args.budget, w)
+                times[w].append(dt)
+        _table("cold", times, n)
+    print("load average after:", " ".join(f"{x:.2f}" for x in os.getloadavg()))
     return 0
 
 

@@ -69,11 +69,23 @@ def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _context():
+PRELOAD = "studies._forkserver_preload"
+
+
+def _context(*, warm: bool = True):
     methods = multiprocessing.get_all_start_methods()
     # forkserver starts workers from a clean server (no inherited threads or locks, unlike
     # fork) and faster than spawn; results do not depend on the method either way
-    return multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    if "forkserver" not in methods:
+        return multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context("forkserver")
+    if warm:
+        # the server imports and loads every compiled kernel once (studies.warm), so each
+        # worker forked from it starts warm instead of paying ~2 s of imports and numba cache
+        # loads itself; a server already running keeps its preload (it is one per process,
+        # shared by every pool, so later studies in this process start warm for free)
+        ctx.set_forkserver_preload(["__main__", PRELOAD])
+    return ctx
 
 
 class LocalExecutor(Executor):
@@ -86,21 +98,32 @@ class LocalExecutor(Executor):
     window
         Items in flight per worker: keeps memory flat for long plans and makes Ctrl-C and
         cancellation cheap, at no cost to throughput (a queued item is always ready).
+    warm
+        Start workers from a fork server that has already imported and loaded every compiled
+        kernel (``studies.warm``); ``False`` lets each worker do it on its first run.
+
+    Notes
+    -----
+    The pool lives as long as the executor: one per study, its workers persistent, so each
+    keeps its imports, kernels and per-point problems (``studies.runner``) for all its runs.
     """
 
-    def __init__(self, workers: int | None = None, *, window: int = 2):
+    def __init__(self, workers: int | None = None, *, window: int = 2, warm: bool = True):
         if workers is None:
             workers = os.cpu_count() or 1
         if workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
         self.workers = int(workers)
         self.window = max(1, int(window))
+        self.warm = bool(warm)
         self._pool: cf.ProcessPoolExecutor | None = None
 
     def _ensure(self) -> cf.ProcessPoolExecutor:
         if self._pool is None:
             self._pool = cf.ProcessPoolExecutor(
-                max_workers=self.workers, mp_context=_context(), initializer=_worker_init
+                max_workers=self.workers,
+                mp_context=_context(warm=self.warm),
+                initializer=_worker_init,
             )
         return self._pool
 

@@ -71,6 +71,56 @@ def _apply_sweep(scenario, run: RunSpec):
     return scenario
 
 
+# Problems (evaluator with its scope and field caches, the candidate set) kept per process for
+# the runs of one sweep point: a study runs several solvers and seeds on each point, and
+# rebuilding J0, J1 and the candidates' scopes for every run was most of a short run's time.
+# Reuse changes no result: the caches hold deterministic values only and the evaluation
+# counter is reset per run (tests/test_study_runner.py compares against fresh problems).
+# Two points at most: a site-sized plan's scope cache is hundreds of megabytes.
+_PROBLEMS_MAX = 2
+_problems: dict = {}
+
+
+def _problem_for(spec: RunSpec, scenario, space: str):
+    """The ``Problem`` of the run's point and space, shared by the process's runs of it.
+
+    One evaluator per point, shared by its spaces (``continuous`` and ``candidates``).
+    """
+    from solvers.base import Problem
+
+    key = (
+        spec.scenario_source,
+        tuple(sorted((k, repr(v)) for k, v in spec.sweep.items())),
+        spec.backend,
+    )
+    spaces = _problems.pop(key, None)
+    if spaces is None:
+        spaces = {}
+        while len(_problems) >= _PROBLEMS_MAX:
+            _problems.pop(next(iter(_problems)))  # the least recently used point
+    _problems[key] = spaces  # (re)inserted last: most recently used
+    problem = spaces.get(space)
+    if problem is None:
+        other = next(iter(spaces.values()), None)
+        if other is None:
+            problem = Problem.from_scenario(scenario, count=scenario.placement.count, space=space)
+        else:
+            problem = Problem(
+                other.evaluator,
+                count=scenario.placement.count,
+                space=space,
+                candidates=other._candidates,  # the candidate set too, if already built
+            )
+        spaces[space] = problem
+    problem.evaluator.n_evaluations = 0
+    return problem
+
+
+def clear_problem_cache() -> None:
+    """Forget the per-process problems (tests; or to free memory between studies)."""
+    _problems.clear()
+
+
 def compress_history(history) -> dict:
     """Best-so-far as a step function: the evaluations at which it improved, and its values.
 
@@ -104,7 +154,13 @@ def _import_all(imports: Iterable[str]) -> None:
         importlib.import_module(mod)
 
 
-def execute_run(run: dict, imports: tuple[str, ...] = ()) -> dict:
+def _fresh(scenario, space: str):
+    from solvers.base import Problem
+
+    return Problem.from_scenario(scenario, count=scenario.placement.count, space=space)
+
+
+def execute_run(run: dict, imports: tuple[str, ...] = (), *, reuse: bool = True) -> dict:
     """Execute one run and return its log row; never raises for a failing run.
 
     Parameters
@@ -113,6 +169,9 @@ def execute_run(run: dict, imports: tuple[str, ...] = ()) -> dict:
         ``RunSpec.to_dict()`` (plain data, so any executor can ship it).
     imports
         Modules to import first (e.g. ones that register extra solvers).
+    reuse
+        Share the problem (evaluator, caches, candidates) with this process's other runs of
+        the same sweep point; ``False`` builds a fresh one (same row, slower).
 
     Returns
     -------
@@ -127,7 +186,6 @@ def execute_run(run: dict, imports: tuple[str, ...] = ()) -> dict:
     try:
         _import_all(imports)
         from solvers import registry
-        from solvers.base import Problem
 
         scenario = _apply_sweep(_base_scenario(spec.scenario_source), spec)
         row["model"] = {
@@ -141,7 +199,7 @@ def execute_run(run: dict, imports: tuple[str, ...] = ()) -> dict:
         solver = registry.create(spec.solver, **solver_options(spec.params))
         # as `placement optimise` without --space: a solver's own `space` option still rules
         space = "candidates" if cls.needs_candidates else "continuous"
-        problem = Problem.from_scenario(scenario, count=scenario.placement.count, space=space)
+        problem = _problem_for(spec, scenario, space) if reuse else _fresh(scenario, space)
         row["J0"] = problem.evaluator.J0
         row["J1"] = problem.evaluator.J1
         result = solver.solve(problem, budget=spec.budget, rng=spec.rng())
@@ -163,6 +221,8 @@ def execute_run(run: dict, imports: tuple[str, ...] = ()) -> dict:
             pareto=_pareto(result.extra),
         )
     except Exception as exc:  # a failing run is a row, not a crash of the study (SPEC 10)
+        # a run that failed half-way may leave a shared evaluator mid-update: start afresh
+        clear_problem_cache()
         row.update(
             status="error",
             error=f"{type(exc).__name__}: {exc}",
