@@ -62,7 +62,8 @@ class Plan:
             out.append(f"\n# ---- {title}")
             for (x0, y0, x1, y1), see in rects:
                 out.append("[[obstacles]]")
-                ring = ", ".join(f"[{x:g}, {y:g}]" for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1)))
+                corners = ((x0, y0), (x1, y0), (x1, y1), (x0, y1))
+                ring = ", ".join(f"[{x:g}, {y:g}]" for x, y in corners)
                 out.append(f"polygon = [{ring}]")
                 if see:
                     out.append("see_through = true")
