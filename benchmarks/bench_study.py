@@ -41,7 +41,12 @@ def _warm_one(spec, workers: int) -> tuple[float, int]:
         t0 = time.perf_counter()
         # report=False: measure running, not drawing
         df = run_study(spec, out, workers=workers, executor="local", progress=False, report=False)
-        return time.perf_counter() - t0, len(df)
+        dt = time.perf_counter() - t0
+        # the machinery's share, whatever the load: wall time not spent inside a run
+        busy = float(df["run_time_s"].sum())
+        print(f"  {workers} worker(s): wall {dt:.2f} s, inside runs {busy:.2f} s, "
+              f"outside runs {dt - busy / workers:.2f} s per worker")
+        return dt, len(df)
     finally:
         shutil.rmtree(out, ignore_errors=True)
 

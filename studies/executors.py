@@ -167,6 +167,12 @@ class LocalExecutor(Executor):
             p.join(timeout=5)
 
 
+def _warm_quietly() -> None:
+    from studies.warm import warm
+
+    warm()
+
+
 class DaskExecutor(Executor):
     """Dask distributed: a scheduler at ``scheduler``, else a ``LocalCluster`` on loopback.
 
@@ -220,6 +226,12 @@ class DaskExecutor(Executor):
                 worker_dashboard_address=None,
             )
             self._client = Client(self._cluster)
+        try:
+            # load imports and compiled kernels on every worker at once, before the first run
+            # (as the local executor's fork server does); only an optimisation
+            self._client.run(_warm_quietly)
+        except Exception:  # noqa: BLE001 - a worker that cannot warm still runs (and reports)
+            pass
         info = self._client.scheduler_info()
         threads = sum(w.get("nthreads", 1) for w in info.get("workers", {}).values())
         self.workers = max(1, threads)
