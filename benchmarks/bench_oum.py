@@ -53,6 +53,34 @@ def run_case(solver, n, ratio, angle, repeat):
     return float(np.median(times)), float(np.median(cpus)), rel, sup, corner
 
 
+def camera_case(n, repeat):
+    """A plan with walls and four 360-degree cameras (constant law, cap 0.9 V): the model's own
+    drift, zero outside the scopes. Returns {solver: (median CPU s, T at the far corner)}."""
+    from placement.camera import Camera
+    from placement.scenario import Model
+    from placement.wind import headwind_drift
+
+    side = 50.0
+    g = Grid.from_extent(0.0, side, 0.0, side, side / n)
+    X, Y = g.centres()
+    free = ~(((np.abs(X - 25.0) < 0.6) & (Y < 35.0)) | ((np.abs(Y - 15.0) < 0.6) & (X > 32.0)))
+    cams = [Camera(x, y, 0.0, aperture=360.0) for x, y in ((12, 12), (38, 38), (12, 40), (40, 8))]
+    scopes = [free & (np.hypot(X - c.x, Y - c.y) < 10.0) for c in cams]
+    model = Model(kind="headwind", speed=1.0, gain=2.0, wind_cap=0.9, wind_law="constant")
+    tgt = (n - 3, n - 3)
+    drift = headwind_drift(g, free, scopes, cams, g.centre(*tgt), model)
+    out = {}
+    for name, solver in SOLVERS.items():
+        solver(free, drift, 1.0, g, tgt)
+        cpus = []
+        for _ in range(repeat):
+            c0 = time.process_time()
+            f = solver(free, drift, 1.0, g, tgt)
+            cpus.append(time.process_time() - c0)
+        out[name] = (float(np.median(cpus)), float(f.values[2, 2]))
+    return out
+
+
 def main(argv=None):
     """Print the table: both solvers per case, and the CPU-time ratio."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -77,6 +105,13 @@ def main(argv=None):
                     f"{1e6 * cpu / (n * n):>11.2f} {rel:>9.2e} {sup:>9.2e} {corner:>9.2e} "
                     f"{ref_cpu / cpu:>8.2f}x"
                 )
+    print("\ncamera drift (walls, four 360-degree cameras, cap 0.9 V, zero outside the scopes)")
+    print(f"{'grid':>8} {'solver':>8} {'cpu s':>8} {'T(corner)':>10} {'speed-up':>9}")
+    for n in sizes:
+        res = camera_case(n, args.repeat)
+        ref = res["oum"][0]
+        for name, (cpu, tc) in res.items():
+            print(f"{f'{n}x{n}':>8} {name:>8} {cpu:>8.3f} {tc:>10.4f} {ref / cpu:>8.2f}x")
 
 
 if __name__ == "__main__":

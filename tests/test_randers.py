@@ -355,3 +355,88 @@ def test_bad_inputs_raise():
     blocked[5, 5] = False
     with pytest.raises(ValueError):
         solve_randers(blocked, np.zeros((10, 10, 2)), 1.0, g, (5, 5))
+
+
+# ----------------------------------------------------------------------------- machinery
+def _reference_march(free, drift, speed, h, tgt):
+    # the same scheme written plainly: per-cell stencils from stencil_of, line of sight checked
+    # on the fly, a lazy-deletion heap; no shape tables, reverse lists or precomputed flags
+    import heapq
+
+    from placement.hj.oum import _los, _tau, _two_point
+
+    ny, nx = free.shape
+    pad = 12
+    fp = np.zeros((ny + 2 * pad, nx + 2 * pad), dtype=np.uint8)
+    fp[pad:-pad, pad:-pad] = free
+    flat = fp.ravel()
+    nxp = nx + 2 * pad
+
+    def vis(p, q):
+        (py, px), (qy, qx) = p, q
+        if not (0 <= qy < ny and 0 <= qx < nx) or not free[q]:
+            return False
+        return bool(_los(flat, nxp, (py + pad) * nxp + px + pad, (qy + pad) * nxp + qx + pad))
+
+    st = {}
+    for c in zip(*np.nonzero(free), strict=True):
+        st[c] = stencil_of(drift[c], speed)
+    t = np.full(free.shape, np.inf)
+    done = np.zeros(free.shape, dtype=bool)
+    t[tgt] = 0.0
+    heap = [(0.0, tgt)]
+    while heap:
+        tv, y = heapq.heappop(heap)
+        if done[y] or tv > t[y]:
+            continue
+        done[y] = True
+        # every x whose stencil holds y
+        for x, s in st.items():
+            if done[x]:
+                continue
+            u = (y[1] - x[1], y[0] - x[0])
+            hit = np.nonzero((s[:, 0] == u[0]) & (s[:, 1] == u[1]))[0]
+            if hit.size == 0 or not vis(x, y):
+                continue
+            k = int(hit[0])
+            wx, wy = drift[x]
+            al = speed * speed - wx * wx - wy * wy
+            v = t[y] + _tau(u[0] * h, u[1] * h, wx, wy, al)
+            for k2 in ((k + 1) % len(s), (k - 1) % len(s)):
+                z = (x[0] + s[k2][1], x[1] + s[k2][0])
+                if not vis(x, z) or not done[z]:
+                    continue
+                ya = (pad + y[0]) * nxp + pad + y[1]
+                za = (pad + z[0]) * nxp + pad + z[1]
+                if not _los(flat, nxp, ya, za):
+                    continue
+                bx, by = s[k2][0] * h, s[k2][1] * h
+                v = min(v, _two_point(u[0] * h, u[1] * h, t[y], bx, by, t[z], wx, wy, al))
+            if v < t[x]:
+                t[x] = v
+                heapq.heappush(heap, (v, x))
+    return t
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_kernel_matches_a_plain_reference_implementation(seed):
+    # mixed regions: zero drift (one shared shape), a strong constant patch (another), and a
+    # varying patch (a shape per cell), with walls: exercises the uniform-neighbourhood path,
+    # the reverse lists and the line-of-sight flags against the plain version
+    rng = np.random.default_rng(seed)
+    n = 18
+    g, free = _open(n, size=9.0)
+    free[rng.integers(0, n, 12), rng.integers(0, n, 12)] = False
+    free[6:12, 9] = False
+    drift = np.zeros((n, n, 2))
+    drift[2:8, 2:8] = 0.85 * np.array([math.cos(seed), math.sin(seed)])
+    ang = rng.uniform(0, 2 * math.pi, size=(6, 6))
+    drift[11:17, 10:16, 0] = 0.7 * np.cos(ang)
+    drift[11:17, 10:16, 1] = 0.7 * np.sin(ang)
+    cells = np.argwhere(free)
+    tgt = tuple(int(c) for c in cells[rng.integers(len(cells))])
+    f = solve_randers(free, drift, 1.0, g, tgt).values
+    ref = _reference_march(free, drift, 1.0, g.h, tgt)
+    assert np.array_equal(np.isfinite(f), np.isfinite(ref))
+    fin = np.isfinite(ref)
+    assert np.allclose(f[fin], ref[fin], rtol=1e-12, atol=1e-12)

@@ -117,23 +117,31 @@ def _stencils(wx, wy, speed, order, cmin, cap):
     bufx = np.empty(cap, np.int64)
     bufy = np.empty(cap, np.int64)
     start = np.zeros(m + 1, np.int64)
-    for i in range(m):
-        al = speed * speed - wx[i] * wx[i] - wy[i] * wy[i]
-        start[i + 1] = start[i] + _stencil(wx[i], wy[i], al, order, cmin, bufx, bufy)
-    sx = np.empty(start[m], np.int64)
-    sy = np.empty(start[m], np.int64)
+    size = max(64, 16 * m)
+    sx = np.empty(size, np.int64)
+    sy = np.empty(size, np.int64)
     hsh = np.empty(m, np.int64)
     for i in range(m):
         al = speed * speed - wx[i] * wx[i] - wy[i] * wy[i]
         c = _stencil(wx[i], wy[i], al, order, cmin, bufx, bufy)
+        e = start[i]
+        if e + c > size:  # grow by doubling: one pass, no second stencil computation
+            size = max(2 * size, e + c)
+            nx_ = np.empty(size, np.int64)
+            ny_ = np.empty(size, np.int64)
+            nx_[:e] = sx[:e]
+            ny_[:e] = sy[:e]
+            sx = nx_
+            sy = ny_
         hv = np.int64(c)
         for k in range(c):
-            sx[start[i] + k] = bufx[k]
-            sy[start[i] + k] = bufy[k]
+            sx[e + k] = bufx[k]
+            sy[e + k] = bufy[k]
             # wrapping polynomial hash; shapes sharing a hash are compared in full later
             hv = hv * np.int64(1000003) + np.int64(bufx[k] * 4099 + bufy[k])
         hsh[i] = hv
-    return start, sx, sy, hsh
+        start[i + 1] = e + c
+    return start, sx[: start[m]], sy[: start[m]], hsh
 
 
 @njit(cache=True)
@@ -160,6 +168,70 @@ def _nl_flags(free, shape, nlidx, nxp, tstart, tsx, tsy, nflag):
                 if _los(free, nxp, y, z):
                     seg[f0 + k] = 1
     return vis, seg
+
+
+@njit(cache=True)
+def _shape_table(ust, usx, usy, rep, sinv):
+    """One stencil per shape (CSR), and whether every drift's stencil equals its shape's."""
+    ns = rep.size
+    tstart = np.zeros(ns + 1, np.int64)
+    for s in range(ns):
+        tstart[s + 1] = tstart[s] + ust[rep[s] + 1] - ust[rep[s]]
+    tsx = np.empty(tstart[ns], np.int64)
+    tsy = np.empty(tstart[ns], np.int64)
+    for s in range(ns):
+        r0 = ust[rep[s]]
+        for k in range(tstart[s + 1] - tstart[s]):
+            tsx[tstart[s] + k] = usx[r0 + k]
+            tsy[tstart[s] + k] = usy[r0 + k]
+    same = True
+    for i in range(sinv.size):
+        s = sinv[i]
+        c = ust[i + 1] - ust[i]
+        if c != tstart[s + 1] - tstart[s]:
+            same = False
+            break
+        for k in range(c):
+            if usx[ust[i] + k] != tsx[tstart[s] + k] or usy[ust[i] + k] != tsy[tstart[s] + k]:
+                same = False
+        if not same:
+            break
+    return tstart, tsx, tsy, same
+
+
+@njit(cache=True)
+def _reverse(free, shape, uni, nlidx, vis, nxp, tstart, tsx, tsy):
+    """For nodes y whose neighbourhood mixes shapes: the (x, entry) pairs with y in x's stencil."""
+    n = free.size
+    rstart = np.zeros(n + 1, np.int64)
+    for x in range(n):
+        if not free[x]:
+            continue
+        s = shape[x]
+        s0 = tstart[s]
+        f0 = nlidx[x]
+        for k in range(tstart[s + 1] - s0):
+            y = x + tsy[s0 + k] * nxp + tsx[s0 + k]
+            if free[y] and not uni[y] and (f0 < 0 or vis[f0 + k]):
+                rstart[y + 1] += 1
+    for y in range(n):
+        rstart[y + 1] += rstart[y]
+    rnode = np.empty(rstart[n], np.int32)
+    rentry = np.empty(rstart[n], np.int32)
+    fill = rstart[:n].copy()
+    for x in range(n):
+        if not free[x]:
+            continue
+        s = shape[x]
+        s0 = tstart[s]
+        f0 = nlidx[x]
+        for k in range(tstart[s + 1] - s0):
+            y = x + tsy[s0 + k] * nxp + tsx[s0 + k]
+            if free[y] and not uni[y] and (f0 < 0 or vis[f0 + k]):
+                rnode[fill[y]] = x
+                rentry[fill[y]] = k
+                fill[y] += 1
+    return rstart, rnode, rentry
 
 
 @njit(cache=True, inline="always")
@@ -190,7 +262,7 @@ def _relax(x, k, y, ty, tval, state, wx, wy, speed, h, nxp, s0, c, tsx, tsy, f0,
 
 @njit(cache=True)
 def _march(free, wx, wy, src, nxp, h, speed, shape, uni, nlidx, vis, seg, tstart, tsx, tsy,
-           ux_, uy_, lut, nu):
+           rstart, rnode, rentry):
     """Fast marching from ``src`` over the adaptive stencils; returns the padded values."""
     n = free.size
     tval = np.full(n, np.inf)
@@ -202,7 +274,6 @@ def _march(free, wx, wy, src, nxp, h, speed, shape, uni, nlidx, vis, seg, tstart
     pos[src] = 0
     hn = 1
     state[src] = 1
-    doff = uy_ * nxp + ux_
     while hn > 0:
         y = heap[0]
         hn -= 1
@@ -214,8 +285,8 @@ def _march(free, wx, wy, src, nxp, h, speed, shape, uni, nlidx, vis, seg, tstart
         pos[y] = -1
         state[y] = 2
         ty = tval[y]
-        # the nodes x with y in their stencil: x = y - u; where every node within reach
-        # shares y's stencil shape, only that shape's vectors can do it
+        # the nodes x with y in their stencil: where every node within reach shares y's
+        # stencil shape they are y - u for u in that shape; elsewhere y's reverse list
         if uni[y]:
             s = shape[y]
             s0 = tstart[s]
@@ -240,21 +311,16 @@ def _march(free, wx, wy, src, nxp, h, speed, shape, uni, nlidx, vis, seg, tstart
                     else:
                         _sift_up(heap, pos, tval, pos[x])
         else:
-            for j in range(nu):
-                x = y - doff[j]
-                if free[x] == 0 or state[x] == 2:
+            for r in range(rstart[y], rstart[y + 1]):
+                x = rnode[r]
+                if state[x] == 2:
                     continue
+                k = rentry[r]
                 s = shape[x]
-                k = lut[s, j]
-                if k < 0:
-                    continue
-                f0 = nlidx[x]
-                if f0 >= 0 and vis[f0 + k] == 0:
-                    continue
                 s0 = tstart[s]
                 c = tstart[s + 1] - s0
                 v = _relax(x, k, y, ty, tval, state, wx, wy, speed, h, nxp, s0, c, tsx, tsy,
-                           f0, seg)
+                           nlidx[x], seg)
                 if v < tval[x]:
                     tval[x] = v
                     if state[x] == 0:
@@ -345,30 +411,19 @@ def solve_randers(
     cmin = math.cos(math.radians(angle))
     # one stencil per distinct drift vector, then one table entry per distinct stencil shape
     # (zero drift everywhere outside the scopes: usually a handful of shapes)
-    wf = np.where(free[..., None], drift, 0.0)[free]
-    uw, winv = np.unique(wf, axis=0, return_inverse=True)
+    # (distinct rows via complex numbers: a 1-D sort, several times faster than axis=0)
+    wc = drift[..., 0][free] + 1j * drift[..., 1][free]
+    uw, winv = np.unique(wc, return_inverse=True)
     ust, usx, usy, uh = _stencils(
-        np.ascontiguousarray(uw[:, 0]), np.ascontiguousarray(uw[:, 1]), speed, order, cmin, cap
+        np.ascontiguousarray(uw.real), np.ascontiguousarray(uw.imag), speed, order, cmin, cap
     )
     _, rep, sinv = np.unique(uh, return_index=True, return_inverse=True)
-    for i in range(uh.size):  # a hash collision would merge two shapes: check in full
-        r = rep[sinv[i]]
-        if not (
-            np.array_equal(usx[ust[i] : ust[i + 1]], usx[ust[r] : ust[r + 1]])
-            and np.array_equal(usy[ust[i] : ust[i + 1]], usy[ust[r] : ust[r + 1]])
-        ):  # pragma: no cover - 64-bit collision
-            raise RuntimeError("stencil shape hash collision")
-    lens = ust[rep + 1] - ust[rep]
-    tstart = np.concatenate([[0], np.cumsum(lens)]).astype(np.int64)
-    tsx = np.concatenate([usx[ust[r] : ust[r + 1]] for r in rep]).astype(np.int64)
-    tsy = np.concatenate([usy[ust[r] : ust[r + 1]] for r in rep]).astype(np.int64)
+    sinv = np.ascontiguousarray(sinv.ravel(), dtype=np.int64)
+    tstart, tsx, tsy, same = _shape_table(ust, usx, usy, rep.astype(np.int64), sinv)
+    if not same:  # pragma: no cover - a 64-bit hash collision merged two shapes
+        raise RuntimeError("stencil shape hash collision")
+    lens = np.diff(tstart)
     reach = int(max(np.abs(tsx).max(), np.abs(tsy).max()))
-    # the union of all shapes' vectors, and where each sits in each shape (-1: absent)
-    uvec, uidx = np.unique(np.stack([tsx, tsy], axis=1), axis=0, return_inverse=True)
-    uidx = uidx.ravel()
-    lut = np.full((rep.size, uvec.shape[0]), -1, dtype=np.int64)
-    for s_ in range(rep.size):
-        lut[s_, uidx[tstart[s_] : tstart[s_ + 1]]] = np.arange(lens[s_])
 
     pad = reach + 1
     nxp, nyp = nx + 2 * pad, ny + 2 * pad
@@ -380,7 +435,7 @@ def solve_randers(
     wx_p[inner] = np.where(free, drift[..., 0], 0.0)
     wy_p[inner] = np.where(free, drift[..., 1], 0.0)
     shape_c = np.full((ny, nx), -1, dtype=np.int64)
-    shape_c[free] = sinv.ravel()[winv.ravel()]
+    shape_c[free] = sinv[winv.ravel()]
     shape_p = np.full((nyp, nxp), -1, dtype=np.int64)
     shape_p[inner] = shape_c
     from scipy import ndimage
@@ -409,6 +464,8 @@ def solve_randers(
     shape_f = shape_p.ravel()
     nlidx_f = nlidx_p.ravel()
     vis, seg = _nl_flags(free_f, shape_f, nlidx_f, nxp, tstart, tsx, tsy, nflag)
+    uni_f = uni_p.ravel()
+    rstart, rnode, rentry = _reverse(free_f, shape_f, uni_f, nlidx_f, vis, nxp, tstart, tsx, tsy)
     src = (iy + pad) * nxp + (ix + pad)
     t = _march(
         free_f,
@@ -419,17 +476,16 @@ def solve_randers(
         float(grid.h),
         speed,
         shape_f,
-        uni_p.ravel(),
+        uni_f,
         nlidx_f,
         vis,
         seg,
         tstart,
         tsx,
         tsy,
-        np.ascontiguousarray(uvec[:, 0], dtype=np.int64),
-        np.ascontiguousarray(uvec[:, 1], dtype=np.int64),
-        lut,
-        uvec.shape[0],
+        rstart,
+        rnode,
+        rentry,
     )
     values = np.ascontiguousarray(t.reshape(nyp, nxp)[pad : pad + ny, pad : pad + nx])
     values[~free] = np.inf
