@@ -19,7 +19,7 @@ from pathlib import Path
 
 __all__ = ["main"]
 
-BACKEND_CHOICES = ("dijkstra4", "dijkstra8", "dijkstra16", "fmm", "oum", "randers")  # SPEC 8
+BACKEND_CHOICES = ("dijkstra4", "dijkstra8", "dijkstra16", "fmm", "oum", "randers")  # docs/cli.md
 
 
 class _Parser(argparse.ArgumentParser):

@@ -56,7 +56,7 @@ def solve_exposure(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop
 
 
 def solve_headwind(free, drift, speed, grid, target_cell, backend="oum"):
-    """Headwind-model arrival-time field toward one target cell (SPEC 5).
+    """Headwind-model arrival-time field toward one target cell (docs/model.md §5).
 
     ``backend`` is ``"oum"`` (the ordered upwind method, the reference) or ``"randers"``
     (adaptive-stencil Randers fast marching, :mod:`placement.hj.randers`: several times faster
