@@ -16,7 +16,7 @@ scope is a cache miss), and times:
   ``fmm`` always solves the whole plan.
 * ``baseline``: everything from scratch, as a plain scipy implementation would: every
   camera's scope by :func:`placement.visibility.scope` (no cache), ``v`` as their union,
-  the SPEC 4 graph rebuilt (``stencils.arcs``, edge costs, ``scipy.sparse.csr_matrix``)
+  the docs/model.md §4 graph rebuilt (``stencils.arcs``, edge costs, ``scipy.sparse.csr_matrix``)
   and ``scipy.sparse.csgraph.dijkstra`` from the target (dijkstra8).
 
 ``solve-only`` times the solver alone (``placement.hj.solve_exposure``, whole plan) on

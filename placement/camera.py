@@ -35,7 +35,7 @@ class Camera:
         return replace(self, **changes)
 
     def to_dict(self) -> dict:
-        """JSON-ready dict (SPEC 9: ``x, y, heading, aperture, range`` and ``type``, ``fixed``)."""
+        """JSON form (docs/cli.md: ``x, y, heading, aperture, range``, ``type``, ``fixed``)."""
         d = {
             "x": float(self.x),
             "y": float(self.y),

@@ -42,7 +42,7 @@ def _remove(counts, union, mask):
 class Coverage:
     """Per-cell counts of the cameras that see each cell.
 
-    The visibility indicator ``v`` of SPEC 3 is ``union`` (count > 0). Keeping counts rather
+    The visibility indicator ``v`` of docs/model.md §3 is ``union`` (count > 0). Counts rather
     than the union is what lets one camera move cheaply: ``remove`` its old scope and ``add``
     its new one, without recomputing the union of all the others.
 

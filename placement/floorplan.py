@@ -1,6 +1,6 @@
 """Floor plans to masks: polygon rasterisation, polygon sanity checks and image floor plans.
 
-Conventions (SPEC section 2)
+Conventions (docs/model.md §2)
 ----------------------------
 A cell is *blocked* when its centre lies inside an obstacle polygon. Inside means the
 even-odd rule, so any simple polygon works, convex or not, listed clockwise or
@@ -35,7 +35,7 @@ __all__ = [
     "rasterize_polygons",
 ]
 
-# Relative tolerance, in cells, for "on the boundary" (SPEC uses 1e-9 h throughout).
+# Relative tolerance, in cells, for "on the boundary" (the 1e-9 h used throughout docs/model.md).
 _BOUNDARY_TOL = 1e-9
 
 

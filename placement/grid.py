@@ -1,4 +1,4 @@
-"""The regular grid of SPEC section 2: cell indices, centres and point location."""
+"""The regular grid of docs/model.md §2: cell indices, centres and point location."""
 
 from __future__ import annotations
 
@@ -13,9 +13,9 @@ __all__ = ["Grid"]
 def _floor_snapped(f: float) -> int:
     """``floor(f)``, but a value within 1e-9 of an integer counts as that integer.
 
-    SPEC 2 puts a point on a shared edge in the cell with the larger index. In floating
+    docs/model.md §2 puts a point on a shared edge in the cell with the larger index. In floating
     point an edge coordinate such as ``y = 1.2`` with ``h = 0.3`` gives ``3.9999999999999996``
-    cells, and a plain floor would put the point in the smaller cell; SPEC's 1e-9 tolerance
+    cells, and a plain floor would put the point in the smaller cell; the model's 1e-9 tolerance
     is applied here so that edge-mounted cameras land where their author meant.
     """
     n = round(f)
@@ -96,7 +96,7 @@ class Grid:
         return self.xmin <= x <= self.xmax and self.ymin <= y <= self.ymax
 
     def cell_of(self, x: float, y: float) -> tuple[int, int]:
-        """The cell ``(iy, ix)`` a point belongs to (SPEC 2: shared edges go to the larger index).
+        """The cell ``(iy, ix)`` of a point (docs/model.md §2: shared edges go to the larger index).
 
         Raises ``ValueError`` for points outside the region.
         """
@@ -107,7 +107,7 @@ class Grid:
         return (int(iy), int(ix))
 
     def centre_of_point(self, x: float, y: float) -> tuple[float, float]:
-        """Centre of the cell containing the point (SPEC 6: ``c(.)``)."""
+        """Centre of the cell containing the point (docs/model.md §6: ``c(.)``)."""
         return self.centre(*self.cell_of(x, y))
 
     def flat(self, iy: int, ix: int) -> int:

@@ -1,4 +1,4 @@
-"""The objective of SPEC section 6: J, J0, J1 and the gain of a layout, and the evaluator.
+"""The objective of docs/model.md §6: J, J0, J1 and the gain of a layout, and the evaluator.
 
 ``Evaluator.evaluate`` is the one thing optimisers call. It counts evaluations (the budget
 unit of every comparison), caches every camera's scope by pose, updates the coverage
@@ -34,7 +34,7 @@ class Evaluation:
     Attributes
     ----------
     objective
-        ``J``: the mean over pairs of the normalised values (SPEC 6).
+        ``J``: the mean over pairs of the normalised values (docs/model.md §6).
     gain
         ``(J - J0) / (J1 - J0)``; 0 when ``J1 == J0`` (nothing can be interdicted).
     values
@@ -83,7 +83,7 @@ class Evaluation:
         ]
 
     def to_dict(self) -> dict:
-        """JSON-ready summary (SPEC 9 ``evaluate --json`` without the cameras)."""
+        """JSON-ready summary (docs/cli.md ``evaluate --json`` without the cameras)."""
         return {
             "objective": float(self.objective),
             "gain": float(self.gain),
@@ -121,7 +121,7 @@ def _cells_along(grid, points) -> np.ndarray:
 
 
 class Evaluator:
-    """Scores layouts of one scenario (SPEC 6) and counts how often it was asked.
+    """Scores layouts of one scenario (docs/model.md §6) and counts how often it was asked.
 
     Parameters
     ----------
@@ -203,7 +203,7 @@ class Evaluator:
             norms.append(math.hypot(ct[0] - cs[0], ct[1] - cs[1]))
         self._norm = np.array(norms)
         # one solve per distinct target: its cell for the exposure model; for the headwind
-        # model the drift points at the target *point* (SPEC 5), so two pairs whose targets
+        # model the drift points at the target *point* (docs/model.md §5), so pairs whose targets
         # share a cell but not a point need solves of their own
         if model.kind == "exposure":
             self._keys = self.target_cells
@@ -362,7 +362,7 @@ class Evaluator:
 
     @property
     def J1(self) -> float:
-        """The bound no placement can exceed (SPEC 6). Not counted as an evaluation."""
+        """The bound no placement can exceed (docs/model.md §6). Not counted as an evaluation."""
         self._ensure_bounds()
         return self._J1
 

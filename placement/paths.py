@@ -1,4 +1,4 @@
-"""Path utilities: polyline length, exact length inside scope, and the SPEC 4 path cost."""
+"""Path utilities: polyline length, exact length in scope, and the docs/model.md §4 path cost."""
 
 from __future__ import annotations
 
@@ -187,7 +187,7 @@ def exposed_length(points, grid: Grid, v, *, free=None) -> float:
 
 
 def path_cost(points, grid: Grid, v, eta: float, *, free=None) -> float:
-    """SPEC 4 cost of a polyline: its length plus ``eta`` times its length inside scope.
+    """docs/model.md §4 cost of a polyline: its length plus ``eta`` times its length inside scope.
 
     Parameters
     ----------

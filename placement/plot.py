@@ -153,7 +153,7 @@ def plan_rgba(blocked: np.ndarray, opaque: np.ndarray) -> np.ndarray:
     Parameters
     ----------
     blocked, opaque
-        ``(ny, nx)`` bool masks (SPEC 2); glass is ``blocked & ~opaque``.
+        ``(ny, nx)`` bool masks (docs/model.md §2); glass is ``blocked & ~opaque``.
 
     Returns
     -------
@@ -176,7 +176,7 @@ def scope_rgba(scopes: Sequence[np.ndarray], colours: Sequence, alpha: float = _
     Parameters
     ----------
     scopes
-        One ``(ny, nx)`` bool mask per camera (already occlusion-aware, SPEC 3).
+        One ``(ny, nx)`` bool mask per camera (already occlusion-aware, docs/model.md §3).
     colours
         One matplotlib colour per camera.
     alpha
@@ -253,7 +253,7 @@ def fov_wedge_polygon(camera: Camera, grid: Grid, *, resolution: float = 3.0) ->
 
 
 def _point_cell(x: float, y: float, grid: Grid) -> tuple[int, int]:
-    # SPEC 2 location (shared edges to the larger index), clamped so round-off at the
+    # docs/model.md §2 location (shared edges to the larger index), clamped so round-off at the
     # region's border cannot index outside.
     ix = min(max(math.floor((x - grid.xmin) / grid.cell), 0), grid.nx - 1)
     iy = min(max(math.floor((y - grid.ymin) / grid.cell), 0), grid.ny - 1)
@@ -284,7 +284,7 @@ def split_path_by_exposure(points, grid: Grid, v_mask) -> list[tuple[np.ndarray,
     grid
         The grid ``v_mask`` lives on.
     v_mask
-        ``(ny, nx)`` bool or 0/1: the visibility indicator ``v`` (SPEC 3).
+        ``(ny, nx)`` bool or 0/1: the visibility indicator ``v`` (docs/model.md §3).
 
     Returns
     -------
@@ -292,7 +292,7 @@ def split_path_by_exposure(points, grid: Grid, v_mask) -> list[tuple[np.ndarray,
         ``(segment_points, exposed)`` runs in path order; ``segment_points`` is ``(m, 2)``
         with ``m >= 2`` and each run starts where the previous one ended. The original
         vertices are kept. A piece lying exactly on a cell boundary belongs to the cell on
-        the larger-index side (SPEC 2). A single-point path gives one run of one point; an
+        the larger-index side (docs/model.md §2). A one-point path gives one run of one point; an
         empty one, an empty list.
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
@@ -310,7 +310,7 @@ def split_path_by_exposure(points, grid: Grid, v_mask) -> list[tuple[np.ndarray,
         length = float(np.hypot(*d))
         if length == 0.0:
             continue
-        tol = 1e-9 * h / length  # SPEC's 1e-9 h, in units of t
+        tol = 1e-9 * h / length  # the 1e-9 h of docs/model.md §2, in units of t
         cross = np.concatenate(
             [
                 _line_crossings(p0[0], p1[0], grid.xmin, h),
@@ -341,7 +341,7 @@ def drift_arrows(drift, grid: Grid, every: int | None = None):
     Parameters
     ----------
     drift
-        ``(ny, nx, 2)`` drift ``W`` at the cell centres (SPEC 5).
+        ``(ny, nx, 2)`` drift ``W`` at the cell centres (docs/model.md §5).
     grid
         Its grid.
     every

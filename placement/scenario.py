@@ -1,4 +1,4 @@
-"""Scenarios (SPEC section 8): the frozen description of a floor plan, its model and its pairs.
+"""Scenarios (docs/scenario-format.md): the frozen description of a floor plan, model and pairs.
 
 The dataclasses here are the in-memory form every other module reads. ``load`` turns a TOML
 file (or a built-in name) into a validated ``Scenario``; nothing is half-loaded: any problem

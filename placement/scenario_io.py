@@ -1,4 +1,4 @@
-"""Reading and validating scenario files (SPEC section 8) into frozen ``Scenario`` values.
+"""Reading and validating scenario files (docs/scenario-format.md) into frozen ``Scenario`` values.
 
 Entry points
 ------------
@@ -31,7 +31,7 @@ Defaults of optional keys
 * ``[[camera_types]]``: ``name`` is required; ``aperture``, ``range`` and ``price`` default
   to ``[camera_defaults]``.
 * ``[[cameras]]`` (installed, ``fixed=True``): ``x``, ``y``, ``heading`` required; ``aperture``
-  and ``range`` from the camera, else its ``type``, else ``[camera_defaults]`` (SPEC 3).
+  and ``range`` from the camera, else its ``type``, else ``[camera_defaults]`` (docs/model.md §3).
 * ``[placement]``: ``count = 1``, ``stride = 1``, ``headings = 8``, ``mount = "free"``;
   ``[[placement.candidates]]`` entries need ``x``, ``y``, ``heading`` and may give
   ``aperture``, ``range``, ``type`` (resolved like installed cameras, ``fixed=False``).
@@ -41,13 +41,13 @@ Defaults of optional keys
 
 Geometry rules
 --------------
-* The region must be a whole number of cells (1e-9 relative, SPEC 2) and at most
+* The region must be a whole number of cells (1e-9 relative, docs/model.md §2) and at most
   ``MAX_CELLS`` cells.
 * Polygons: at least 3 distinct vertices (a closing vertex equal to the first is dropped),
   no repeated consecutive vertex, not self-intersecting
   (:func:`placement.floorplan.polygon_self_intersects`), every vertex inside the closed region.
 * Points (pair ends, cameras, candidates) inside the closed region. A camera or candidate may
-  stand on the edge of a blocked cell but not more than ``1e-9 h`` inside one (SPEC 3).
+  stand on the edge of a blocked cell but not more than ``1e-9 h`` inside one (docs/model.md §3).
 * Pair ends in free cells, in different cells, and connected under 4-connectivity (the
   graph backends' no-corner-cutting guards give exactly 4-connected reachability).
 """
@@ -93,7 +93,7 @@ BACKENDS_FOR_KIND = {
     "exposure": ("dijkstra4", "dijkstra8", "dijkstra16", "fmm"),
     "headwind": ("oum",),
 }
-"""Backends that can solve each model kind (SPEC 4 and 5)."""
+"""Backends that can solve each model kind (docs/model.md §4 and §5)."""
 
 DEFAULT_BACKEND = {"exposure": "dijkstra8", "headwind": "oum"}
 """Backend used when ``[model] backend`` is not given."""
@@ -101,7 +101,7 @@ DEFAULT_BACKEND = {"exposure": "dijkstra8", "headwind": "oum"}
 MAX_CELLS = 25_000_000
 """Largest grid accepted: a typo in ``cell`` should be an error, not an out-of-memory crash."""
 
-# Where a point counts as strictly inside a cell (SPEC 3): more than this many cells from
+# Where a point counts as strictly inside a cell (docs/model.md §3): more than this many cells from
 # each of its edges.
 _INSIDE_TOL = 1e-9
 
@@ -145,7 +145,7 @@ def load_scenario(source) -> Scenario:
     Raises
     ------
     ScenarioError
-        The file is missing, is not valid TOML, or breaks any rule of SPEC section 8.
+        The file is missing, is not valid TOML, or breaks any rule of docs/scenario-format.md.
     """
     path = _resolve_source(source)
     file = str(path)
@@ -188,7 +188,7 @@ def parse_scenario(data: dict, *, source: str | None = None, base_dir=None) -> S
 
 
 def validate_model(model: Model, source: str | None = None) -> Model:
-    """Check a ``Model`` (SPEC 4, 5) and return it with its numbers as ``float``.
+    """Check a ``Model`` (docs/model.md §4, §5) and return it with its numbers as ``float``.
 
     Parameters
     ----------

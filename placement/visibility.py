@@ -1,4 +1,4 @@
-"""Camera scope with exact line of sight over the grid (SPEC section 3), and a pose cache."""
+"""Camera scope with exact line of sight over the grid (docs/model.md §3), and a pose cache."""
 
 from __future__ import annotations
 
@@ -225,14 +225,14 @@ def _as_mask(a, grid: Grid, name: str) -> np.ndarray:
 def _check_masks(grid: Grid, opaque, free) -> tuple[np.ndarray, np.ndarray]:
     opaque = _as_mask(opaque, grid, "opaque")
     free = _as_mask(free, grid, "free")
-    # Opaque cells are blocked cells (SPEC 2); a free opaque cell would occlude its own centre.
+    # Opaque cells are blocked cells (docs/model.md §2); a free opaque cell would hide its centre.
     if np.any(opaque & free):
         raise ValueError("opaque cells must be blocked (opaque & free is not empty)")
     return opaque, free
 
 
 def _check_camera(camera: Camera, grid: Grid, free: np.ndarray) -> tuple[int, int]:
-    """Validate a camera against SPEC 3 and return its cell ``(iy, ix)``."""
+    """Validate a camera against docs/model.md §3 and return its cell ``(iy, ix)``."""
     x, y = float(camera.x), float(camera.y)
     if not math.isfinite(camera.heading):
         raise PlacementInputError(f"camera heading must be finite, got {camera.heading!r}")
@@ -259,7 +259,7 @@ def _check_camera(camera: Camera, grid: Grid, free: np.ndarray) -> tuple[int, in
 
 # ---------------------------------------------------------------------------- public API
 def scope(camera: Camera, grid: Grid, opaque: np.ndarray, free: np.ndarray) -> np.ndarray:
-    """The free cells a camera sees (SPEC section 3).
+    """The free cells a camera sees (docs/model.md §3).
 
     A free cell ``q`` with centre ``c_q`` is in scope when (1) ``|c_q - p| <= range`` with
     tolerance ``1e-9 * max(1, range)``; (2) the direction of ``c_q - p`` lies in the closed

@@ -1,4 +1,4 @@
-"""Camera headwind drift fields of SPEC section 5 (and the all-covered field used for J1)."""
+"""Camera headwind drift fields of docs/model.md §5 (and the all-covered field used for J1)."""
 
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ WIND_LAWS = ("inverse_square", "constant")
 
 def _away_from_target(grid, free, target, magnitude):
     # W(x) = -m(x) (t - x)/|t - x|: pointing from the target through x. The target point itself
-    # is used (SPEC: "t the target"), not its cell centre; the target's own cell gets W = 0
-    # (SPEC), which also covers every x where |t - x| could vanish. Blocked cells get 0 too:
+    # is used (docs/model.md §5), not its cell centre; the target's own cell gets W = 0
+    # (same section), which also covers every x where |t - x| could vanish. Blocked cells get 0 too:
     # nothing walks there, and a clean array is easier to plot and compare.
     tx, ty = float(target[0]), float(target[1])
     X, Y = grid.centres()
@@ -44,7 +44,7 @@ def _check_model(model):
 
 
 def headwind_drift(grid, free, scopes: Sequence[np.ndarray], cameras, target, model) -> np.ndarray:
-    """SPEC 5 drift at the cell centres, shape ``(ny, nx, 2)``.
+    """docs/model.md §5 drift at the cell centres, shape ``(ny, nx, 2)``.
 
     ``W(x) = -min(cap V, sum_k 1[x in scope_k] w_k(x)) (t - x)/|t - x|``, with
     ``w_k = gain / max(d_k, h)^2`` (``"inverse_square"``) or ``w_k = gain`` (``"constant"``),
@@ -101,7 +101,7 @@ def headwind_drift(grid, free, scopes: Sequence[np.ndarray], cameras, target, mo
 
 
 def full_drift(grid, free, target, model) -> np.ndarray:
-    """Drift of magnitude ``cap V`` on every free cell, away from the target (SPEC 6, ``J1``).
+    """Drift ``cap V`` on each free cell, away from the target (docs/model.md §6, ``J1``).
 
     Same conventions as :func:`headwind_drift`: zero in the target's cell and on blocked cells.
     """

@@ -78,10 +78,10 @@ def resolve_space(problem: Problem, space: str | None):
 
 
 def objective_quantum(problem: Problem) -> float:
-    """Typical size of a one-cell change of ``J`` (NOTES: differences come in ``eta h`` steps).
+    """Typical size of a one-cell change of ``J`` (costs move in ``eta h`` steps).
 
     Exposure: ``eta h / d`` with ``d`` the mean start-target distance (J is normalised by
-    it, SPEC 6); headwind: ``(J1 - J0) h / d``.
+    it, docs/model.md §6); headwind: ``(J1 - J0) h / d``.
     """
     sc = problem.scenario
     g = sc.grid
@@ -192,7 +192,7 @@ class SAOptions:
         fifth of the run (measured on paper-20).
     t_final
         Final temperature of geometric / Lundy-Mees (floor of adaptive); ``None``:
-        ``0.05 x`` the one-cell change of ``J`` (NOTES), capped at ``t0``: the end of each
+        ``0.05 x`` the one-cell change of ``J`` (docs/solvers.md, Measured facts), capped at ``t0``: the end of each
         chain is greedy.
     move
         ``mixed`` (default; weights ``p_*``), ``resample`` (one camera redrawn uniformly; the

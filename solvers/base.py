@@ -363,9 +363,9 @@ class Problem:
     count
         Number of cameras to place (beside the scenario's fixed ones).
     space
-        ``"continuous"`` (poses drawn by the mount rule) or ``"candidates"`` (SPEC 7 set).
+        ``"continuous"`` (poses by the mount rule) or ``"candidates"`` (docs/model.md §7 set).
     candidates
-        The candidate set; ``None`` generates it from the scenario (SPEC 7) when needed.
+        The candidate set; ``None`` generates it from the scenario (docs/model.md §7) when needed.
     mount
         ``"free"`` or ``"walls"``; ``None`` takes ``scenario.placement.mount``.
 
@@ -448,7 +448,7 @@ class Problem:
 
     @property
     def candidates(self) -> Layout:
-        """The candidate set (explicit or SPEC 7 generated), built on first use."""
+        """The candidate set (explicit or generated, docs/model.md §7), built on first use."""
         if self._candidates is None:
             from .space import generate_candidates
 
@@ -622,7 +622,7 @@ class Solver(ABC):
             note = "stopped by callback"
         except PlacementInputError:
             raise
-        except Exception as exc:  # failure is a value (DESIGN 2)
+        except Exception as exc:  # failure is a value (docs/architecture.md)
             outcome = Outcome(status=Status.ERROR, message=f"{type(exc).__name__}: {exc}")
         recorder._flush_quietly()
         layout = outcome.layout if outcome.layout is not None else recorder.best_layout

@@ -26,7 +26,7 @@ _BLOCK = 512
 
 
 def generate(scenario) -> tuple[Camera, ...]:
-    """The scenario's candidate cameras (SPEC 7), from :mod:`solvers.space`."""
+    """The scenario's candidate cameras (docs/model.md §7), from :mod:`solvers.space`."""
     from .space import generate_candidates
 
     return tuple(generate_candidates(scenario))
@@ -77,7 +77,7 @@ def coverage_matrix(evaluator, candidates) -> sp.csc_matrix:
     for k, cam in enumerate(candidates):
         mask = np.asarray(evaluator.scope(cam), dtype=bool).ravel()
         r = index[np.flatnonzero(mask)]
-        # scopes are subsets of the free cells by SPEC 3; drop anything else defensively
+        # scopes are subsets of the free cells by docs/model.md §3; drop anything else defensively
         r = r[r >= 0]
         rows.append(r)
         indptr[k + 1] = indptr[k] + r.size

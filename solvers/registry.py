@@ -17,7 +17,7 @@ _REGISTRY: dict[str, type[Solver]] = {}
 
 # Modules whose import registers built-in solvers. Loaded on first lookup so that importing
 # ``solvers.registry`` stays cheap; ``solvers.interdiction`` (cvxpy) is optional and only
-# loaded when present, keeping heavy back ends lazy (DESIGN 9).
+# loaded when present, keeping heavy back ends lazy (docs/architecture.md).
 _BUILTIN_MODULES = (
     "solvers.annealing",
     "solvers.baselines",

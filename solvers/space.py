@@ -1,4 +1,4 @@
-"""Search spaces: continuous poses under the mount rule, and SPEC 7 candidate sets."""
+"""Search spaces: continuous poses under the mount rule, and docs/model.md §7 candidate sets."""
 
 from __future__ import annotations
 
@@ -33,7 +33,7 @@ def mount_cells(scenario, mount: str) -> np.ndarray:
     """``(n, 2)`` int array of the ``(iy, ix)`` cells a camera may be mounted in (row-major).
 
     ``"free"``: every free cell; ``"walls"``: free cells 4-adjacent to a blocked cell or the
-    region edge (SPEC 7).
+    region edge (docs/model.md §7).
     """
     free = ~np.asarray(scenario.blocked, dtype=bool)
     mask = _edge_adjacent(free) if mount == "walls" else free
@@ -77,7 +77,7 @@ def wall_edges(scenario) -> np.ndarray:
 
 
 def generate_candidates(scenario) -> tuple[Camera, ...]:
-    """The SPEC 7 candidate set of a scenario.
+    """The docs/model.md §7 candidate set of a scenario.
 
     The explicit ``[[placement.candidates]]`` list when given; else the centres of free cells
     ``(iy, ix)`` with ``ix % stride == 0`` and ``iy % stride == 0`` (only those 4-adjacent to

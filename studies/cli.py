@@ -1,4 +1,4 @@
-"""The ``placement`` command (SPEC section 9): the top floor, which sees all three packages.
+"""The ``placement`` command (docs/cli.md): the top floor, which sees all three packages.
 
 Exit status 0 on success, 2 on bad input (a message on stderr, no traceback), 1 on an
 internal failure. Heavy back ends (cvxpy, casadi, dask) are imported only by the
@@ -19,7 +19,7 @@ from pathlib import Path
 
 __all__ = ["main"]
 
-BACKEND_CHOICES = ("dijkstra4", "dijkstra8", "dijkstra16", "fmm", "oum")  # SPEC 8
+BACKEND_CHOICES = ("dijkstra4", "dijkstra8", "dijkstra16", "fmm", "oum")  # docs/model.md §4, §5
 
 
 class _Parser(argparse.ArgumentParser):
@@ -111,7 +111,7 @@ def cmd_evaluate(args) -> int:
     out["J1"] = ev.J1
     out["cameras"] = _camera_rows(scenario.cameras)
     if scenario.cameras:
-        # SPEC 6 keeps fixed cameras in J0, so the gain of the installed cameras themselves
+        # docs/model.md §6 keeps fixed cameras in J0, so the gain of the installed cameras
         # is always 0 there; what they achieve is measured against no camera at all
         from dataclasses import replace
 

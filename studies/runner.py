@@ -162,7 +162,7 @@ def execute_run(run: dict, imports: tuple[str, ...] = ()) -> dict:
             history=compress_history(result.history),
             pareto=_pareto(result.extra),
         )
-    except Exception as exc:  # a failing run is a row, not a crash of the study (SPEC 10)
+    except Exception as exc:  # a failing run is a row, not a crash (docs/study-format.md)
         row.update(
             status="error",
             error=f"{type(exc).__name__}: {exc}",

@@ -1,4 +1,4 @@
-"""Study files (SPEC section 10): parse and validate them, expand them into flat, keyed runs."""
+"""Study files (docs/study-format.md): parse and validate, expand into flat, keyed runs."""
 
 from __future__ import annotations
 

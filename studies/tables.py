@@ -1,13 +1,13 @@
 """Derived views of a run log: ``runs.csv``, ``summary.{csv,md,tex}`` and ``ranks.csv``.
 
-Everything here is a pure function of the logged rows and the study (DESIGN 7), so a report
+Everything here is a pure function of the logged rows and the study (docs/architecture.md): a report
 can be rebuilt at any time. Aggregates never cross scenarios or sweep points.
 
 Definitions (per scenario x sweep point; ``J*`` = best known value, ``J0`` = no cameras):
 
 * ``J*`` is the objective of an exact solver's run with status ``optimal`` where there is
   one (its evaluator value, not the MIP's own number), else the best ``J`` any run found;
-  ``best_known_source`` says which. An exact optimum is over the candidate set (SPEC 7):
+  ``best_known_source`` says which. An exact optimum is over the candidate set (docs/model.md §7):
   when a continuous search beats it, the best found value is used and the source says so.
 * regret of a run ``= (J* - J) / (J* - J0)``: 0 at the best known value, 1 with no camera
   (the gain scale); ``gap_pct = 100 (J* - median J) / |J*|`` is the value-relative gap.

@@ -257,7 +257,7 @@ CASES: list[tuple[str, str, str]] = [
         document(pairs="[[pairs]]\nstart = [5.0, 5.0]\ntarget = [9.5, 9.5]\n"),
         "pairs[0].start",
     ),
-    # (4.0, 5.0) is on the block's left edge: it belongs to the cell to its right (SPEC 2), blocked
+    # (4.0, 5.0) is on the block's left edge: its cell is to its right (docs/model.md §2), blocked
     (
         "target-blocked-on-edge",
         document(pairs="[[pairs]]\nstart = [0.5, 0.5]\ntarget = [4.0, 5.0]\n"),

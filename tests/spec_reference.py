@@ -1,4 +1,4 @@
-"""An independent, slow, obviously-correct implementation of SPEC sections 2-4 and 6.
+"""An independent, slow, obviously-correct implementation of docs/model.md §2, §3, §4 and §6.
 
 It shares no code with ``placement``: its own grid arithmetic, its own brute-force line of
 sight (every opaque cell against every segment), its own graph built edge by edge and

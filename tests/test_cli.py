@@ -1,4 +1,4 @@
-"""The command-line contract (SPEC 9): output shapes, exit statuses, messages on bad input."""
+"""The command-line contract (docs/cli.md): output shapes, exit statuses, messages on bad input."""
 
 from __future__ import annotations
 
@@ -94,7 +94,7 @@ def test_evaluate_reports_what_the_installed_cameras_achieve(capsys):
     got = json.loads(capsys.readouterr().out)
     sc = load("office")
     bare = Evaluator(replace(sc, cameras=()))
-    assert got["gain"] == 0.0  # SPEC 6: J0 keeps the fixed cameras
+    assert got["gain"] == 0.0  # docs/model.md §6: J0 keeps the fixed cameras
     assert got["J_none"] == pytest.approx(bare.J0, rel=1e-12)
     expected = (got["objective"] - bare.J0) / (bare.J1 - bare.J0)
     assert got["installed_gain"] == pytest.approx(expected, rel=1e-12)

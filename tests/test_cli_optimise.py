@@ -1,4 +1,4 @@
-"""``placement optimise`` (SPEC 9): output for every solver, determinism, and bad requests."""
+"""``placement optimise`` (docs/cli.md): output for every solver, determinism, and bad requests."""
 
 from __future__ import annotations
 

@@ -1,11 +1,11 @@
-"""Contract audit: independent checks of SPEC sections 2, 3, 4, 6, 7, 8 and 9.
+"""Contract audit: independent checks of docs/model.md §2-§4, §6, §7, scenario-format.md, cli.md.
 
-Every expected number here comes from a small reference written from the SPEC text in this
+Every expected number here comes from a small reference written from docs/model.md in this
 file (grid arithmetic, even-odd rasterisation, exact-rational line of sight, a plain heapq
 Dijkstra with guard cells derived from the geometry of the moves). Nothing below calls the
 code under test to get an expected value; the toolkit is driven through its command line
 (``studies.cli.main`` in-process, plus a few real subprocesses for the exit-status contract)
-and, for the scope masks and the SPEC 7 candidate set, through the documented functions
+and, for the scope masks and the docs/model.md §7 candidate set, through the documented functions
 ``placement.objective.Evaluator.coverage_mask`` and ``solvers.space.generate_candidates``.
 """
 
@@ -145,11 +145,11 @@ def cli_subprocess(*args):
     return r.returncode, r.stdout, r.stderr
 
 
-# ============================================================================ reference (SPEC)
+# ======================================================================== reference (docs/model.md)
 
 
 class RefGrid:
-    """SPEC 2 grid arithmetic."""
+    """docs/model.md §2 grid arithmetic."""
 
     def __init__(self, xmin, xmax, ymin, ymax, h):
         self.xmin, self.xmax, self.ymin, self.ymax, self.h = xmin, xmax, ymin, ymax, h
@@ -160,10 +160,10 @@ class RefGrid:
         return (self.xmin + (ix + 0.5) * self.h, self.ymin + (iy + 0.5) * self.h)
 
     def cell_of(self, x, y):
-        # SPEC 2: ix = min(floor((x - xmin)/h), nx - 1), "a point on a shared edge belongs to
+        # docs/model.md §2: ix = min(floor((x - xmin)/h), nx - 1); "a point on a shared edge is in
         # the cell with the larger index". A point meant to be on an edge (y = y0 + k h written
         # in decimal) evaluates to k - 1e-16 cells in floating point; it is read here as on
-        # the edge (1e-9 cells, the SPEC's tolerance elsewhere). See the audit report.
+        # the edge (1e-9 cells, the model's tolerance elsewhere). See the audit report.
         def idx(f, n):
             k = round(f)
             i = k if abs(f - k) <= 1e-9 else math.floor(f)
@@ -208,7 +208,7 @@ def _open_interval(p, d, lo, hi):
 
 
 def ref_segment_occluded(g: RefGrid, opaque, p, q):
-    """SPEC 3(3) in exact rational arithmetic: does the open segment (p, q) meet the interior of
+    """docs/model.md §3 (3) in exact rationals: does the open segment (p, q) meet the interior of
     an opaque cell by more than 1e-9 h? (Each opaque square is shrunk by 1e-9 h.)"""
     px, py = Fraction(p[0]), Fraction(p[1])
     dx, dy = Fraction(q[0]) - px, Fraction(q[1]) - py
@@ -242,7 +242,7 @@ def ref_in_sector(dx, dy, heading, aperture):
 
 
 def ref_scope(g: RefGrid, blocked, opaque, cam):
-    """SPEC 3: free cells within range, in the closed sector, with line of sight; own cell."""
+    """docs/model.md §3: free cells in range, in the closed sector, in line of sight; own cell."""
     x, y, heading, aperture, rng = cam
     out = np.zeros((g.ny, g.nx), bool)
     for iy in range(g.ny):
@@ -292,13 +292,13 @@ def ref_moves(backend):
 
 
 def test_reference_knight_guards_match_spec_example():
-    # SPEC 4: "for a (1,2) move from (0,0): cells (0,1) and (1,1) in (dx,dy) offsets"
+    # docs/model.md §4: "for a dijkstra16 move (1, 2) from (0, 0) the two cells are (0, 1), (1, 1)"
     assert _knight_guards_from_geometry(1, 2) == ((0, 1), (1, 1))
     assert _knight_guards_from_geometry(2, 1) == ((1, 0), (1, 1))
 
 
 def ref_values_from(g: RefGrid, blocked, v, eta, backend, source):
-    """Dijkstra over free cells (SPEC 4); cost(a, b) = len * (1 + eta (v(a) + v(b)) / 2)."""
+    """Dijkstra on free cells (docs/model.md §4): cost(a, b) = len * (1 + eta (v(a) + v(b)) / 2)."""
     free = ~blocked
     dist = np.full((g.ny, g.nx), math.inf)
     dist[source] = 0.0
@@ -326,7 +326,7 @@ def ref_values_from(g: RefGrid, blocked, v, eta, backend, source):
 
 
 class Ref:
-    """A whole exposure scenario evaluated from the SPEC."""
+    """A whole exposure scenario evaluated from docs/model.md."""
 
     def __init__(self, doc):
         r = doc["region"]
@@ -398,7 +398,7 @@ def coverage_of_code(path):
     return np.asarray(ev.coverage_mask(()), dtype=bool)
 
 
-# ============================================================================ SPEC 2: grid
+# =========================================================================== docs/model.md §2: grid
 
 
 @pytest.mark.parametrize(
@@ -462,7 +462,7 @@ def test_point_on_shared_edge_y_and_region_corner(tmp_path):
 
 def test_point_on_decimal_shared_edge(tmp_path):
     # h = 0.1: y = 0.3 is the edge between rows 2 and 3 as written; (0.3 - 0)/0.1 evaluates to
-    # 2.9999999999999996 in floating point. SPEC 2 says a point on a shared edge belongs to the
+    # 2.9999999999999996 in floats. docs/model.md §2 says a point on a shared edge belongs to the
     # larger index, so the start is in row 3 and the walk to row 9 is 6 cells.
     # (Ambiguity: a literal float floor() would give row 2; the stated intent is row 3.)
     doc = base_doc(xmax=0.1, ymax=1.0, cell=0.1)
@@ -515,7 +515,7 @@ def test_unreachable_target_is_an_error_naming_the_pair(tmp_path):
 
 def test_diagonal_only_connection_is_unreachable(tmp_path):
     # Free cells (0,0) and (1,1) touch only at a corner; the other two are blocked. No graph
-    # backend may cut the corner (SPEC 4), so the pair is unreachable -> bad input.
+    # backend may cut the corner (docs/model.md §4), so the pair is unreachable -> bad input.
     doc = base_doc(
         xmax=2.0, ymax=2.0, obstacles=[{"polygon": rect(1, 0, 2, 1)}, {"polygon": rect(0, 1, 1, 2)}]
     )
@@ -526,7 +526,7 @@ def test_diagonal_only_connection_is_unreachable(tmp_path):
         assert rc == 2 and out == "" and "pairs[0]" in err
 
 
-# ============================================================================ SPEC 3: scope
+# ========================================================================== docs/model.md §3: scope
 
 # A 7 x 5 plan (h = 1) used by several scope tests: opaque cells (iy, ix) = (1, 2) and (2, 1)
 # touch only at the corner (2, 2); a glass cell at (3, 5); an opaque bar at row 3, ix = 2..3.
@@ -629,7 +629,7 @@ def test_camera_on_corner_between_diagonal_opaque_cells(tmp_path):
 )
 def test_camera_on_wall_edges_and_corners_allowed(tmp_path, x, y):
     # on edges/corners of the opaque cells (1, 2) and of the bar; some of these points belong
-    # (SPEC 2) to a blocked cell, whose membership in scope is then false (scope = free cells)
+    # (docs/model.md §2) to a blocked cell, so it is not in scope (scope = free cells)
     _assert_scope_matches(
         tmp_path, [{"x": x, "y": y, "heading": 90.0, "aperture": 360.0, "range": 100.0}]
     )
@@ -753,7 +753,7 @@ def test_range_boundary_inclusive_and_inf_in_toml(tmp_path):
 
 
 def test_camera_type_resolution_order(tmp_path):
-    # aperture and range: the camera's own, else its type's, else [camera_defaults] (SPEC 3)
+    # aperture and range: the camera's, else its type's, else [camera_defaults] (docs/model.md §3)
     doc = base_doc(xmax=9.0, ymax=9.0, camera_defaults={"aperture": 90.0, "range": 2.0})
     doc["camera_types"] = [{"name": "dome", "aperture": 360.0, "range": 3.0}]
     doc["cameras"] = [
@@ -766,7 +766,7 @@ def test_camera_type_resolution_order(tmp_path):
     assert cams == [(360.0, 3.0, "dome"), (360.0, 1.0, "dome"), (90.0, 2.0, None)]
 
 
-# ============================================================================ SPEC 4 + 6: values
+# ==================================================================== docs/model.md §4 + §6: values
 
 
 def _plan_with_cameras():
@@ -863,7 +863,7 @@ def test_edge_cost_averages_endpoint_visibility(tmp_path):
     assert js["objective"] == pytest.approx(1.5, abs=1e-12)
 
 
-# ============================================================================ SPEC 6: J0, J1, gain
+# =================================================================== docs/model.md §6: J0, J1, gain
 
 
 def _gain_case(tmp_path, with_fixed=True):
@@ -929,7 +929,7 @@ def test_optimise_zero_cameras_scores_J0_with_fixed(tmp_path):
 
 def test_evaluate_scores_the_installed_cameras(tmp_path):
     # evaluate: J with the installed cameras. They are the scenario's fixed cameras, and J0
-    # keeps fixed cameras (SPEC 6), so under the literal reading the gain reported by
+    # keeps fixed cameras (docs/model.md §6), so under the literal reading the gain reported by
     # evaluate is 0 (see the audit report: ambiguity).
     doc = _gain_case(tmp_path, True)
     ref = Ref(doc)
@@ -938,7 +938,7 @@ def test_evaluate_scores_the_installed_cameras(tmp_path):
     assert js["gain"] == pytest.approx(0.0, abs=1e-12)
 
 
-# ============================================================================ SPEC 9: JSON keys
+# =========================================================================== docs/cli.md: JSON keys
 
 
 def test_evaluate_json_keys(tmp_path):
@@ -990,7 +990,7 @@ def test_optimise_json_keys_and_fixed_cameras(tmp_path, solver):
         315.0,
     )
     assert len(js["cameras"]) == 2
-    # the reported objective is the SPEC J of the reported layout (fixed + placed)
+    # the reported objective is the docs/model.md §6 J of the reported layout (fixed + placed)
     ref = Ref(doc)
     placed = [ref.cam(c) for c in js["cameras"] if not c.get("fixed")]
     assert js["objective"] == pytest.approx(ref.J(placed), rel=1e-9)
@@ -1060,7 +1060,7 @@ def test_optimise_same_seed_same_result_across_processes(tmp_path):
     assert a["cameras"] == b["cameras"] and a["objective"] == b["objective"]
 
 
-# ============================================================================ SPEC 7: candidates
+# ===================================================================== docs/model.md §7: candidates
 
 
 def ref_candidate_cells(blocked, stride, mount):
@@ -1160,7 +1160,7 @@ def test_explicit_candidates_take_defaults_unless_given(tmp_path):
 
 
 def test_milp_is_optimal_over_the_spec_candidate_set(tmp_path):
-    # Brute force over every 2-subset of the hand-derived SPEC 7 candidate set with the
+    # Brute force over every 2-subset of the hand-derived docs/model.md §7 candidate set with the
     # reference evaluator; the exact solver must reach that optimum and only use candidates.
     doc = base_doc(xmax=5.0, ymax=4.0, obstacles=[{"polygon": rect(2, 1, 3, 3)}])
     doc["model"]["eta"] = 2.0
@@ -1186,7 +1186,7 @@ def test_milp_is_optimal_over_the_spec_candidate_set(tmp_path):
     assert js["bound"] >= js["objective"] - 1e-9
 
 
-# ============================================================================ SPEC 8: bad input
+# =============================================================== docs/scenario-format.md: bad input
 
 
 def _bad(tmp_path, doc_or_text, key, name="bad.toml", subprocess_=False):
@@ -1332,7 +1332,7 @@ def test_scenarios_command_lists_builtins():
         assert name in out
 
 
-# ============================================================================ randomised differential
+# ========================================================================== randomised differential
 
 
 def _random_plan(rng, nx, ny, h, x0, y0, p_opaque=0.22, p_glass=0.06):
@@ -1357,7 +1357,7 @@ def _random_cameras(rng, nx, ny, h, x0, y0, blocked, k):
             ux, uy = a / 2.0, b / 2.0
         else:
             ux, uy = rng.random() * nx, rng.random() * ny
-        # SPEC 2 cell of the point (exact in grid units) and "strictly inside" test
+        # docs/model.md §2 cell of the point (exact in grid units) and "strictly inside" test
         ix, iy = min(math.floor(ux), nx - 1), min(math.floor(uy), ny - 1)
         inside = min(ux - ix, ix + 1 - ux, uy - iy, iy + 1 - uy) > 1e-6
         if blocked[iy, ix] and inside:

@@ -6,6 +6,7 @@ import contextlib
 import io
 import json
 import re
+import subprocess
 import tempfile
 import tomllib
 from pathlib import Path
@@ -71,6 +72,73 @@ def test_every_page_exists_and_the_old_contract_is_gone():
 def test_model_sections_are_numbered_once_in_order():
     headings = re.findall(r"^## (§\d+ .+)$", _text("model"), re.M)
     assert tuple(headings) == MODEL_SECTIONS
+
+
+# Words that would point outside the repository, at the files the model was first written
+# in. Spelled in pieces so that this file does not match its own pattern.
+_OUTSIDE_WORDS = ("SP" "EC", "DE" "SIGN", "NO" "TES")
+OUTSIDE = re.compile("|".join([r"\.\./" + "shared", *(rf"\b{w}\b" for w in _OUTSIDE_WORDS)]))
+# "docs/model.md §2", "model.md §2, §3 and §4", "docs/model.md §4 + §6": every § after the name
+MODEL_CITATION = re.compile(r"model\.md((?:[ ,;:+\-]*(?:and |or )?§\d+)+)")
+
+
+def _tracked_text_files() -> list[Path]:
+    """The repository's files (tracked by git when it is a checkout), without ``reports/``."""
+    try:
+        out = subprocess.run(
+            ["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True, text=True
+        ).stdout
+        names = [n for n in out.split("\0") if n]
+    except (OSError, subprocess.CalledProcessError):
+        skip = {".git", "reports", "__pycache__", ".pytest_cache", ".ruff_cache"}
+        names = [
+            str(f.relative_to(ROOT))
+            for f in ROOT.rglob("*")
+            if f.is_file()
+            and not skip.intersection(f.relative_to(ROOT).parts)
+            and not any(part.endswith(".egg-info") for part in f.parts)
+        ]
+    files = []
+    for name in names:
+        if name.split("/", 1)[0] == "reports":
+            continue
+        f = ROOT / name
+        if f.is_file() and b"\0" not in f.read_bytes()[:8192]:
+            files.append(f)
+    return files
+
+
+def test_no_file_refers_to_anything_outside_the_repository():
+    files = _tracked_text_files()
+    assert any(f.name == "paths.py" for f in files) and any(f.suffix == ".md" for f in files)
+    hits = [
+        f"{f.relative_to(ROOT)}:{i}: {line.strip()}"
+        for f in files
+        for i, line in enumerate(f.read_text(encoding="utf-8", errors="replace").splitlines(), 1)
+        if OUTSIDE.search(line)
+    ]
+    assert not hits, "references outside the repository:\n" + "\n".join(hits)
+
+
+def test_the_citation_patterns_catch_what_they_should():
+    assert OUTSIDE.search("see " + "SP" "EC" + " 4") and OUTSIDE.search("../" "shared/x.md")
+    assert not OUTSIDE.search("spec_reference.py, a study spec, SPECTRAL")
+    groups = MODEL_CITATION.findall("docs/model.md §2, §3 and §4; model.md §7.")
+    found = [re.findall(r"§(\d+)", g) for g in groups]
+    assert found == [["2", "3", "4"], ["7"]]
+
+
+def test_every_cited_model_section_exists():
+    numbers = {re.match(r"§(\d+)", s).group(1) for s in MODEL_SECTIONS}
+    cited: dict[str, list[str]] = {}
+    for f in _tracked_text_files():
+        for i, line in enumerate(f.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
+            for group in MODEL_CITATION.findall(line):
+                for n in re.findall(r"§(\d+)", group):
+                    cited.setdefault(n, []).append(f"{f.relative_to(ROOT)}:{i}")
+    assert len(cited) >= 7 and sum(map(len, cited.values())) > 50  # the pass cited them all
+    wrong = {n: where for n, where in cited.items() if n not in numbers}
+    assert not wrong, f"docs/model.md has no such section: {wrong}"
 
 
 @pytest.mark.parametrize("page", ["README", *PAGES])

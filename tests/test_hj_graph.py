@@ -1,4 +1,4 @@
-"""Graph backends (SPEC 4): closed forms, an independent scipy solve, paths and path lengths."""
+"""Graph backends (docs/model.md §4): closed forms, a scipy solve, paths and path lengths."""
 
 from __future__ import annotations
 

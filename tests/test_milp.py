@@ -74,7 +74,7 @@ def random_scenario(
 
 
 def some_candidates(sc, k, seed):
-    """``k`` candidates drawn from the SPEC 7 set (small enough for brute force)."""
+    """``k`` candidates drawn from the docs/model.md §7 set (small enough for brute force)."""
     all_c = generate_candidates(sc)
     rng = np.random.default_rng(seed)
     idx = np.sort(rng.choice(len(all_c), size=min(k, len(all_c)), replace=False))

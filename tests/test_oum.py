@@ -121,7 +121,7 @@ def test_constant_drift_off_centre_target_strong_tailwind_corner():
     assert sup < 0.001 and rel < 0.003
 
 
-# ----------------------------------------------------------------------------- SPEC 5 check
+# --------------------------------------------------------------------------- docs/model.md §5 check
 @pytest.mark.parametrize("gain", [0.6, 2.0])
 def test_spec5_radial_constant_headwind(gain):
     model = Model(kind="headwind", speed=1.5, gain=gain, wind_cap=0.8, wind_law="constant")

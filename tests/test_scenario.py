@@ -599,7 +599,7 @@ def _reachable(free, a, b) -> bool:
 
 
 def _n_generated_candidates(s) -> int:
-    """SPEC 7 count: free cells on the stride lattice (near walls if mount = walls) x headings."""
+    """docs/model.md §7 count: free stride-lattice cells (by walls if mount = walls) x headings."""
     free = s.free
     lattice = np.zeros_like(free)
     lattice[:: s.placement.stride, :: s.placement.stride] = True

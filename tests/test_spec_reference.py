@@ -1,4 +1,4 @@
-"""The command line's numbers against an independent implementation of the SPEC (round-off)."""
+"""The command line's numbers against an independent implementation of docs/model.md (round-off)."""
 
 from __future__ import annotations
 

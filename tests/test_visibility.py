@@ -301,7 +301,7 @@ def test_own_cell_whatever_the_sector():
     assert cells(scope(cam, grid, opaque, free)) == {(0, 0), (0, 1), (0, 2), (0, 3)}
     cam = Camera(0.9, 0.5, heading=180.0, aperture=10.0, range=0.0)
     assert cells(scope(cam, grid, opaque, free)) == {(0, 0)}
-    # On the shared edge x = 1 the camera belongs to cell (0, 1) (SPEC 2).
+    # On the shared edge x = 1 the camera belongs to cell (0, 1) (docs/model.md §2).
     cam = Camera(1.0, 0.5, heading=180.0, aperture=10.0, range=0.6)
     assert cells(scope(cam, grid, opaque, free)) == {(0, 0), (0, 1)}
     cam = Camera(1.0, 0.5, heading=180.0, aperture=10.0, range=0.4)
@@ -395,7 +395,7 @@ def test_transpose_symmetry(seed):
     """Swapping x and y maps heading theta to 90 - theta and transposes the scope.
 
     The strip walk treats x and y differently, so this checks it sees both axes alike; the
-    cell-ownership rule of SPEC 2 is symmetric in x and y, so edge cameras are fair game.
+    cell-ownership rule of docs/model.md §2 is symmetric in x and y, so edge cameras are fair game.
     """
     rng = np.random.default_rng(seed)
     grid, opaque, free = random_case(rng)
@@ -414,7 +414,7 @@ def test_scale_and_translation_invariance():
     """Scaling by 1/4 and shifting the origin leaves the scope unchanged.
 
     Only dyadic grids and shifts are used: with inexact ones a camera meant to sit on a cell
-    edge can round to either side, which changes its own cell (SPEC 2), not the geometry.
+    edge can round to either side, which changes its own cell (docs/model.md §2), not the geometry.
     """
     rng = np.random.default_rng(7)
     for _ in range(40):

@@ -12,11 +12,11 @@ from .stencils import GRAPH_BACKENDS
 __all__ = ["EXPOSURE_BACKENDS", "GRAPH_BACKENDS", "ValueField", "solve_exposure", "solve_headwind"]
 
 EXPOSURE_BACKENDS = (*GRAPH_BACKENDS, "fmm")
-"""Backends of the exposure model (SPEC 4)."""
+"""Backends of the exposure model (docs/model.md §4)."""
 
 
 def solve_exposure(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_cells=None):
-    """Exposure-model value field toward one target cell (SPEC 4).
+    """Exposure-model value field toward one target cell (docs/model.md §4).
 
     Parameters
     ----------
@@ -56,7 +56,7 @@ def solve_exposure(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop
 
 
 def solve_headwind(free, drift, speed, grid, target_cell):
-    """Headwind-model arrival-time field toward one target cell (SPEC 5, backend ``oum``).
+    """Headwind-model arrival times toward one target cell (docs/model.md §5, backend ``oum``).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Compiled implicit-grid Dijkstra for the graph backends ``dijkstra4|8|16`` (SPEC section 4)."""
+"""Compiled implicit-grid Dijkstra for the graph backends ``dijkstra4|8|16`` (docs/model.md §4)."""
 
 from __future__ import annotations
 
@@ -162,7 +162,7 @@ def _dijkstra_kernel(
                 continue
             if free[u + guard1[k]] == 0 or free[u + guard2[k]] == 0:
                 continue
-            # SPEC 4 edge cost, written in exactly this order so that an independent
+            # docs/model.md §4 edge cost, written in exactly this order so that an independent
             # implementation gets the same bits
             cost = lengths[k] * (1.0 + eta * (vu + vp[w]) / 2.0)
             nd = du + cost
@@ -344,7 +344,7 @@ def _bucket_kernel(
             if binary:
                 cost = table[3 * k + su + ((cellp[w] >> 2) & 1)]
             else:
-                # SPEC 4 edge cost, written in exactly this order so that an independent
+                # docs/model.md §4 edge cost, written in exactly this order so that an independent
                 # implementation gets the same bits
                 cost = lengths[k] * (1.0 + eta * (vu + vp[w]) / 2.0)
             nd = du + cost
@@ -422,7 +422,7 @@ def _buffers(n: int, ring: int):
 
 
 def dijkstra_grid(free, v, eta, h, target_cell, backend="dijkstra8", *, stop_cells=None):
-    """Cheapest-path values to one target cell on the implicit grid graph of SPEC 4.
+    """Cheapest-path values to one target cell on the implicit grid graph of docs/model.md §4.
 
     The graph is undirected, so the value at a cell ``s`` is both the cost from ``s`` to the
     target and the distance of ``s`` from the target; the solve starts at the target.

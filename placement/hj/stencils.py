@@ -1,4 +1,4 @@
-"""Move sets of the graph backends (SPEC section 4) and vectorised arc enumeration.
+"""Move sets of the graph backends (docs/model.md §4) and vectorised arc enumeration.
 
 Both the compiled Dijkstra kernels and the integer program read their moves from here, so
 the graph the adversary walks on is defined exactly once.
@@ -27,7 +27,7 @@ def _diag_guard(dx: int, dy: int) -> tuple[tuple[int, int], ...]:
 
 def _knight_guard(dx: int, dy: int) -> tuple[tuple[int, int], ...]:
     # the segment from (0,0) to (dx,dy), |dx|=1,|dy|=2, passes through (0, sy) and (sx, sy);
-    # for |dx|=2,|dy|=1 through (sx, 0) and (sx, sy).  (SPEC: for (1,2): (0,1) and (1,1).)
+    # for |dx|=2,|dy|=1 through (sx, 0) and (sx, sy) (docs/model.md §4: (1,2): (0,1), (1,1))
     sx, sy = int(math.copysign(1, dx)), int(math.copysign(1, dy))
     if abs(dx) == 1:
         return ((0, sy), (sx, sy))
