@@ -17,6 +17,7 @@ from matplotlib.path import Path as MplPath
 
 from .camera import Camera
 from .grid import Grid
+from .paths import piece_v, polyline_pieces, walk_v
 
 __all__ = [
     "COLOURS",
@@ -260,22 +261,17 @@ def _point_cell(x: float, y: float, grid: Grid) -> tuple[int, int]:
     return iy, ix
 
 
-def _line_crossings(a: float, b: float, lo: float, h: float) -> np.ndarray:
-    """Parameters ``t`` in [0, 1] where ``a + t (b - a)`` meets a grid line ``lo + k h``."""
-    if a == b:
-        return np.empty(0)
-    ua, ub = (a - lo) / h, (b - lo) / h
-    ks = np.arange(math.ceil(min(ua, ub)), math.floor(max(ua, ub)) + 1)
-    return (lo + ks * h - a) / (b - a)
-
-
-def split_path_by_exposure(points, grid: Grid, v_mask) -> list[tuple[np.ndarray, bool]]:
+def split_path_by_exposure(
+    points, grid: Grid, v_mask, *, free=None
+) -> list[tuple[np.ndarray, bool]]:
     """Cut a polyline into maximal runs that are inside / outside the scope.
 
-    Every polyline segment is split exactly where it crosses a cell boundary (a vertical line
-    ``xmin + k h`` or a horizontal one ``ymin + k h``); each piece lies in one cell, whose
-    ``v_mask`` entry says whether the piece is exposed. Consecutive pieces with the same
-    exposure are merged.
+    Every segment is cut into the pieces of :func:`placement.paths.polyline_pieces`, the
+    traversal the exact cost uses, and each piece is exposed exactly when the cost charges it
+    (:func:`placement.paths.exposure_split`): a piece inside a cell by that cell's ``v``, a
+    piece running along an edge shared by two cells only when both are seen (docs/model.md
+    §4). Consecutive pieces with the same exposure are merged, so the exposed runs' length is
+    ``exposure_split(points, grid, v_mask, free=free)[0]``.
 
     Parameters
     ----------
@@ -285,53 +281,39 @@ def split_path_by_exposure(points, grid: Grid, v_mask) -> list[tuple[np.ndarray,
         The grid ``v_mask`` lives on.
     v_mask
         ``(ny, nx)`` bool or 0/1: the visibility indicator ``v`` (docs/model.md §3).
+    free
+        Optional ``(ny, nx)`` walkable mask: a blocked cell beside an edge is no unseen side
+        (as in :func:`placement.paths.exposure_split`).
 
     Returns
     -------
     list of (ndarray, bool)
         ``(segment_points, exposed)`` runs in path order; ``segment_points`` is ``(m, 2)``
         with ``m >= 2`` and each run starts where the previous one ended. The original
-        vertices are kept. A piece lying exactly on a cell boundary belongs to the cell on
-        the larger-index side (docs/model.md §2). A one-point path gives one run of one point; an
-        empty one, an empty list.
+        vertices are kept. A one-point path gives one run of one point, exposed by the
+        cell the point belongs to (docs/model.md §2); an empty one, an empty list.
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
     v = _check_mask(v_mask, grid, "v_mask").astype(bool)
     if len(pts) == 0:
         return []
+    w = walk_v(v, None if free is None else _check_mask(free, grid, "free").astype(bool))
 
-    def exposed_at(p) -> bool:
-        return bool(v[_point_cell(p[0], p[1], grid)])
-
+    pc = polyline_pieces(pts, grid)
+    exposed = (piece_v(w, pc.cell_a, pc.cell_b) >= 1.0).tolist()
     runs: list[tuple[list[np.ndarray], bool]] = []
-    h = grid.cell
-    for p0, p1 in zip(pts[:-1], pts[1:], strict=True):
+    for s, ta, tb, ex in zip(pc.segment.tolist(), pc.t0, pc.t1, exposed, strict=True):
+        p0, p1 = pts[s], pts[s + 1]
         d = p1 - p0
-        length = float(np.hypot(*d))
-        if length == 0.0:
-            continue
-        tol = 1e-9 * h / length  # the 1e-9 h of docs/model.md §2, in units of t
-        cross = np.concatenate(
-            [
-                _line_crossings(p0[0], p1[0], grid.xmin, h),
-                _line_crossings(p0[1], p1[1], grid.ymin, h),
-            ]
-        )
-        cross = np.sort(cross[(cross > tol) & (cross < 1.0 - tol)])
-        # at a corner the x and y crossings coincide: keep one
-        cross = cross[np.r_[True, np.diff(cross) > tol]] if cross.size else cross
-        ts = np.r_[0.0, cross, 1.0]
-        for ta, tb in zip(ts[:-1], ts[1:], strict=True):
-            a = p0 + ta * d
-            b = p1 if tb == 1.0 else p0 + tb * d
-            ex = exposed_at(p0 + 0.5 * (ta + tb) * d)
-            if runs and runs[-1][1] == ex:
-                runs[-1][0].append(b)
-            else:
-                start = runs[-1][0][-1] if runs else a
-                runs.append(([start, b], ex))
+        a = p0 + ta * d
+        b = p1 if tb == 1.0 else p0 + tb * d
+        if runs and runs[-1][1] == ex:
+            runs[-1][0].append(b)
+        else:
+            start = runs[-1][0][-1] if runs else a
+            runs.append(([start, b], ex))
     if not runs:  # every point coincides
-        return [(pts[:1].copy(), exposed_at(pts[0]))]
+        return [(pts[:1].copy(), bool(v[_point_cell(pts[0, 0], pts[0, 1], grid)]))]
     return [(np.array(seg), ex) for seg, ex in runs]
 
 
@@ -736,7 +718,7 @@ def _contour_levels(masked, contours):
     return np.sort(np.asarray(contours, dtype=float))
 
 
-def plot_path(points, grid: Grid, v_mask, ax=None, *, linewidth: float = 2.2):
+def plot_path(points, grid: Grid, v_mask, ax=None, *, linewidth: float = 2.2, free=None):
     """Draw a path coloured by exposure: magenta inside the scope, green outside.
 
     Parameters
@@ -751,6 +733,9 @@ def plot_path(points, grid: Grid, v_mask, ax=None, *, linewidth: float = 2.2):
         Axes to draw into; a new figure when ``None``.
     linewidth
         Line width in points.
+    free
+        Optional walkable mask: a piece along a wall is then coloured by its free side, as
+        the exact cost reads it (see ``split_path_by_exposure``).
 
     Returns
     -------
@@ -759,7 +744,7 @@ def plot_path(points, grid: Grid, v_mask, ax=None, *, linewidth: float = 2.2):
         ``path-unexposed``, whose segments are the runs of ``split_path_by_exposure``, over a
         white casing (gid ``path-casing``).
     """
-    runs = split_path_by_exposure(points, grid, v_mask)
+    runs = split_path_by_exposure(points, grid, v_mask, free=free)
     if ax is None:
         ax = _new_axes(grid)
     drawn = [seg for seg, _ in runs if len(seg) >= 2]

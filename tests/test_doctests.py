@@ -10,6 +10,8 @@ import pytest
 # (module, dotted name inside it) of every public entry point that must carry an example
 ENTRY_POINTS = (
     ("placement.objective", "Evaluator"),
+    ("placement.paths", "polyline_pieces"),
+    ("placement.paths", "segment_pieces"),
     ("placement.scenario", "load"),
     ("solvers.registry", "create"),
     ("solvers.base", "Solver.solve"),

@@ -8,10 +8,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..grid import Grid
+from ..paths import SegmentPieces, piece_v, segment_pieces, walk_v
+from ..visibility import line_of_sight
 
 __all__ = [
     "MAX_SAMPLES",
-    "ON_LINE",
     "Raster",
     "RefinedPath",
     "cell_box",
@@ -22,8 +23,6 @@ __all__ = [
     "segment_admissible",
 ]
 
-# grid coordinate within this many cells of a grid line lies *on* it (as placement.paths)
-ON_LINE = 1e-9
 # the bspline fits of casadi are O(n log n) but slow in absolute terms (7 s at 400 x 400):
 # interpolants are built on a box around the path, at most this many samples
 MAX_SAMPLES = 10_000
@@ -116,14 +115,14 @@ class Raster:
             v = np.asarray(v, dtype=np.float64)
             if v.shape != grid.shape:
                 raise ValueError(f"v has shape {v.shape}, the grid is {grid.shape}")
-            # a piece along an edge takes the smaller v of its two sides (placement.paths), but
-            # only a free side can be walked on: a blocked neighbour must not hide a wall-hugger
-            self.v_eff = np.where(self.free, v, 1.0)
+            # the exact cost's reading of v (placement.paths.walk_v): a piece along an edge
+            # takes the smaller v of its free sides, so a blocked neighbour hides no wall-hugger
+            self.v_eff = walk_v(v, self.free)
         else:
             self.v_eff = None
 
-    def pieces(self, p, q):
-        """Cells and lengths of the pieces of segment ``[p, q]``, and the vertices it meets."""
+    def pieces(self, p, q) -> SegmentPieces:
+        """The pieces of segment ``[p, q]`` (:func:`placement.paths.segment_pieces`)."""
         # the shortcut and polish loops ask about the same segment for its admissibility
         # and then for its cost: remember recent answers
         key = (float(p[0]), float(p[1]), float(q[0]), float(q[1]))
@@ -131,51 +130,11 @@ class Raster:
         if hit is None:
             if len(self._memo) > 20_000:
                 self._memo.clear()
-            hit = self._memo[key] = self._pieces(p, q)
+            hit = self._memo[key] = segment_pieces(p, q, self.grid)
         return hit
-
-    def _pieces(self, p, q):
-        h = self.grid.h
-        a = (np.asarray(p, float) - self.lo) / h
-        b = (np.asarray(q, float) - self.lo) / h
-        d = b - a
-        seg = h * math.hypot(d[0], d[1])
-        ts = [np.array([0.0, 1.0])]
-        for ax in (0, 1):
-            if d[ax] != 0.0:
-                lo_i, hi_i = sorted((a[ax], b[ax]))
-                lines = np.arange(math.ceil(lo_i), math.floor(hi_i) + 1, dtype=float)
-                if lines.size:
-                    t = (lines - a[ax]) / d[ax]
-                    ts.append(t[(t > 0.0) & (t < 1.0)])
-        t = np.unique(np.concatenate(ts))
-        # vertices touched: crossing parameters where both coordinates are on grid lines
-        xs = a[0] + t * d[0]
-        ys = a[1] + t * d[1]
-        rx, ry = np.round(xs), np.round(ys)
-        at_v = (np.abs(xs - rx) <= ON_LINE) & (np.abs(ys - ry) <= ON_LINE)
-        verts = np.column_stack([ry[at_v], rx[at_v]]).astype(np.int64)
-        tm = 0.5 * (t[:-1] + t[1:])
-        ln = np.diff(t) * seg
-        keep = ln > 0.0
-        tm, ln = tm[keep], ln[keep]
-        nx, ny = self.grid.nx, self.grid.ny
-        out = []
-        for c0, dc, n in ((a[0], d[0], nx), (a[1], d[1], ny)):
-            m = c0 + tm * dc
-            r = np.round(m)
-            on = np.abs(m - r) <= ON_LINE
-            fl = np.floor(m)
-            ia = np.clip(np.where(on, r - 1, fl), 0, n - 1).astype(np.int64)
-            ib = np.clip(np.where(on, r, fl), 0, n - 1).astype(np.int64)
-            out.append((ia, ib))
-        (ixa, ixb), (iya, iyb) = out
-        return iya, ixa, iyb, ixb, ln, verts
 
     def segment_ok(self, p, q) -> bool:
         """Exact: the closed segment stays in the region and in the closure of free cells."""
-        from ..visibility import line_of_sight
-
         tol = 1e-9 * self.grid.h
         for pt in (p, q):
             if np.any(np.asarray(pt) < self.lo - tol) or np.any(np.asarray(pt) > self.hi + tol):
@@ -183,9 +142,10 @@ class Raster:
         # no positive-length piece inside a blocked cell's interior
         if not line_of_sight(p, q, self.grid, self.blocked):
             return False
-        iya, ixa, iyb, ixb, _, verts = self.pieces(p, q)
+        pc = self.pieces(p, q)
+        ca, cb, verts = pc.cell_a, pc.cell_b, pc.vertices
         # pieces along an edge need one free side (not the crack between two blocked cells)
-        if not np.all(self.free[iya, ixa] | self.free[iyb, ixb]):
+        if not np.all(self.free[ca[:, 0], ca[:, 1]] | self.free[cb[:, 0], cb[:, 1]]):
             return False
         if verts.size:
             vy = np.clip(verts[:, 0], 0, self.grid.ny)
@@ -194,10 +154,14 @@ class Raster:
                 return False
         return True
 
+    def piece_weights(self, p, q) -> tuple[np.ndarray, np.ndarray]:
+        """Piece lengths of segment ``[p, q]`` and the ``v`` the exact cost charges on each."""
+        pc = self.pieces(p, q)
+        return pc.length, piece_v(self.v_eff, pc.cell_a, pc.cell_b)
+
     def segment_cost(self, p, q, eta) -> tuple[float, float]:
         """``(length, exposed length)`` of one segment, exactly."""
-        iya, ixa, iyb, ixb, ln, _ = self.pieces(p, q)
-        w = np.minimum(self.v_eff[iya, ixa], self.v_eff[iyb, ixb])
+        ln, w = self.piece_weights(p, q)
         return float(np.sum(ln)), float(np.sum(ln * w))
 
 

@@ -144,9 +144,8 @@ def _boundary_vertices(r: Raster, pts, eta):
     out, lines = [pts[0]], [None]
     for k in range(len(pts) - 1):
         p, q = pts[k], pts[k + 1]
-        iya, ixa, iyb, ixb, ln, _ = r.pieces(p, q)
+        ln, w = r.piece_weights(p, q)
         if ln.size > 1:
-            w = np.minimum(r.v_eff[iya, ixa], r.v_eff[iyb, ixb])
             tb = np.cumsum(ln) / np.sum(ln)
             for i in np.nonzero(w[1:] != w[:-1])[0]:
                 x = p + tb[i] * (q - p)

@@ -61,7 +61,8 @@ def polyline_raster_time(points, grid: Grid, free, drift, speed) -> float:
     pts = np.asarray(points, dtype=float)
     total = 0.0
     for k in range(len(pts) - 1):
-        iya, ixa, iyb, ixb, ln, _ = r.pieces(pts[k], pts[k + 1])
+        pc = r.pieces(pts[k], pts[k + 1])
+        (iya, ixa), (iyb, ixb), ln = pc.cell_a.T, pc.cell_b.T, pc.length
         if ln.size == 0:
             continue
         seg = pts[k + 1] - pts[k]
