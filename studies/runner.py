@@ -220,7 +220,7 @@ def execute_run(run: dict, imports: tuple[str, ...] = (), *, reuse: bool = True)
             history=compress_history(result.history),
             pareto=_pareto(result.extra),
         )
-    except Exception as exc:  # a failing run is a row, not a crash of the study (SPEC 10)
+    except Exception as exc:  # a failing run is a row, not a crash of the study (docs/study-format.md)
         # a run that failed half-way may leave a shared evaluator mid-update: start afresh
         clear_problem_cache()
         row.update(
