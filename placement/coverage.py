@@ -39,6 +39,21 @@ def _remove(counts, union, mask):
             union[i] = c > 0
 
 
+@njit(cache=True)
+def _replace(counts, union, old, new):
+    # remove(old) then add(new) in one pass over each mask
+    for i in range(old.size):
+        if old[i]:
+            c = counts[i] - 1
+            counts[i] = c
+            union[i] = c > 0
+    for i in range(new.size):
+        if new[i]:
+            c = counts[i] + 1
+            counts[i] = c
+            union[i] = c > 0
+
+
 class Coverage:
     """Per-cell counts of the cameras that see each cell.
 
@@ -122,6 +137,19 @@ class Coverage:
         union = self._union.reshape(-1)
         _remove(counts, union, old_arr)
         _add(counts, union, new_arr)
+
+    def replace_trusted(self, old: np.ndarray, new: np.ndarray) -> None:
+        """``move(old, new)`` without the checks, for a caller that knows ``old`` was added.
+
+        Both masks must be C-contiguous bool arrays of the grid's shape (scope-cache masks
+        are); the evaluator's hot path uses it once per moved camera.
+        """
+        _replace(self._counts.reshape(-1), self._union.reshape(-1), old.reshape(-1), new.reshape(-1))
+
+    def union_into(self, out: np.ndarray) -> np.ndarray:
+        """Write the union into ``out`` (bool, the grid's shape) and return it."""
+        np.copyto(out, self._union)
+        return out
 
     # ------------------------------------------------------------------ views
     @property

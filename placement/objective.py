@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -60,13 +61,49 @@ class Evaluation:
     start_cells: tuple[tuple[int, int], ...]
     backend: str
     drifts: tuple = field(default=(), repr=False)
+    # graph backends: each pair's canonical path as flat cell indices (goal-directed solves
+    # fill it in; otherwise it is walked from the fields on first use), and what the walk
+    # needs: (GraphPlan, eta, target cells)
+    _cells: tuple | None = field(default=None, repr=False, compare=False)
+    _graph: tuple | None = field(default=None, repr=False, compare=False)
+
+    def _flat_cells(self) -> tuple:
+        if self._cells is None:
+            from .hj.graph import canonical_path
+
+            plan, eta, targets, _ = self._graph
+            cells = tuple(
+                canonical_path(f.values, self.coverage, plan, eta, t, s)
+                for f, s, t in zip(self.fields, self.start_cells, targets, strict=True)
+            )
+            object.__setattr__(self, "_cells", cells)
+        return self._cells
 
     def paths(self) -> list[np.ndarray]:
-        """Each pair's optimal path: ``(k, 2)`` world points from start cell centre to target."""
+        """Each pair's optimal path: ``(k, 2)`` world points from start cell centre to target.
+
+        Graph backends give the canonical path (see :func:`placement.hj.graph.canonical_path`):
+        the same, bit for bit, whichever exact solve produced the values.
+        """
+        if self._graph is not None:
+            g = self._graph[3]
+            return [
+                np.column_stack([g.xmin + (c[:, 1] + 0.5) * g.h, g.ymin + (c[:, 0] + 0.5) * g.h])
+                for c in self.path_cells()
+            ]
         return [f.path(s) for f, s in zip(self.fields, self.start_cells, strict=True)]
 
     def path_cells(self) -> list[np.ndarray]:
         """Each pair's optimal path as ``(k, 2)`` int arrays of ``(iy, ix)`` cells."""
+        if self._graph is not None:
+            nx = self._graph[0].shape[1]
+            out = []
+            for i, flat in enumerate(self._flat_cells()):
+                if flat.size == 0:  # only an evaluation of an unreachable pair gets here
+                    raise UnreachableError(f"pairs[{i}]: the start cannot reach the target")
+                f = flat.astype(np.int64)
+                out.append(np.column_stack([f // nx, f % nx]))
+            return out
         out = []
         for f, s, pts in zip(self.fields, self.start_cells, self._maybe_paths(), strict=True):
             if hasattr(f, "path_cells") and f.backend in GRAPH_BACKENDS:
@@ -98,6 +135,58 @@ class Evaluation:
                 for p, v, n in zip(self.pairs, self.values, self.normalised, strict=True)
             ],
         }
+
+
+class _LazyFields(Sequence):
+    """The value fields of a goal-directed evaluation, solved only when first asked for.
+
+    A goal-directed solve knows the values at the starts only; figures, paths of other cells
+    and the refiners need fields, which are then solved as the early-exit (or full) Dijkstra
+    of before on the evaluation's own coverage, with canonical predecessors, so that every
+    field's ``path`` from a pair's start is the evaluation's path. Pickles as a plain tuple.
+    """
+
+    __slots__ = ("_args", "_tuple")
+
+    def __init__(self, evaluator: Evaluator, v: np.ndarray):
+        ev = evaluator
+        self._args = (ev.free, v, ev.model.eta, ev.grid, ev.backend, ev._keys, ev._targets,
+                      None if ev.full_fields else ev._stop, ev._plan)  # fmt: skip
+        self._tuple = None
+
+    def _get(self) -> tuple:
+        if self._tuple is None:
+            from .hj.graph import canonical_predecessors, solve_graph
+            from .hj.field import ValueField
+
+            free, v, eta, grid, backend, keys, targets, stop, plan = self._args
+            solved = {}
+            for key in targets:
+                f = solve_graph(
+                    free, v, eta, grid, key, backend, stop_cells=None if stop is None else stop[key]
+                )
+                pred = canonical_predecessors(f.values, v, plan, eta, f.predecessors)
+                solved[key] = ValueField(
+                    f.values, f.source, backend, grid, predecessors=pred, data=f.data, copy=False
+                )
+            self._tuple = tuple(solved[k] for k in keys)
+            self._args = None
+        return self._tuple
+
+    def __getitem__(self, i):
+        return self._get()[i]
+
+    def __len__(self) -> int:
+        return len(self._args[5]) if self._tuple is None else len(self._tuple)
+
+    def __iter__(self):
+        return iter(self._get())
+
+    def __reduce__(self):
+        return (tuple, (self._get(),))
+
+    def __repr__(self) -> str:
+        return repr(self._get())
 
 
 def _cells_along(grid, points) -> np.ndarray:
@@ -134,8 +223,14 @@ class Evaluator:
     full_fields
         Solve the whole plan for every target (value maps for figures). By default the
         graph backends stop once the target's start cells are settled: the pairs' values
-        and paths are then exactly those of the full solve (Dijkstra settles in the same
-        order), at a fraction of the cost, but other cells hold upper bounds only.
+        and paths are then exactly those of the full solve, at a fraction of the cost, but
+        other cells hold upper bounds only.
+    goal_directed
+        Graph backends, exposure model, without ``full_fields``: find the values at the
+        starts by A* from each target (:class:`placement.hj.graph.GoalSolver`), bit-identical
+        to the full solve, and solve ``Evaluation.fields`` only when they are asked for.
+        ``False`` runs the early-exit Dijkstra of every target on every call, as before.
+        Paths are the canonical ones either way (same cells, bit for bit).
     """
 
     def __init__(
@@ -145,7 +240,10 @@ class Evaluator:
         backend: str | None = None,
         cache_size: int = 4096,
         full_fields: bool = False,
+        goal_directed: bool = True,
     ):
+        if not isinstance(goal_directed, bool):
+            raise PlacementInputError(f"goal_directed must be True or False, got {goal_directed!r}")
         self.scenario = scenario
         model = scenario.model
         self.model = model
@@ -169,6 +267,9 @@ class Evaluator:
         # coverage of fixed + currently placed cameras, updated by difference
         self._cov = fixed_cov
         self._placed: Counter = Counter()
+        # the layout _placed was last set from (see _set_layout's fast path)
+        self._last: Layout | None = None
+        self._last_placed = None
 
         self.pairs = tuple(scenario.pairs)
         if not self.pairs:
@@ -199,6 +300,35 @@ class Evaluator:
         for key, s in zip(self._keys, self.start_cells, strict=True):
             self._stop.setdefault(key, []).append(s)
         self._stop = {k: np.array(v, dtype=np.int64) for k, v in self._stop.items()}
+        self.goal_directed = goal_directed
+        # graph backends: move tables built once per grid (canonical paths, A*)
+        self._graph_backend = model.kind == "exposure" and self.backend in GRAPH_BACKENDS
+        self._plan = None
+        self._goal = None
+        self._use_goal = self._graph_backend and goal_directed and not self.full_fields
+        if self._graph_backend:
+            from .hj.graph import GraphPlan
+
+            self._plan = GraphPlan(self.free, self.backend, self.grid.h)
+            self._graph_info = (self._plan, float(model.eta), self.target_cells, self.grid)
+        if self._use_goal:
+            from .hj.graph import GoalSolver
+
+            groups = {}
+            for t, s in zip(self.target_cells, self.start_cells, strict=True):
+                groups.setdefault(t, {})[s] = None
+            groups = [(t, list(ss)) for t, ss in groups.items()]
+            self._goal = GoalSolver(self._plan, groups, model.eta, self.fixed_mask)
+            slot = {}
+            j = 0
+            for t, ss in groups:
+                for s in ss:
+                    slot[(t, s)] = j
+                    j += 1
+            self._pair_slot = np.array(
+                [slot[(t, s)] for t, s in zip(self.target_cells, self.start_cells, strict=True)],
+                dtype=np.int64,
+            )
         self.n_evaluations = 0
         self._J0: float | None = None
         self._J1: float | None = None
@@ -218,6 +348,35 @@ class Evaluator:
         return self._cov.union  # a new array
 
     def _set_layout(self, layout: Layout) -> None:
+        # hot path (an annealing step): same length as the previous layout, which it shares
+        # most Camera objects with; one scope swap per moved slot, no Counter arithmetic.
+        # ``_placed`` is kept exact, and anything unusual takes the general path below.
+        prev = self._last
+        if prev is not None and self._placed is self._last_placed and len(prev) == len(layout):
+            moved = [i for i, (a, b) in enumerate(zip(prev, layout)) if a is not b]
+            if not moved:
+                return
+            if len(moved) <= 2:
+                placed = self._placed
+                for i in moved:
+                    a, b = prev[i], layout[i]
+                    pa, pb = a.pose, b.pose
+                    if pa == pb:
+                        continue
+                    self._cov.replace_trusted(self._scopes.get(a), self._scopes.get(b))
+                    k = placed[pa] - 1
+                    if k:
+                        placed[pa] = k
+                    else:
+                        del placed[pa]
+                    placed[pb] += 1
+                self._last = layout
+                return
+        self._set_layout_general(layout)
+        self._last = layout
+        self._last_placed = self._placed
+
+    def _set_layout_general(self, layout: Layout) -> None:
         new = Counter(c.pose for c in layout)
         if new == self._placed:
             return
@@ -250,10 +409,13 @@ class Evaluator:
                 fields[key] = solve_headwind(self.free, d, self.model.speed, self.grid, cell)
         return fields, drifts
 
-    def _score(self, fields: dict) -> tuple[np.ndarray, np.ndarray]:
-        values = np.empty(len(self.pairs))
+    def _score(self, fields: dict, values=None) -> tuple[np.ndarray, np.ndarray]:
+        given = values is not None
+        if not given:
+            values = np.empty(len(self.pairs))
         for i, (s, t) in enumerate(zip(self.start_cells, self._keys, strict=True)):
-            values[i] = fields[t].values[s]
+            if not given:
+                values[i] = fields[t].values[s]
             if not np.isfinite(values[i]):
                 raise UnreachableError(
                     f"{self.scenario.source or self.scenario.name}: pairs[{i}]: "
@@ -276,9 +438,40 @@ class Evaluator:
 
         return make
 
-    def _evaluate_v(self, v_bool: np.ndarray, layout: Layout, drift_fn=None) -> Evaluation:
+    def _evaluate_goal(self, v_bool: np.ndarray, layout: Layout) -> Evaluation:
+        # values at the starts only; fields on request (see _LazyFields)
+        at_starts, paths = self._goal.solve(v_bool)
+        slot = self._pair_slot
+        values = at_starts[slot]
+        if not math.isfinite(values.sum()):
+            self._score({}, values)  # raises, naming the first unreachable pair
+        normalised = values / self._norm
+        # np.mean's own arithmetic (pairwise sum, then one division): the same bits
+        J = float(np.add.reduce(normalised) / normalised.size)
+        return Evaluation(
+            objective=J,
+            gain=self._gain(J) if self._J0 is not None and self._J1 is not None else math.nan,
+            values=values,
+            normalised=normalised,
+            layout=layout,
+            fields=_LazyFields(self, v_bool),
+            coverage=v_bool,
+            pairs=self.pairs,
+            start_cells=self.start_cells,
+            backend=self.backend,
+            _cells=tuple(paths[j] for j in slot),
+            _graph=self._graph_info,
+        )
+
+    def _evaluate_v(
+        self, v_bool: np.ndarray, layout: Layout, drift_fn=None, *, has_fixed: bool = True
+    ) -> Evaluation:
         # the solvers take the bool mask as it is: the graph kernels read it as 0.0 / 1.0
-        # themselves and fmm converts it, so no float copy of the plan is made here
+        # themselves and fmm converts it, so no float copy of the plan is made here.
+        # ``has_fixed``: v contains the fixed cameras' coverage, which the A* heuristic
+        # assumes (it is the distance under exactly that coverage)
+        if self._use_goal and has_fixed:
+            return self._evaluate_goal(v_bool, layout)
         fields, drifts = self._solve_all(v_bool, drift_fn)
         values, normalised = self._score(fields)
         J = float(np.mean(normalised))
@@ -294,6 +487,7 @@ class Evaluator:
             start_cells=self.start_cells,
             backend=self.backend,
             drifts=tuple(drifts.get(t) for t in self._keys) if drifts else (),
+            _graph=self._graph_info if self._graph_backend else None,
         )
 
     def _gain(self, J: float) -> float:
@@ -362,4 +556,4 @@ class Evaluator:
             raise PlacementInputError("evaluate_coverage needs the exposure model")
         self._ensure_bounds()
         v = np.asarray(v_bool, dtype=bool) & self.free
-        return self._evaluate_v(v, ())
+        return self._evaluate_v(v, (), has_fixed=not np.any(self.fixed_mask & ~v))

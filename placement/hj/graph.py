@@ -10,7 +10,18 @@ from numba import njit
 
 from .stencils import GRAPH_BACKENDS, MOVES
 
-__all__ = ["MAX_BUCKET_SPAN", "PAD", "dijkstra_grid", "move_tables", "solve_graph"]
+__all__ = [
+    "GoalSolver",
+    "GraphPlan",
+    "HEURISTIC_SLACK",
+    "MAX_BUCKET_SPAN",
+    "PAD",
+    "canonical_path",
+    "canonical_predecessors",
+    "dijkstra_grid",
+    "move_tables",
+    "solve_graph",
+]
 
 PAD = 2
 """Width of the ring of blocked cells around the padded grid: the longest move (a knight
@@ -571,3 +582,371 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
     return ValueField(
         values, tuple(target_cell), backend, grid, predecessors=pred, data=data, copy=False
     )
+
+
+# ---------------------------------------------------------------------- goal-directed solves
+# The evaluator needs u only at each pair's start, so it runs A* from the target toward the
+# starts instead of growing a Dijkstra disc until the farthest start is settled.
+#
+# Exactness. The value of a cell is the fixpoint of d(w) = min over neighbours p of
+# fl(d(p) + c(p, w)), which is unique because fl(a + c) is monotone in a and exceeds a for
+# every arc; any label-setting or label-correcting method that stops only when no label can
+# fall any more computes the same bits, whatever the order or the ties. A* pops cells in order
+# of f = g + H, H the exact distance to the nearest start under a coverage ``base`` that every
+# solved v contains (the fixed cameras'; nothing seen by default). An arc costs no less under
+# v than under base, so H is admissible and consistent, and it knows the walls, which the
+# move-set distance (octile and its kin) does not: on the built-in plans it settles 2-5 times
+# fewer cells. H is scaled by (1 - HEURISTIC_SLACK) so that consistency holds with a margin of
+# ``HEURISTIC_SLACK`` times each arc's cost, many orders of magnitude above the round-off of
+# the keys; a popped cell's label is then its exact value, and a cell improved after its pop
+# (never, in practice) is simply queued again. Cells from which no start can be reached
+# (H = inf) are never queued.
+#
+# Paths. The path of a pair is *canonical*: from the start, repeatedly step to the first
+# neighbour, in ``MOVES`` order, whose value plus the arc cost (same expression, same bits) is
+# the current cell's value. That depends only on the exact values, never on the order a
+# solver settled cells in, so A*, the early-exit Dijkstra and the full solve give the same
+# path. Every neighbour that can pass the test is settled before the last start is popped
+# (its f is below the start's value by at least the margin), so the walk reads exact values.
+
+HEURISTIC_SLACK = 1e-6
+"""Relative amount by which the A* heuristic is shrunk (see the notes above)."""
+
+class GraphPlan:
+    """Move tables of one grid and graph backend, built once and reused by every solve.
+
+    Parameters
+    ----------
+    free
+        ``(ny, nx)`` bool mask of walkable cells.
+    backend
+        ``"dijkstra4"``, ``"dijkstra8"`` or ``"dijkstra16"``.
+    h
+        Cell side (m).
+
+    Attributes
+    ----------
+    legal : uint16 array (ny * nx,)
+        Bit ``k`` set when move ``k`` of ``MOVES[backend]`` is allowed from the cell (both
+        ends and every guard cell free, inside the grid). Blocked cells have no bits.
+    offsets : int64 array (k,)
+        Unpadded row-major flat offset of each move.
+    lengths : float64 array (k,)
+        Move lengths in metres, bit-identical to :func:`move_tables`.
+    """
+
+    def __init__(self, free, backend: str, h: float):
+        if backend not in MOVES:
+            raise ValueError(f"unknown graph backend {backend!r}; choose from {GRAPH_BACKENDS}")
+        free = np.ascontiguousarray(free, dtype=bool)
+        if len(MOVES[backend]) > 16:  # pragma: no cover - the move sets have 4, 8, 16 moves
+            raise ValueError("at most 16 moves fit the legality mask")
+        ny, nx = free.shape
+        self.shape = (ny, nx)
+        self.backend = backend
+        self.h = float(h)
+        _, _, _, self.lengths = move_tables(backend, self.h, nx + 2 * PAD)
+        self.offsets = np.array([dy * nx + dx for dx, dy, _, _ in MOVES[backend]], np.int64)
+        iy, ix = np.mgrid[0:ny, 0:nx]
+        legal = np.zeros((ny, nx), np.uint16)
+
+        def ok(dx, dy):
+            jx, jy = ix + dx, iy + dy
+            inside = (jx >= 0) & (jx < nx) & (jy >= 0) & (jy < ny)
+            out = np.zeros((ny, nx), bool)
+            out[inside] = free[jy[inside], jx[inside]]
+            return out
+
+        for k, (dx, dy, _, guard) in enumerate(MOVES[backend]):
+            m = free & ok(dx, dy)
+            for gx, gy in guard:
+                m &= ok(gx, gy)
+            legal[m] |= np.uint16(1 << k)
+        self.legal = legal.ravel()
+        self.free = free
+
+
+@njit(cache=True)
+def _walk(g, vb, legal, offsets, table, src, s, out, at):
+    """Canonical path from ``s`` to ``src`` into ``out[at:]``; returns its length (0: none)."""
+    if not g[s] < np.inf:
+        return 0
+    nmove = offsets.size
+    u = s
+    n = 0
+    out[at] = u
+    n = 1
+    limit = g.size
+    while u != src:
+        gu = g[u]
+        lm = legal[u]
+        vu = vb[u]
+        nxt = -1
+        for k in range(nmove):
+            if (lm >> k) & 1:
+                w = u + offsets[k]
+                gw = g[w]
+                if gw < gu and gw + table[3 * k + vu + vb[w]] == gu:
+                    nxt = w
+                    break
+        if nxt < 0 or n >= limit:
+            return -1
+        u = nxt
+        out[at + n] = u
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def _astar_kernel(
+    legal,
+    offsets,
+    lengths,
+    vb,
+    eta,
+    targets,
+    start_ptr,
+    starts,
+    hfield,
+    g,
+    pos,
+    isstart,
+    touched,
+    hnode,
+    hkey,
+    values,
+    paths,
+    path_len,
+):
+    """A* from each target toward its starts; canonical paths; see the notes above.
+
+    ``hfield[ti]`` is target ``ti``'s heuristic (already shrunk; ``inf`` where no start can be
+    reached). ``g`` (inf), ``pos`` (-1) and ``isstart`` (0) are persistent workspace arrays
+    of the plan size and are left in that state on return; ``touched``, ``hnode`` and
+    ``hkey`` are scratch of the plan size (plus one). ``values[j]`` gets the value of
+    ``starts[j]``; its canonical path (flat cells, start first) goes to ``paths[j * n:]``
+    with its length in ``path_len[j]`` (0 if unreachable, -1 if the walk failed).
+    """
+    nmove = offsets.size
+    n = legal.size
+    table = np.empty(3 * nmove)
+    for k in range(nmove):
+        for t in range(3):
+            table[3 * k + t] = lengths[k] * (1.0 + eta * (float(t)) / 2.0)
+    for ti in range(targets.size):
+        src = targets[ti]
+        hh = hfield[ti]
+        j0 = start_ptr[ti]
+        j1 = start_ptr[ti + 1]
+        remaining = 0
+        for j in range(j0, j1):
+            s = starts[j]
+            if isstart[s] == 0 and legal[s] != 0:
+                isstart[s] = 1
+                remaining += 1
+        g[src] = 0.0
+        touched[0] = src
+        ntouch = 1
+        size = 0
+        if remaining > 0 and hh[src] < np.inf:
+            hnode[0] = src
+            hkey[0] = hh[src]
+            pos[src] = 0
+            size = 1
+        while size > 0:
+            u = hnode[0]
+            size -= 1
+            if size > 0:
+                _sift_down(hnode, hkey, pos, size, hnode[size], hkey[size])
+            pos[u] = -1
+            if isstart[u] == 1:
+                isstart[u] = 2
+                remaining -= 1
+                if remaining == 0:
+                    break
+            gu = g[u]
+            lm = legal[u]
+            vu = vb[u]
+            for k in range(nmove):
+                if (lm >> k) & 1:
+                    w = u + offsets[k]
+                    nd = gu + table[3 * k + vu + vb[w]]
+                    gw = g[w]
+                    if nd < gw:
+                        hw = hh[w]
+                        if hw == np.inf:  # no start beyond w: never worth queueing
+                            continue
+                        if gw == np.inf:
+                            touched[ntouch] = w
+                            ntouch += 1
+                        g[w] = nd
+                        key = nd + hw
+                        pw = pos[w]
+                        if pw >= 0:
+                            _sift_up(hnode, hkey, pos, pw, w, key)
+                        else:
+                            # new, or (round-off only) improved after its pop: queue it
+                            _sift_up(hnode, hkey, pos, size, w, key)
+                            size += 1
+        for i in range(size):
+            pos[hnode[i]] = -1
+        for j in range(j0, j1):
+            s = starts[j]
+            values[j] = g[s]
+            path_len[j] = _walk(g, vb, legal, offsets, table, src, s, paths, j * n)
+        for j in range(j0, j1):
+            isstart[starts[j]] = 0
+        for i in range(ntouch):
+            g[touched[i]] = np.inf
+
+
+@njit(cache=True)
+def _walk_field(values, vb, legal, offsets, lengths, eta, src, s, out):
+    nmove = offsets.size
+    table = np.empty(3 * nmove)
+    for k in range(nmove):
+        for t in range(3):
+            table[3 * k + t] = lengths[k] * (1.0 + eta * (float(t)) / 2.0)
+    return _walk(values, vb, legal, offsets, table, src, s, out, 0)
+
+
+@njit(cache=True)
+def _canonical_pred(values, vb, legal, offsets, lengths, eta, fallback, out):
+    nmove = offsets.size
+    table = np.empty(3 * nmove)
+    for k in range(nmove):
+        for t in range(3):
+            table[3 * k + t] = lengths[k] * (1.0 + eta * (float(t)) / 2.0)
+    for u in range(values.size):
+        gu = values[u]
+        out[u] = fallback[u]
+        if not gu < np.inf:
+            continue
+        lm = legal[u]
+        vu = vb[u]
+        for k in range(nmove):
+            if (lm >> k) & 1:
+                w = u + offsets[k]
+                gw = values[w]
+                if gw < gu and gw + table[3 * k + vu + vb[w]] == gu:
+                    out[u] = w
+                    break
+
+
+class GoalSolver:
+    """Values at given start cells and their canonical paths, by A* (see the notes above).
+
+    Built once per evaluator: the move tables, the per-target start lists and the workspace
+    are reused by every :meth:`solve`, which allocates nothing but its outputs.
+
+    Parameters
+    ----------
+    plan
+        The :class:`GraphPlan` of the grid.
+    groups
+        ``[(target_cell, [start_cell, ...]), ...]``: one entry per distinct target.
+    eta
+        Exposure weight, finite and ``>= 0``.
+    base
+        Optional ``(ny, nx)`` bool coverage that every solved ``v`` contains (the fixed
+        cameras'). The heuristic of a target is the exact distance to its nearest start
+        under ``base``: arcs cost no less under any ``v >= base``, so it is admissible and
+        consistent, and unlike the move-set distance it knows the walls. Default: nothing
+        seen. One full solve per distinct start, once.
+
+    Notes
+    -----
+    Memory: one float64 plan-sized array per distinct target besides the workspace.
+    """
+
+    def __init__(self, plan: GraphPlan, groups, eta: float, base=None):
+        self.plan = plan
+        ny, nx = plan.shape
+        self.nx = nx
+        eta = float(eta)
+        if not (math.isfinite(eta) and eta >= 0.0):
+            raise ValueError(f"eta must be finite and >= 0, got {eta!r}")
+        self.eta = eta
+        n = ny * nx
+        self.targets = np.array([t[0] * nx + t[1] for t, _ in groups], np.int64)
+        ptr = [0]
+        flat = []
+        for _, starts in groups:
+            flat += [s[0] * nx + s[1] for s in starts]
+            ptr.append(len(flat))
+        self.start_ptr = np.array(ptr, np.int64)
+        self.starts = np.array(flat, np.int64)
+        base = np.zeros(plan.shape, bool) if base is None else np.asarray(base, dtype=bool)
+        hfield = np.empty((len(groups), n))
+        for ti, (_, starts) in enumerate(groups):
+            best = np.full(n, np.inf)
+            for st in starts:
+                if plan.free[st]:
+                    d, _ = dijkstra_grid(plan.free, base, eta, plan.h, st, plan.backend)
+                    np.minimum(best, d.reshape(-1), out=best)
+            hfield[ti] = best * (1.0 - HEURISTIC_SLACK)
+        self._hfield = hfield
+        self._g = np.full(n, np.inf)
+        self._pos = np.full(n, -1, np.int32)
+        self._isstart = np.zeros(n, np.uint8)
+        self._touched = np.empty(n, np.int32)
+        self._hnode = np.empty(n + 1, np.int32)
+        self._hkey = np.empty(n + 1, np.float64)
+        self._values = np.empty(self.starts.size)
+        self._paths = np.empty(max(1, self.starts.size) * n, np.int32)
+        self._path_len = np.empty(self.starts.size, np.int64)
+
+    def solve(self, v):
+        """Run every target's search on the bool coverage ``v`` (``(ny, nx)``, C-contiguous).
+
+        Returns
+        -------
+        values : float64 array (m,)
+            The value of each start, in the order of ``groups`` (``inf``: unreachable).
+        paths : list of int32 arrays
+            Each start's canonical path as flat cell indices, start first, target last
+            (empty when unreachable).
+        """
+        p = self.plan
+        vb = v.reshape(-1).view(np.uint8)
+        _astar_kernel(
+            p.legal, p.offsets, p.lengths, vb, self.eta, self.targets, self.start_ptr,
+            self.starts, self._hfield, self._g, self._pos, self._isstart, self._touched,
+            self._hnode, self._hkey, self._values, self._paths, self._path_len,
+        )  # fmt: skip
+        n = p.legal.size
+        paths = []
+        for j in range(self.starts.size):
+            k = int(self._path_len[j])
+            if k < 0:  # pragma: no cover - would mean a label was not exact
+                raise RuntimeError("canonical path walk failed: a value is not exact")
+            paths.append(self._paths[j * n : j * n + k].copy())
+        return self._values.copy(), paths
+
+
+def canonical_path(values, v, plan: GraphPlan, eta: float, target_cell, start_cell):
+    """The canonical path (flat cells, start first) of a field's exact values; see notes above.
+
+    ``values`` must be exact at every cell the walk reads: a full solve, an early-exit solve
+    stopped at ``start_cell``, or an A* solve toward it all qualify. Empty if unreachable.
+    """
+    nx = plan.shape[1]
+    vals = np.ascontiguousarray(values, dtype=np.float64).reshape(-1)
+    vb = np.ascontiguousarray(v, dtype=bool).reshape(-1).view(np.uint8)
+    out = np.empty(vals.size, np.int32)
+    src = int(target_cell[0]) * nx + int(target_cell[1])
+    s = int(start_cell[0]) * nx + int(start_cell[1])
+    k = _walk_field(vals, vb, plan.legal, plan.offsets, plan.lengths, float(eta), src, s, out)
+    if k < 0:
+        raise RuntimeError("canonical path walk failed: the values are not exact along it")
+    return out[:k].copy()
+
+
+def canonical_predecessors(values, v, plan: GraphPlan, eta: float, fallback):
+    """Predecessors of the canonical rule wherever a neighbour attains the value, else ``fallback``."""
+    vals = np.ascontiguousarray(values, dtype=np.float64).reshape(-1)
+    vb = np.ascontiguousarray(v, dtype=bool).reshape(-1).view(np.uint8)
+    fb = np.ascontiguousarray(fallback, dtype=np.int64).reshape(-1)
+    out = np.empty(vals.size, np.int64)
+    _canonical_pred(vals, vb, plan.legal, plan.offsets, plan.lengths, float(eta), fb, out)
+    return out.reshape(plan.shape)
