@@ -165,7 +165,7 @@ class _LazyFields(Sequence):
                 f = solve_graph(
                     free, v, eta, grid, key, backend, stop_cells=None if stop is None else stop[key]
                 )
-                pred = canonical_predecessors(f.values, v, plan, eta, f.predecessors)
+                pred = canonical_predecessors(f.values, v, plan, eta, key, f.predecessors)
                 solved[key] = ValueField(
                     f.values, f.source, backend, grid, predecessors=pred, data=f.data, copy=False
                 )

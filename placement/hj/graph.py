@@ -602,9 +602,9 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
 # (never, in practice) is simply queued again. Cells from which no start can be reached
 # (H = inf) are never queued.
 #
-# Paths. The path of a pair is *canonical*: from the start, repeatedly step to the first
-# neighbour, in ``MOVES`` order, whose value plus the arc cost (same expression, same bits) is
-# the current cell's value. That depends only on the exact values, never on the order a
+# Paths. The path of a pair is *canonical*: from the start, repeatedly step to the neighbour
+# whose value plus the arc cost (same expression, same bits) is the current cell's value,
+# the one best aligned with the target's direction among several (see _canonical_next). That depends only on the exact values, never on the order a
 # solver settled cells in, so A*, the early-exit Dijkstra and the full solve give the same
 # path. Every neighbour that can pass the test is settled before the last start is popped
 # (its f is below the start's value by at least the margin), so the walk reads exact values.
@@ -647,6 +647,10 @@ class GraphPlan:
         self.h = float(h)
         _, _, _, self.lengths = move_tables(backend, self.h, nx + 2 * PAD)
         self.offsets = np.array([dy * nx + dx for dx, dy, _, _ in MOVES[backend]], np.int64)
+        # (dx, dy, 1 / length in cells) per move, for the canonical tie-break
+        self.align = np.array(
+            [(dx, dy, 1.0 / length) for dx, dy, length, _ in MOVES[backend]], np.float64
+        ).ravel()
         iy, ix = np.mgrid[0:ny, 0:nx]
         legal = np.zeros((ny, nx), np.uint16)
 
@@ -666,29 +670,46 @@ class GraphPlan:
         self.free = free
 
 
+@njit(cache=True, inline="always")
+def _canonical_next(g, vb, legal, offsets, table, align, nx, src, u):
+    """The canonical predecessor of ``u``: -1 when no neighbour attains its value.
+
+    Among the neighbours ``w`` with ``g[w] + cost(w, u) == g[u]`` (the cost written as the
+    solves write it), the one whose move is best aligned with the direction from ``u`` to
+    the target (largest ``m . r / |m|``; the first in move order on a tie): the path keeps
+    close to the straight line where many are optimal, as in an open room.
+    """
+    gu = g[u]
+    lm = legal[u]
+    vu = vb[u]
+    uy = u // nx
+    ry = src // nx - uy
+    rx = (src - (src // nx) * nx) - (u - uy * nx)
+    best = -1
+    score = -np.inf
+    for k in range(offsets.size):
+        if (lm >> k) & 1:
+            w = u + offsets[k]
+            gw = g[w]
+            if gw < gu and gw + table[3 * k + vu + vb[w]] == gu:
+                sc = (align[3 * k] * rx + align[3 * k + 1] * ry) * align[3 * k + 2]
+                if sc > score:
+                    score = sc
+                    best = w
+    return best
+
+
 @njit(cache=True)
-def _walk(g, vb, legal, offsets, table, src, s, out, at):
+def _walk(g, vb, legal, offsets, table, align, nx, src, s, out, at):
     """Canonical path from ``s`` to ``src`` into ``out[at:]``; returns its length (0: none)."""
     if not g[s] < np.inf:
         return 0
-    nmove = offsets.size
     u = s
-    n = 0
     out[at] = u
     n = 1
     limit = g.size
     while u != src:
-        gu = g[u]
-        lm = legal[u]
-        vu = vb[u]
-        nxt = -1
-        for k in range(nmove):
-            if (lm >> k) & 1:
-                w = u + offsets[k]
-                gw = g[w]
-                if gw < gu and gw + table[3 * k + vu + vb[w]] == gu:
-                    nxt = w
-                    break
+        nxt = _canonical_next(g, vb, legal, offsets, table, align, nx, src, u)
         if nxt < 0 or n >= limit:
             return -1
         u = nxt
@@ -702,6 +723,8 @@ def _astar_kernel(
     legal,
     offsets,
     lengths,
+    align,
+    nx,
     vb,
     eta,
     targets,
@@ -793,44 +816,32 @@ def _astar_kernel(
         for j in range(j0, j1):
             s = starts[j]
             values[j] = g[s]
-            path_len[j] = _walk(g, vb, legal, offsets, table, src, s, paths, j * n)
+            path_len[j] = _walk(g, vb, legal, offsets, table, align, nx, src, s, paths, j * n)
         for j in range(j0, j1):
             isstart[starts[j]] = 0
         for i in range(ntouch):
             g[touched[i]] = np.inf
 
 
-@njit(cache=True)
-def _walk_field(values, vb, legal, offsets, lengths, eta, src, s, out):
-    nmove = offsets.size
-    table = np.empty(3 * nmove)
-    for k in range(nmove):
-        for t in range(3):
-            table[3 * k + t] = lengths[k] * (1.0 + eta * (float(t)) / 2.0)
-    return _walk(values, vb, legal, offsets, table, src, s, out, 0)
+def _table(lengths, eta):
+    # the three possible costs of each move on a 0/1 coverage, as every kernel computes them
+    t = np.arange(3, dtype=np.float64)
+    return (lengths[:, None] * (1.0 + eta * t[None, :] / 2.0)).ravel()
 
 
 @njit(cache=True)
-def _canonical_pred(values, vb, legal, offsets, lengths, eta, fallback, out):
-    nmove = offsets.size
-    table = np.empty(3 * nmove)
-    for k in range(nmove):
-        for t in range(3):
-            table[3 * k + t] = lengths[k] * (1.0 + eta * (float(t)) / 2.0)
+def _walk_field(values, vb, legal, offsets, table, align, nx, src, s, out):
+    return _walk(values, vb, legal, offsets, table, align, nx, src, s, out, 0)
+
+
+@njit(cache=True)
+def _canonical_pred(values, vb, legal, offsets, table, align, nx, src, fallback, out):
     for u in range(values.size):
-        gu = values[u]
         out[u] = fallback[u]
-        if not gu < np.inf:
-            continue
-        lm = legal[u]
-        vu = vb[u]
-        for k in range(nmove):
-            if (lm >> k) & 1:
-                w = u + offsets[k]
-                gw = values[w]
-                if gw < gu and gw + table[3 * k + vu + vb[w]] == gu:
-                    out[u] = w
-                    break
+        if values[u] < np.inf and u != src:
+            w = _canonical_next(values, vb, legal, offsets, table, align, nx, src, u)
+            if w >= 0:
+                out[u] = w
 
 
 class GoalSolver:
@@ -910,7 +921,8 @@ class GoalSolver:
         p = self.plan
         vb = v.reshape(-1).view(np.uint8)
         _astar_kernel(
-            p.legal, p.offsets, p.lengths, vb, self.eta, self.targets, self.start_ptr,
+            p.legal, p.offsets, p.lengths, p.align, self.nx, vb, self.eta, self.targets,
+            self.start_ptr,
             self.starts, self._hfield, self._g, self._pos, self._isstart, self._touched,
             self._hnode, self._hkey, self._values, self._paths, self._path_len,
         )  # fmt: skip
@@ -936,17 +948,24 @@ def canonical_path(values, v, plan: GraphPlan, eta: float, target_cell, start_ce
     out = np.empty(vals.size, np.int32)
     src = int(target_cell[0]) * nx + int(target_cell[1])
     s = int(start_cell[0]) * nx + int(start_cell[1])
-    k = _walk_field(vals, vb, plan.legal, plan.offsets, plan.lengths, float(eta), src, s, out)
+    k = _walk_field(
+        vals, vb, plan.legal, plan.offsets, _table(plan.lengths, float(eta)), plan.align, nx,
+        src, s, out,
+    )  # fmt: skip
     if k < 0:
         raise RuntimeError("canonical path walk failed: the values are not exact along it")
     return out[:k].copy()
 
 
-def canonical_predecessors(values, v, plan: GraphPlan, eta: float, fallback):
+def canonical_predecessors(values, v, plan: GraphPlan, eta: float, target_cell, fallback):
     """Predecessors of the canonical rule wherever a neighbour attains the value, else ``fallback``."""
+    src = int(target_cell[0]) * plan.shape[1] + int(target_cell[1])
     vals = np.ascontiguousarray(values, dtype=np.float64).reshape(-1)
     vb = np.ascontiguousarray(v, dtype=bool).reshape(-1).view(np.uint8)
     fb = np.ascontiguousarray(fallback, dtype=np.int64).reshape(-1)
     out = np.empty(vals.size, np.int64)
-    _canonical_pred(vals, vb, plan.legal, plan.offsets, plan.lengths, float(eta), fb, out)
+    _canonical_pred(
+        vals, vb, plan.legal, plan.offsets, _table(plan.lengths, float(eta)), plan.align,
+        plan.shape[1], src, fb, out,
+    )  # fmt: skip
     return out.reshape(plan.shape)

@@ -1,0 +1,293 @@
+"""Goal-directed (A*) evaluations against the full solve: values bit for bit, canonical paths."""
+
+from __future__ import annotations
+
+import pickle
+
+import numpy as np
+import pytest
+
+from placement.camera import Camera
+from placement.errors import PlacementInputError, UnreachableError
+from placement.grid import Grid
+from placement.hj.graph import (
+    GoalSolver,
+    GraphPlan,
+    canonical_path,
+    dijkstra_grid,
+)
+from placement.hj.stencils import MOVES
+from placement.objective import Evaluator
+from placement.scenario import Model, Pair, PlacementRules, Scenario, validate
+
+BACKENDS = ["dijkstra4", "dijkstra8", "dijkstra16"]
+
+
+def _plan(rng, ny, nx, h, backend, eta, *, n_pairs=4, n_fixed=1, shared=True):
+    """A random validated scenario: rectangles (some glass), pairs sharing targets, fixed cameras."""
+    grid = Grid.from_extent(0.0, nx * h, 0.0, ny * h, h)
+    blocked = np.zeros((ny, nx), bool)
+    opaque = np.zeros((ny, nx), bool)
+    while blocked.mean() < rng.uniform(0.05, 0.25):
+        y, x = rng.integers(0, ny), rng.integers(0, nx)
+        hy, hx = rng.integers(1, 4, 2)
+        blocked[y : y + hy, x : x + hx] = True
+        if rng.random() < 0.7:
+            opaque[y : y + hy, x : x + hx] = True
+    free = np.argwhere(~blocked)
+    cells = free[rng.choice(len(free), size=2 * n_pairs, replace=False)]
+    targets = [tuple(cells[i]) for i in range(n_pairs)]
+    if shared:
+        # half the pairs go to the first target (one search serves several starts)
+        targets = [targets[0] if i % 2 == 0 else targets[i] for i in range(n_pairs)]
+    pairs = tuple(
+        Pair(start=grid.centre(*cells[n_pairs + i]), target=grid.centre(*targets[i]))
+        for i in range(n_pairs)
+    )
+    fixed = tuple(_camera(rng, grid, blocked, fixed=True) for _ in range(n_fixed))
+    sc = Scenario(
+        name="random",
+        description="random plan",
+        grid=grid,
+        blocked=blocked,
+        opaque=opaque,
+        model=Model(kind="exposure", eta=eta, backend=backend),
+        pairs=pairs,
+        cameras=fixed,
+        placement=PlacementRules(count=3),
+    )
+    return validate(sc)
+
+
+def _camera(rng, grid, blocked, *, fixed=False):
+    free = np.argwhere(~blocked)
+    iy, ix = free[rng.integers(len(free))]
+    x, y = grid.centre(int(iy), int(ix))
+    return Camera(
+        x,
+        y,
+        float(rng.uniform(0.0, 360.0)),
+        float(rng.uniform(40.0, 360.0)),
+        float(rng.uniform(2.0, 8.0)) * grid.h,
+        fixed=fixed,
+    )
+
+
+def _check_path(ev, e):
+    """Each path is a chain of legal moves whose arc costs add up, in order, to the value."""
+    plan = ev._plan
+    eta = ev.model.eta
+    v = e.coverage.reshape(-1).astype(np.float64)
+    nx = ev.grid.nx
+    moves = {(dy * nx + dx): (i, length) for i, (dx, dy, length, _) in enumerate(MOVES[ev.backend])}
+    for cells, value, t in zip(e.path_cells(), e.values, ev.target_cells, strict=True):
+        flat = cells[:, 0] * nx + cells[:, 1]
+        assert tuple(cells[-1]) == t
+        total = 0.0
+        # the value is the sum from the target outward (the order the solve adds in)
+        for a, b in zip(flat[::-1][:-1], flat[::-1][1:], strict=True):
+            k, length = moves[b - a]
+            assert (plan.legal[a] >> k) & 1
+            total = total + length * ev.grid.h * (1.0 + eta * (v[a] + v[b]) / 2.0)
+        assert total == value
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_goal_directed_values_and_paths_equal_the_full_solve(backend):
+    rng = np.random.default_rng({"dijkstra4": 1, "dijkstra8": 2, "dijkstra16": 3}[backend])
+    for trial in range(12):
+        ny, nx = (int(a) for a in rng.integers(8, 28, 2))
+        h = float(rng.choice([0.1, 0.25, 0.5, 1.0]))
+        eta = float(rng.choice([0.0, 0.7, 2.0, 9.5]))
+        sc = _plan(rng, ny, nx, h, backend, eta, n_fixed=int(trial % 3))
+        fast = Evaluator(sc)
+        full = Evaluator(sc, full_fields=True)
+        old = Evaluator(sc, goal_directed=False)
+        assert fast._use_goal and not full._use_goal and not old._use_goal
+        try:
+            assert fast.J0 == full.J0 and fast.J1 == full.J1
+        except UnreachableError:
+            continue
+        layout = [_camera(rng, sc.grid, sc.blocked) for _ in range(3)]
+        for _ in range(15):
+            layout[int(rng.integers(3))] = _camera(rng, sc.grid, sc.blocked)
+            a, b, c = fast.evaluate(layout), full.evaluate(layout), old.evaluate(layout)
+            assert np.array_equal(a.values, b.values) and np.array_equal(a.values, c.values)
+            assert a.objective == b.objective == c.objective
+            for pa, pb, pc in zip(a.path_cells(), b.path_cells(), c.path_cells(), strict=True):
+                assert np.array_equal(pa, pb) and np.array_equal(pa, pc)
+            for pa, pb in zip(a.paths(), b.paths(), strict=True):
+                assert np.array_equal(pa, pb)
+            _check_path(fast, a)
+
+
+def test_goal_solver_equals_dijkstra_on_random_grids():
+    # the kernel alone, with a random base coverage under v, several starts, unreachable ones
+    rng = np.random.default_rng(7)
+    checked = 0
+    for trial in range(150):
+        ny, nx = (int(a) for a in rng.integers(3, 30, 2))
+        free = rng.random((ny, nx)) > rng.uniform(0.0, 0.45)
+        v = (rng.random((ny, nx)) < rng.uniform(0.0, 0.8)) & free
+        base = v & (rng.random((ny, nx)) < 0.5)
+        backend = BACKENDS[trial % 3]
+        eta = float(rng.choice([0.0, 0.5, 1.0, 2.0, 7.3]))
+        h = float(rng.choice([0.1, 0.25, 0.37, 1.0]))
+        fc = np.argwhere(free)
+        if len(fc) < 3:
+            continue
+        sel = fc[rng.choice(len(fc), size=min(len(fc), 5), replace=False)]
+        t, starts = tuple(sel[0]), [tuple(x) for x in sel[1:]]
+        ref, _ = dijkstra_grid(free, v, eta, h, t, backend)
+        plan = GraphPlan(free, backend, h)
+        solver = GoalSolver(plan, [(t, starts)], eta, base)
+        for _ in range(2):  # the workspace is reused: a second call gives the same answer
+            values, paths = solver.solve(v)
+            assert np.array_equal(values, np.array([ref[s] for s in starts]))
+            for s, p in zip(starts, paths, strict=True):
+                if np.isfinite(ref[s]):
+                    assert np.array_equal(p, canonical_path(ref, v, plan, eta, t, s))
+                    checked += 1
+                else:
+                    assert p.size == 0
+    assert checked > 200
+
+
+def _corridors(backend):
+    """Two corridors from west to east, 1 m apart by a wall: a camera can shut either."""
+    h = 0.5
+    ny, nx = 9, 30
+    grid = Grid.from_extent(0.0, nx * h, 0.0, ny * h, h)
+    blocked = np.ones((ny, nx), bool)
+    blocked[1:3, :] = False  # south corridor
+    blocked[6:8, :] = False  # north corridor
+    blocked[:, :2] = False  # a hall at each end joins them
+    blocked[:, -2:] = False
+    sc = Scenario(
+        name="corridors",
+        description="two corridors",
+        grid=grid,
+        blocked=blocked,
+        opaque=blocked.copy(),
+        model=Model(kind="exposure", eta=3.0, backend=backend),
+        pairs=(
+            Pair(start=grid.centre(4, 0), target=grid.centre(4, nx - 1)),
+            Pair(start=grid.centre(0, 0), target=grid.centre(4, nx - 1)),
+            Pair(start=grid.centre(8, 1), target=grid.centre(0, nx - 1)),
+        ),
+        placement=PlacementRules(count=2),
+    )
+    sc = validate(sc)
+    # a camera at a corridor's west mouth looking east sees the whole corridor
+    south = Camera(0.5 * h, 2.0 * h, 0.0, 20.0, 100.0)
+    north = Camera(0.5 * h, 7.0 * h, 0.0, 20.0, 100.0)
+    away = Camera(0.5 * h, 4.5 * h, 90.0, 10.0, 0.6)
+    return sc, south, north, away
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_moves_that_close_and_open_a_whole_corridor(backend):
+    sc, south, north, away = _corridors(backend)
+    fast, full = Evaluator(sc), Evaluator(sc, full_fields=True)
+    seq = [(away, away), (south, away), (south, north), (away, north), (away, away), (north, south)]
+    seen = []
+    for layout in seq * 2:
+        a, b = fast.evaluate(layout), full.evaluate(layout)
+        assert np.array_equal(a.values, b.values)
+        for pa, pb in zip(a.path_cells(), b.path_cells(), strict=True):
+            assert np.array_equal(pa, pb)
+        # which corridor the first pair takes follows the cameras
+        rows = set(a.path_cells()[0][:, 0].tolist())
+        seen.append(bool(rows & {1, 2}))
+        v = a.coverage
+        assert v[1:3, 4:-4].all() == (south in layout)
+        assert v[6:8, 4:-4].all() == (north in layout)
+    assert True in seen and False in seen  # both corridors were used
+
+
+def test_lazy_fields_match_the_evaluation_and_pickle():
+    rng = np.random.default_rng(11)
+    sc = _plan(rng, 16, 22, 0.5, "dijkstra8", 2.0, n_fixed=1)
+    ev = Evaluator(sc)
+    e = ev.evaluate([_camera(rng, sc.grid, sc.blocked) for _ in range(3)])
+    assert len(e.fields) == len(sc.pairs)
+    # pairs 0 and 2 share a target and so one field
+    assert e.fields[0] is e.fields[2]
+    paths = e.paths()
+    for f, s, value, p in zip(e.fields, e.start_cells, e.values, paths, strict=True):
+        assert f.values[s] == value
+        assert np.array_equal(f.path(s), p)
+    back = pickle.loads(pickle.dumps(e))
+    assert np.array_equal(back.values, e.values)
+    assert isinstance(back.fields, tuple)
+    for pa, pb in zip(back.paths(), paths, strict=True):
+        assert np.array_equal(pa, pb)
+
+
+def test_evaluate_coverage_without_the_fixed_cameras_is_still_exact():
+    # the A* heuristic assumes v contains the fixed cameras' scopes; a mask that does not
+    # takes the early-exit Dijkstra instead
+    rng = np.random.default_rng(3)
+    sc = _plan(rng, 14, 20, 0.5, "dijkstra16", 4.0, n_fixed=3)
+    fast, full = Evaluator(sc), Evaluator(sc, full_fields=True)
+    assert fast.fixed_mask.any()
+    for v in (np.zeros(sc.grid.shape, bool), ~fast.fixed_mask, fast.fixed_mask.copy()):
+        a, b = fast.evaluate_coverage(v), full.evaluate_coverage(v)
+        assert np.array_equal(a.values, b.values)
+        for pa, pb in zip(a.path_cells(), b.path_cells(), strict=True):
+            assert np.array_equal(pa, pb)
+
+
+def test_hot_path_layout_updates_match_a_fresh_evaluator():
+    # per-slot swaps, repeated poses, swapped slots, a change of length: coverage and values
+    # equal those of a new evaluator that sees the layout once
+    rng = np.random.default_rng(5)
+    sc = _plan(rng, 15, 18, 0.5, "dijkstra8", 1.5, n_fixed=1)
+    ev = Evaluator(sc)
+    pool = [_camera(rng, sc.grid, sc.blocked) for _ in range(6)]
+    layout = pool[:3]
+    for step in range(60):
+        r = rng.random()
+        layout = list(layout)
+        if r < 0.5:
+            layout[int(rng.integers(len(layout)))] = pool[int(rng.integers(len(pool)))]
+        elif r < 0.7 and len(layout) > 1:
+            i, j = rng.choice(len(layout), 2, replace=False)
+            layout[i], layout[j] = layout[j], layout[i]
+        elif r < 0.85:
+            layout.append(pool[int(rng.integers(len(pool)))])
+        elif len(layout) > 1:
+            layout.pop(int(rng.integers(len(layout))))
+        # an equal camera that is not the same object
+        if step % 7 == 0:
+            c = layout[0]
+            layout[0] = Camera(c.x, c.y, c.heading, c.aperture, c.range)
+        e = ev.evaluate(layout)
+        ref = Evaluator(sc).evaluate(layout)
+        assert np.array_equal(e.coverage, ref.coverage)
+        assert np.array_equal(e.values, ref.values)
+        assert np.array_equal(ev.coverage_mask(layout), ref.coverage)
+
+
+def test_goal_directed_must_be_a_bool():
+    sc = _plan(np.random.default_rng(0), 8, 8, 0.5, "dijkstra8", 1.0)
+    with pytest.raises(PlacementInputError, match="goal_directed"):
+        Evaluator(sc, goal_directed="yes")
+
+
+def test_annealing_is_the_same_bit_for_bit_with_and_without_goal_directed_solves():
+    from solvers import Problem, registry
+
+    rng = np.random.default_rng(9)
+    sc = _plan(rng, 18, 24, 0.5, "dijkstra8", 2.0, n_fixed=1)
+    runs = []
+    for goal in (True, False):
+        ev = Evaluator(sc, goal_directed=goal)
+        # the mixed move proposes path-guided moves, which read the paths
+        sa = registry.create("sa", move="mixed")
+        r = sa.solve(Problem(ev, count=3), budget=150, rng=np.random.default_rng(4))
+        runs.append(r)
+    a, b = runs
+    assert a.objective == b.objective
+    assert a.layout == b.layout
+    assert a.history.equals(b.history)
