@@ -3,6 +3,16 @@
 Usage::
 
     python benchmarks/bench_evaluate.py [--sizes 100 300 1000] [--moves 9] [--backends dijkstra8 fmm]
+    python benchmarks/bench_evaluate.py --sa [--scenarios paper-20 office concourse] [--budget 300]
+
+``--sa``: SA-step evaluations per second on built-in scenarios. One SA run (default options,
+seed 0) is recorded, and the layouts it evaluated are replayed, in order, through two
+evaluators in the same process, alternating repeats: *today* (``goal_directed=False`` and the
+general layout update, i.e. early-exit Dijkstra of every target on every call and Counter
+arithmetic for the scopes: the evaluator as it was before goal-directed solves) and *new*
+(the default evaluator). Only ``Evaluator.evaluate`` is timed (the replay makes the same
+calls an annealing run makes, without the proposal work); both must give the same
+objectives, bit for bit. A ``site`` scenario is included when the built-ins have one.
 
 Plan per size ``n``: an ``n x n`` grid (h = 0.1 m) with random rectangular obstacles
 covering about 10 % of the cells (all opaque), one pair from the lower-left to the
@@ -35,7 +45,7 @@ import time
 
 import numpy as np
 
-__all__ = ["baseline_evaluate", "main", "make_scenario"]
+__all__ = ["baseline_evaluate", "main", "make_scenario", "run_sa"]
 
 H = 0.1
 ETA = 2.0
@@ -183,6 +193,81 @@ def run_size(n: int, moves: int, backends, seed: int = 0):
     return rows
 
 
+def _today_evaluator(sc):
+    """The evaluator as it was: early-exit Dijkstra per target, Counter layout updates."""
+    from placement.objective import Evaluator
+
+    class Today(Evaluator):
+        def _set_layout(self, layout):
+            self._set_layout_general(layout)
+
+    return Today(sc, goal_directed=False)
+
+
+def run_sa(name: str, budget: int, repeats: int, seed: int = 0):
+    """``(grid, n_evals, today_s, new_s, same)``: seconds per evaluation replaying one SA run."""
+    from placement.objective import Evaluator
+    from placement.scenario import load
+    from solvers import Problem, registry
+
+    sc = load(name)
+    log = []
+
+    class Recorder(Evaluator):
+        def evaluate(self, layout=(), **kw):
+            log.append(tuple(layout))
+            return super().evaluate(layout, **kw)
+
+    ev = Recorder(sc)
+    registry.create("sa").solve(
+        Problem(ev, count=sc.placement.count), budget=budget, rng=np.random.default_rng(seed)
+    )
+    makers = {"today": _today_evaluator, "new": Evaluator}
+    evs = {k: f(sc) for k, f in makers.items()}
+    for e in evs.values():
+        e.J0, e.J1  # noqa: B018 - bounds and compilation outside the timings
+        for lay in log[:3]:
+            e.evaluate(lay)
+    times = {k: [] for k in evs}
+    objectives = {}
+    for r in range(repeats):
+        for k in list(evs) if r % 2 == 0 else list(evs)[::-1]:
+            e = evs[k]
+            e.evaluate(())  # the same starting state for every repeat
+            out = []
+            t0 = _CLOCK()
+            for lay in log:
+                out.append(e.evaluate(lay).objective)
+            times[k].append((_CLOCK() - t0) / len(log))
+            objectives[k] = out
+    same = objectives["today"] == objectives["new"]
+    ny, nx = sc.grid.shape
+    return f"{nx}x{ny}", len(log), min(times["today"]), min(times["new"]), same
+
+
+def main_sa(a) -> int:
+    from placement.scenarios import builtin_names
+
+    names = list(a.scenarios)
+    if "site" in builtin_names() and "site" not in names and a.site:
+        names.append("site")
+    print(
+        f"SA-step replay, {a.clock} time, best of {a.repeats}; "
+        f"load average {os.getloadavg()[0]:.2f}"
+    )
+    print()
+    print("| scenario | grid | evaluations | today ev/s | new ev/s | speed-up | same J |")
+    print("| --- | --- | ---: | ---: | ---: | ---: | --- |")
+    for name in names:
+        grid, n, today, new, same = run_sa(name, a.budget, a.repeats, a.seed)
+        print(
+            f"| {name} | {grid} | {n} | {1 / today:.0f} | {1 / new:.0f} | {today / new:.2f} "
+            f"| {'yes' if same else 'NO'} |",
+            flush=True,
+        )
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[100, 300, 1000])
@@ -195,9 +280,18 @@ def main(argv=None) -> int:
         default="cpu",
         help="process CPU time (default: robust on shared cores) or wall-clock time",
     )
+    ap.add_argument("--sa", action="store_true", help="SA-step replay on built-in scenarios")
+    ap.add_argument("--scenarios", nargs="+", default=["paper-20", "office", "concourse"])
+    ap.add_argument("--budget", type=int, default=300, help="--sa: SA evaluations recorded")
+    ap.add_argument("--repeats", type=int, default=3, help="--sa: alternating replays")
+    ap.add_argument(
+        "--no-site", dest="site", action="store_false", help="--sa: skip a built-in 'site'"
+    )
     a = ap.parse_args(argv)
     global _CLOCK
     _CLOCK = time.process_time if a.clock == "cpu" else time.perf_counter
+    if a.sa:
+        return main_sa(a)
     print(
         f"{a.clock} time, median of moves; ns/node = time / (n*n); "
         f"load average {os.getloadavg()[0]:.2f}"

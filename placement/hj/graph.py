@@ -604,7 +604,7 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
 #
 # Paths. The path of a pair is *canonical*: from the start, repeatedly step to the neighbour
 # whose value plus the arc cost (same expression, same bits) is the current cell's value,
-# the one best aligned with the target's direction among several (see _canonical_next). That depends only on the exact values, never on the order a
+# the one that advances furthest toward the target among several (see _canonical_next). That depends only on the exact values, never on the order a
 # solver settled cells in, so A*, the early-exit Dijkstra and the full solve give the same
 # path. Every neighbour that can pass the test is settled before the last start is popped
 # (its f is below the start's value by at least the margin), so the walk reads exact values.
@@ -647,10 +647,8 @@ class GraphPlan:
         self.h = float(h)
         _, _, _, self.lengths = move_tables(backend, self.h, nx + 2 * PAD)
         self.offsets = np.array([dy * nx + dx for dx, dy, _, _ in MOVES[backend]], np.int64)
-        # (dx, dy, 1 / length in cells) per move, for the canonical tie-break
-        self.align = np.array(
-            [(dx, dy, 1.0 / length) for dx, dy, length, _ in MOVES[backend]], np.float64
-        ).ravel()
+        # (dx, dy) per move, for the canonical tie-break (see _canonical_next)
+        self.align = np.array([(dx, dy) for dx, dy, _, _ in MOVES[backend]], np.float64).ravel()
         iy, ix = np.mgrid[0:ny, 0:nx]
         legal = np.zeros((ny, nx), np.uint16)
 
@@ -675,9 +673,9 @@ def _canonical_next(g, vb, legal, offsets, table, align, nx, src, u):
     """The canonical predecessor of ``u``: -1 when no neighbour attains its value.
 
     Among the neighbours ``w`` with ``g[w] + cost(w, u) == g[u]`` (the cost written as the
-    solves write it), the one whose move is best aligned with the direction from ``u`` to
-    the target (largest ``m . r / |m|``; the first in move order on a tie): the path keeps
-    close to the straight line where many are optimal, as in an open room.
+    solves write it), the one whose move ``m`` advances furthest toward the target (largest
+    ``m . r``, ``r`` from ``u`` to the target, in cells; the first in move order on a tie).
+    A function of the exact values alone, so every exact solve gives the same path.
     """
     gu = g[u]
     lm = legal[u]
@@ -692,7 +690,7 @@ def _canonical_next(g, vb, legal, offsets, table, align, nx, src, u):
             w = u + offsets[k]
             gw = g[w]
             if gw < gu and gw + table[3 * k + vu + vb[w]] == gu:
-                sc = (align[3 * k] * rx + align[3 * k + 1] * ry) * align[3 * k + 2]
+                sc = align[2 * k] * rx + align[2 * k + 1] * ry
                 if sc > score:
                     score = sc
                     best = w
