@@ -66,8 +66,14 @@ class Evaluation:
     # needs: (GraphPlan, eta, target cells)
     _cells: tuple | None = field(default=None, repr=False, compare=False)
     _graph: tuple | None = field(default=None, repr=False, compare=False)
+    # goal-directed solves: (all paths one after another, pointers, slot of each pair)
+    _split: tuple | None = field(default=None, repr=False, compare=False)
 
     def _flat_cells(self) -> tuple:
+        if self._cells is None and self._split is not None:
+            flat, ptr, order = self._split
+            cells = tuple(flat[ptr[j] : ptr[j + 1]] for j in order)
+            object.__setattr__(self, "_cells", cells)
         if self._cells is None:
             from .hj.graph import canonical_path
 
@@ -325,9 +331,14 @@ class Evaluator:
                 for s in ss:
                     slot[(t, s)] = j
                     j += 1
-            self._pair_slot = np.array(
-                [slot[(t, s)] for t, s in zip(self.target_cells, self.start_cells, strict=True)],
-                dtype=np.int64,
+            self._pair_order = tuple(
+                slot[(t, s)] for t, s in zip(self.target_cells, self.start_cells, strict=True)
+            )
+            # None when the solver's order already is the pairs' (no gather needed)
+            self._pair_slot = (
+                None
+                if self._pair_order == tuple(range(len(self.pairs)))
+                else np.array(self._pair_order, dtype=np.int64)
             )
         self.n_evaluations = 0
         self._J0: float | None = None
@@ -440,17 +451,20 @@ class Evaluator:
 
     def _evaluate_goal(self, v_bool: np.ndarray, layout: Layout) -> Evaluation:
         # values at the starts only; fields on request (see _LazyFields)
-        at_starts, paths = self._goal.solve(v_bool)
+        at_starts, flat, ptr = self._goal.solve(v_bool)
         slot = self._pair_slot
-        values = at_starts[slot]
+        values = at_starts if slot is None else at_starts[slot]
         if not math.isfinite(values.sum()):
             self._score({}, values)  # raises, naming the first unreachable pair
         normalised = values / self._norm
         # np.mean's own arithmetic (pairwise sum, then one division): the same bits
         J = float(np.add.reduce(normalised) / normalised.size)
-        return Evaluation(
+        # the hot path builds the frozen record directly (its __init__ would set each of
+        # its fields through object.__setattr__); the fields are exactly those of __init__
+        e = object.__new__(Evaluation)
+        e.__dict__.update(
             objective=J,
-            gain=self._gain(J) if self._J0 is not None and self._J1 is not None else math.nan,
+            gain=self._gain(J) if self._J1 is not None and self._J0 is not None else math.nan,
             values=values,
             normalised=normalised,
             layout=layout,
@@ -459,9 +473,12 @@ class Evaluator:
             pairs=self.pairs,
             start_cells=self.start_cells,
             backend=self.backend,
-            _cells=tuple(paths[j] for j in slot),
+            drifts=(),
+            _cells=None,
             _graph=self._graph_info,
+            _split=(flat, ptr, self._pair_order),
         )
+        return e
 
     def _evaluate_v(
         self, v_bool: np.ndarray, layout: Layout, drift_fn=None, *, has_fixed: bool = True

@@ -162,10 +162,18 @@ def _segment_clear(opaque, sat, use_sat, px, py, qx, qy, eps):
 
 
 @njit(cache=True)
-def _scope_kernel(
-    opaque, sat, use_sat, free, pu, pv, ru, rtol, hrad, half, all_dirs, eps, own_j, own_i, out
-):
-    """Fill ``out`` with the scope of a camera at (pu, pv) (grid units); see ``scope``."""
+def _scope_kernel(opaque, sat, free, fpar, ipar, out):
+    """Fill ``out`` with the scope of a camera at (pu, pv) (grid units); see ``scope``.
+
+    ``fpar = (pu, pv, ru, rtol, hrad, half, eps)``, ``ipar = (use_sat, all_dirs, own_j,
+    own_i)``: packed, because on a small plan the call's argument handling would otherwise
+    cost more than the scope.
+    """
+    pu, pv, ru, rtol, hrad, half, eps = fpar[0], fpar[1], fpar[2], fpar[3], fpar[4], fpar[5], fpar[6]
+    use_sat = ipar[0] != 0
+    all_dirs = ipar[1] != 0
+    own_j = ipar[2]
+    own_i = ipar[3]
     ny, nx = free.shape
     if math.isinf(ru):
         i0, i1, j0, j1 = 0, nx - 1, 0, ny - 1
@@ -315,23 +323,19 @@ def _scope_checked(
         if side * side > _SAT_MIN_CELLS and grid.size > _SAT_MIN_CELLS:
             sat = _summed_area(opaque)
     out = np.zeros(grid.shape, dtype=np.bool_)
-    _scope_kernel(
-        opaque,
-        _NO_SAT if sat is None else sat,
-        sat is not None,
-        free,
-        (float(camera.x) - grid.xmin) / h,
-        (float(camera.y) - grid.ymin) / h,
-        rng / h,
-        RANGE_TOL * max(1.0, rng) / h if math.isfinite(rng) else 0.0,
-        math.radians(float(camera.heading) % 360.0),
-        math.radians(float(camera.aperture)) / 2.0 + ANGLE_TOL,
-        bool(camera.aperture >= 360.0),
-        EDGE_TOL,
-        int(iy),
-        int(ix),
-        out,
+    fpar = np.array(
+        [
+            (float(camera.x) - grid.xmin) / h,
+            (float(camera.y) - grid.ymin) / h,
+            rng / h,
+            RANGE_TOL * max(1.0, rng) / h if math.isfinite(rng) else 0.0,
+            math.radians(float(camera.heading) % 360.0),
+            math.radians(float(camera.aperture)) / 2.0 + ANGLE_TOL,
+            EDGE_TOL,
+        ]
     )
+    ipar = np.array([sat is not None, camera.aperture >= 360.0, iy, ix], dtype=np.int64)
+    _scope_kernel(opaque, _NO_SAT if sat is None else sat, free, fpar, ipar, out)
     return out
 
 

@@ -142,7 +142,8 @@ def test_goal_solver_equals_dijkstra_on_random_grids():
         plan = GraphPlan(free, backend, h)
         solver = GoalSolver(plan, [(t, starts)], eta, base)
         for _ in range(2):  # the workspace is reused: a second call gives the same answer
-            values, paths = solver.solve(v)
+            values, flat, ptr = solver.solve(v)
+            paths = [flat[ptr[j] : ptr[j + 1]] for j in range(len(starts))]
             assert np.array_equal(values, np.array([ref[s] for s in starts]))
             for s, p in zip(starts, paths, strict=True):
                 if np.isfinite(ref[s]):

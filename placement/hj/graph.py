@@ -717,46 +717,54 @@ def _walk(g, vb, legal, offsets, table, align, nx, src, s, out, at):
 
 
 @njit(cache=True)
-def _astar_kernel(
-    legal,
-    offsets,
-    lengths,
-    align,
-    nx,
-    vb,
-    eta,
-    targets,
-    start_ptr,
-    starts,
-    hfield,
-    g,
-    pos,
-    isstart,
-    touched,
-    hnode,
-    hkey,
-    values,
-    paths,
-    path_len,
-):
+def _astar_kernel(legal, vb, isstart, ints, i32, flt):
     """A* from each target toward its starts; canonical paths; see the notes above.
 
-    ``hfield[ti]`` is target ``ti``'s heuristic (already shrunk; ``inf`` where no start can be
-    reached). ``g`` (inf), ``pos`` (-1) and ``isstart`` (0) are persistent workspace arrays
-    of the plan size and are left in that state on return; ``touched``, ``hnode`` and
-    ``hkey`` are scratch of the plan size (plus one). ``values[j]`` gets the value of
-    ``starts[j]``; its canonical path (flat cells, start first) goes to ``paths[j * n:]``
-    with its length in ``path_len[j]`` (0 if unreachable, -1 if the walk failed).
+    The arguments are packed (one array per dtype) because the call itself, on a small
+    plan, would otherwise cost more than the search. ``ints`` (int64): ``nmove, n, T, m``,
+    then the move offsets, the ``T`` targets, the ``T + 1`` start pointers, the ``m`` starts
+    and ``m + 1`` path pointers (output). ``i32``: ``pos`` (-1), ``touched``, ``hnode``
+    (``n + 1``), then the path buffer (``m * n``). ``flt``: ``g`` (inf), ``hkey`` (``n + 1``),
+    the ``3 nmove`` arc-cost table, ``2 nmove`` move directions, ``m`` values (output), then
+    the ``T`` heuristic fields (already shrunk; inf where no start can be reached).
+    ``g``, ``pos`` and ``isstart`` (0) are left as they were found; the rest is scratch.
+    Start ``j``'s canonical path (flat cells, start first) is
+    ``i32[path0 + ptr[j] : path0 + ptr[j + 1]]`` (empty if unreachable); the function
+    returns -1 if a walk failed (a label was not exact), else 0.
     """
-    nmove = offsets.size
-    n = legal.size
-    table = np.empty(3 * nmove)
-    for k in range(nmove):
-        for t in range(3):
-            table[3 * k + t] = lengths[k] * (1.0 + eta * (float(t)) / 2.0)
-    for ti in range(targets.size):
+    nmove = ints[0]
+    n = ints[1]
+    T = ints[2]
+    m = ints[3]
+    nx = ints[4]
+    o = 5
+    offsets = ints[o : o + nmove]
+    o += nmove
+    targets = ints[o : o + T]
+    o += T
+    start_ptr = ints[o : o + T + 1]
+    o += T + 1
+    starts = ints[o : o + m]
+    o += m
+    path_ptr = ints[o : o + m + 1]
+    pos = i32[0:n]
+    touched = i32[n : 2 * n]
+    hnode = i32[2 * n : 3 * n + 1]
+    paths = i32[3 * n + 1 :]
+    g = flt[0:n]
+    hkey = flt[n : 2 * n + 1]
+    f = 2 * n + 1
+    table = flt[f : f + 3 * nmove]
+    f += 3 * nmove
+    align = flt[f : f + 2 * nmove]
+    f += 2 * nmove
+    values = flt[f : f + m]
+    f += m
+    status = 0
+    path_ptr[0] = 0
+    for ti in range(T):
         src = targets[ti]
-        hh = hfield[ti]
+        hh = flt[f + ti * n : f + (ti + 1) * n]
         j0 = start_ptr[ti]
         j1 = start_ptr[ti + 1]
         remaining = 0
@@ -814,11 +822,17 @@ def _astar_kernel(
         for j in range(j0, j1):
             s = starts[j]
             values[j] = g[s]
-            path_len[j] = _walk(g, vb, legal, offsets, table, align, nx, src, s, paths, j * n)
+            at = path_ptr[j]
+            k = _walk(g, vb, legal, offsets, table, align, nx, src, s, paths, at)
+            if k < 0:
+                status = -1
+                k = 0
+            path_ptr[j + 1] = at + k
         for j in range(j0, j1):
             isstart[starts[j]] = 0
         for i in range(ntouch):
             g[touched[i]] = np.inf
+    return status
 
 
 def _table(lengths, eta):
@@ -894,16 +908,22 @@ class GoalSolver:
                     d, _ = dijkstra_grid(plan.free, base, eta, plan.h, st, plan.backend)
                     np.minimum(best, d.reshape(-1), out=best)
             hfield[ti] = best * (1.0 - HEURISTIC_SLACK)
-        self._hfield = hfield
-        self._g = np.full(n, np.inf)
-        self._pos = np.full(n, -1, np.int32)
+        m, T, k = self.starts.size, len(groups), plan.offsets.size
+        self._m = m
+        self._ints = np.concatenate(
+            [[k, n, T, m, nx], plan.offsets, self.targets, self.start_ptr, self.starts,
+             np.zeros(m + 1, np.int64)]  # fmt: skip
+        ).astype(np.int64)
+        self._ptr_at = 5 + k + T + T + 1 + m
+        self._i32 = np.empty(3 * n + 1 + max(1, m) * n, np.int32)
+        self._i32[:n] = -1
+        self._path0 = 3 * n + 1
+        self._flt = np.concatenate(
+            [np.full(n, np.inf), np.empty(n + 1), _table(plan.lengths, eta), plan.align,
+             np.empty(m), hfield.ravel()]  # fmt: skip
+        )
+        self._val_at = 2 * n + 1 + 3 * k + 2 * k
         self._isstart = np.zeros(n, np.uint8)
-        self._touched = np.empty(n, np.int32)
-        self._hnode = np.empty(n + 1, np.int32)
-        self._hkey = np.empty(n + 1, np.float64)
-        self._values = np.empty(self.starts.size)
-        self._paths = np.empty(max(1, self.starts.size) * n, np.int32)
-        self._path_len = np.empty(self.starts.size, np.int64)
 
     def solve(self, v):
         """Run every target's search on the bool coverage ``v`` (``(ny, nx)``, C-contiguous).
@@ -912,26 +932,26 @@ class GoalSolver:
         -------
         values : float64 array (m,)
             The value of each start, in the order of ``groups`` (``inf``: unreachable).
-        paths : list of int32 arrays
-            Each start's canonical path as flat cell indices, start first, target last
-            (empty when unreachable).
+        paths : int32 array
+            The starts' canonical paths one after another, as flat cell indices, each start
+            first and target last (none for an unreachable start).
+        ptr : int64 array (m + 1,)
+            Start ``j``'s path is ``paths[ptr[j]:ptr[j + 1]]``.
         """
-        p = self.plan
-        vb = v.reshape(-1).view(np.uint8)
-        _astar_kernel(
-            p.legal, p.offsets, p.lengths, p.align, self.nx, vb, self.eta, self.targets,
-            self.start_ptr,
-            self.starts, self._hfield, self._g, self._pos, self._isstart, self._touched,
-            self._hnode, self._hkey, self._values, self._paths, self._path_len,
+        status = _astar_kernel(
+            self.plan.legal, v.reshape(-1).view(np.uint8), self._isstart, self._ints,
+            self._i32, self._flt,
         )  # fmt: skip
-        n = p.legal.size
-        paths = []
-        for j in range(self.starts.size):
-            k = int(self._path_len[j])
-            if k < 0:  # pragma: no cover - would mean a label was not exact
-                raise RuntimeError("canonical path walk failed: a value is not exact")
-            paths.append(self._paths[j * n : j * n + k].copy())
-        return self._values.copy(), paths
+        if status < 0:  # pragma: no cover - would mean a label was not exact
+            raise RuntimeError("canonical path walk failed: a value is not exact")
+        m = self._m
+        ptr = self._ints[self._ptr_at : self._ptr_at + m + 1].copy()
+        p0 = self._path0
+        return (
+            self._flt[self._val_at : self._val_at + m].copy(),
+            self._i32[p0 : p0 + ptr[-1]].copy(),
+            ptr,
+        )
 
 
 def canonical_path(values, v, plan: GraphPlan, eta: float, target_cell, start_cell):
