@@ -237,6 +237,11 @@ class Evaluator:
         to the full solve, and solve ``Evaluation.fields`` only when they are asked for.
         ``False`` runs the early-exit Dijkstra of every target on every call, as before.
         Paths are the canonical ones either way (same cells, bit for bit).
+    incremental
+        With ``goal_directed``: keep a target's previous search when no cell whose coverage
+        changed since the previous call was popped by it or lies next to a popped cell (the
+        search would repeat itself step for step). Exact; ``False`` searches every target on
+        every call. ``Evaluator.goal_solver.searches`` / ``.reuses`` count both outcomes.
     """
 
     def __init__(
@@ -247,9 +252,12 @@ class Evaluator:
         cache_size: int = 4096,
         full_fields: bool = False,
         goal_directed: bool = True,
+        incremental: bool = True,
     ):
-        if not isinstance(goal_directed, bool):
-            raise PlacementInputError(f"goal_directed must be True or False, got {goal_directed!r}")
+        for name, flag in (("goal_directed", goal_directed), ("incremental", incremental)):
+            if not isinstance(flag, bool):
+                raise PlacementInputError(f"{name} must be True or False, got {flag!r}")
+        self.incremental = incremental
         self.scenario = scenario
         model = scenario.model
         self.model = model
@@ -348,6 +356,11 @@ class Evaluator:
     def scope(self, camera: Camera) -> np.ndarray:
         """The read-only scope mask of one camera (cached by pose)."""
         return self._scopes.get(camera)
+
+    @property
+    def goal_solver(self):
+        """The :class:`placement.hj.graph.GoalSolver` of goal-directed evaluations, or None."""
+        return self._goal
 
     @property
     def scope_cache(self) -> ScopeCache:
@@ -451,7 +464,7 @@ class Evaluator:
 
     def _evaluate_goal(self, v_bool: np.ndarray, layout: Layout) -> Evaluation:
         # values at the starts only; fields on request (see _LazyFields)
-        at_starts, flat, ptr = self._goal.solve(v_bool)
+        at_starts, flat, ptr = self._goal.solve(v_bool, reuse=self.incremental)
         slot = self._pair_slot
         values = at_starts if slot is None else at_starts[slot]
         if not math.isfinite(values.sum()):

@@ -717,27 +717,37 @@ def _walk(g, vb, legal, offsets, table, align, nx, src, s, out, at):
 
 
 @njit(cache=True)
-def _astar_kernel(legal, vb, isstart, ints, i32, flt):
+def _astar_kernel(legal, vb, u8, ints, i32, flt):
     """A* from each target toward its starts; canonical paths; see the notes above.
 
     The arguments are packed (one array per dtype) because the call itself, on a small
-    plan, would otherwise cost more than the search. ``ints`` (int64): ``nmove, n, T, m``,
-    then the move offsets, the ``T`` targets, the ``T + 1`` start pointers, the ``m`` starts
-    and ``m + 1`` path pointers (output). ``i32``: ``pos`` (-1), ``touched``, ``hnode``
-    (``n + 1``), then the path buffer (``m * n``). ``flt``: ``g`` (inf), ``hkey`` (``n + 1``),
-    the ``3 nmove`` arc-cost table, ``2 nmove`` move directions, ``m`` values (output), then
-    the ``T`` heuristic fields (already shrunk; inf where no start can be reached).
-    ``g``, ``pos`` and ``isstart`` (0) are left as they were found; the rest is scratch.
-    Start ``j``'s canonical path (flat cells, start first) is
-    ``i32[path0 + ptr[j] : path0 + ptr[j + 1]]`` (empty if unreachable); the function
-    returns -1 if a walk failed (a label was not exact), else 0.
+    plan, would otherwise cost more than the search.
+
+    * ``u8`` (uint8): ``isstart`` (n, 0), the coverage of the previous call ``vlast`` (n),
+      then one ``popped`` flag array (n) per target.
+    * ``ints`` (int64): ``nmove, n, T, m, nx, reuse``; the move offsets; the ``T`` targets;
+      the ``T + 1`` start pointers; the ``m`` starts; the ``m`` path lengths (output); per
+      target, whether its previous search is on record and how many cells it popped;
+      ``searched`` per target (output: 1 searched, 0 reused).
+    * ``i32``: ``pos`` (n, -1), ``touched`` (n), ``hnode`` (n + 1), ``changed`` (n), the
+      path buffer (``m * n``: start ``j``'s path at ``j * n``), one popped list (n) per target.
+    * ``flt``: ``g`` (n, inf), ``hkey`` (n + 1), the ``3 nmove`` arc-cost table, ``2 nmove``
+      move directions, the ``m`` values (output), the ``T`` heuristic fields (already shrunk;
+      inf where no start can be reached).
+
+    Reuse (``reuse`` = 1): a search reads ``v`` only at the cells it pops and at their
+    neighbours (the walk too: its cells are popped ones). If no cell whose ``v`` changed
+    since the previous call is popped or a neighbour of a popped cell, the search would
+    repeat itself step for step, so its values and paths are kept as they are. Returns -1 if
+    a walk failed (a label was not exact), else 0.
     """
     nmove = ints[0]
     n = ints[1]
     T = ints[2]
     m = ints[3]
     nx = ints[4]
-    o = 5
+    reuse = ints[5]
+    o = 6
     offsets = ints[o : o + nmove]
     o += nmove
     targets = ints[o : o + T]
@@ -746,11 +756,21 @@ def _astar_kernel(legal, vb, isstart, ints, i32, flt):
     o += T + 1
     starts = ints[o : o + m]
     o += m
-    path_ptr = ints[o : o + m + 1]
+    path_len = ints[o : o + m]
+    o += m
+    have = ints[o : o + T]
+    o += T
+    npopped = ints[o : o + T]
+    o += T
+    searched = ints[o : o + T]
+    isstart = u8[0:n]
+    vlast = u8[n : 2 * n]
     pos = i32[0:n]
     touched = i32[n : 2 * n]
     hnode = i32[2 * n : 3 * n + 1]
-    paths = i32[3 * n + 1 :]
+    changed = i32[3 * n + 1 : 4 * n + 1]
+    paths = i32[4 * n + 1 : 4 * n + 1 + m * n]
+    plist0 = 4 * n + 1 + m * n
     g = flt[0:n]
     hkey = flt[n : 2 * n + 1]
     f = 2 * n + 1
@@ -761,12 +781,40 @@ def _astar_kernel(legal, vb, isstart, ints, i32, flt):
     values = flt[f : f + m]
     f += m
     status = 0
-    path_ptr[0] = 0
+    nchanged = 0
+    for q in range(n):
+        if vb[q] != vlast[q]:
+            changed[nchanged] = q
+            nchanged += 1
+            vlast[q] = vb[q]
     for ti in range(T):
         src = targets[ti]
         hh = flt[f + ti * n : f + (ti + 1) * n]
+        popped = u8[(2 + ti) * n : (3 + ti) * n]
+        plist = i32[plist0 + ti * n : plist0 + (ti + 1) * n]
         j0 = start_ptr[ti]
         j1 = start_ptr[ti + 1]
+        if reuse and have[ti]:
+            clean = True
+            for i in range(nchanged):
+                c = changed[i]
+                if popped[c]:
+                    clean = False
+                    break
+                lm = legal[c]
+                for k in range(nmove):
+                    if (lm >> k) & 1 and popped[c + offsets[k]]:
+                        clean = False
+                        break
+                if not clean:
+                    break
+            if clean:
+                searched[ti] = 0
+                continue
+        searched[ti] = 1
+        for i in range(npopped[ti]):
+            popped[plist[i]] = 0
+        npop = 0
         remaining = 0
         for j in range(j0, j1):
             s = starts[j]
@@ -788,6 +836,10 @@ def _astar_kernel(legal, vb, isstart, ints, i32, flt):
             if size > 0:
                 _sift_down(hnode, hkey, pos, size, hnode[size], hkey[size])
             pos[u] = -1
+            if popped[u] == 0:
+                popped[u] = 1
+                plist[npop] = u
+                npop += 1
             if isstart[u] == 1:
                 isstart[u] = 2
                 remaining -= 1
@@ -819,15 +871,20 @@ def _astar_kernel(legal, vb, isstart, ints, i32, flt):
                             size += 1
         for i in range(size):
             pos[hnode[i]] = -1
+        if popped[src] == 0:  # the walk reads v at the target too
+            popped[src] = 1
+            plist[npop] = src
+            npop += 1
+        npopped[ti] = npop
+        have[ti] = 1
         for j in range(j0, j1):
             s = starts[j]
             values[j] = g[s]
-            at = path_ptr[j]
-            k = _walk(g, vb, legal, offsets, table, align, nx, src, s, paths, at)
+            k = _walk(g, vb, legal, offsets, table, align, nx, src, s, paths, j * n)
             if k < 0:
                 status = -1
                 k = 0
-            path_ptr[j + 1] = at + k
+            path_len[j] = k
         for j in range(j0, j1):
             isstart[starts[j]] = 0
         for i in range(ntouch):
@@ -909,24 +966,36 @@ class GoalSolver:
                     np.minimum(best, d.reshape(-1), out=best)
             hfield[ti] = best * (1.0 - HEURISTIC_SLACK)
         m, T, k = self.starts.size, len(groups), plan.offsets.size
-        self._m = m
+        self._m, self._T, self._n = m, T, n
         self._ints = np.concatenate(
-            [[k, n, T, m, nx], plan.offsets, self.targets, self.start_ptr, self.starts,
-             np.zeros(m + 1, np.int64)]  # fmt: skip
+            [[k, n, T, m, nx, 1], plan.offsets, self.targets, self.start_ptr, self.starts,
+             np.zeros(m + 3 * T, np.int64)]  # fmt: skip
         ).astype(np.int64)
-        self._ptr_at = 5 + k + T + T + 1 + m
-        self._i32 = np.empty(3 * n + 1 + max(1, m) * n, np.int32)
+        self._len_at = 6 + k + T + T + 1 + m
+        self._searched_at = self._len_at + m + 2 * T
+        self._i32 = np.empty(4 * n + 1 + m * n + T * n, np.int32)
         self._i32[:n] = -1
-        self._path0 = 3 * n + 1
+        self._path0 = 4 * n + 1
         self._flt = np.concatenate(
             [np.full(n, np.inf), np.empty(n + 1), _table(plan.lengths, eta), plan.align,
              np.empty(m), hfield.ravel()]  # fmt: skip
         )
         self._val_at = 2 * n + 1 + 3 * k + 2 * k
-        self._isstart = np.zeros(n, np.uint8)
+        self._u8 = np.zeros((2 + T) * n, np.uint8)
+        self.searches = 0
+        self.reuses = 0
 
-    def solve(self, v):
+    def solve(self, v, *, reuse: bool = True):
         """Run every target's search on the bool coverage ``v`` (``(ny, nx)``, C-contiguous).
+
+        Parameters
+        ----------
+        v
+            The coverage.
+        reuse
+            Keep a target's previous result when no cell whose coverage changed since the
+            previous call can have been read by its search (exact; see the kernel's notes).
+            ``False`` searches every target again.
 
         Returns
         -------
@@ -937,21 +1006,30 @@ class GoalSolver:
             first and target last (none for an unreachable start).
         ptr : int64 array (m + 1,)
             Start ``j``'s path is ``paths[ptr[j]:ptr[j + 1]]``.
+
+        Attributes ``searches`` and ``reuses`` count the targets searched and kept.
         """
+        self._ints[5] = 1 if reuse else 0
         status = _astar_kernel(
-            self.plan.legal, v.reshape(-1).view(np.uint8), self._isstart, self._ints,
-            self._i32, self._flt,
+            self.plan.legal, v.reshape(-1).view(np.uint8), self._u8, self._ints, self._i32,
+            self._flt,
         )  # fmt: skip
         if status < 0:  # pragma: no cover - would mean a label was not exact
             raise RuntimeError("canonical path walk failed: a value is not exact")
-        m = self._m
-        ptr = self._ints[self._ptr_at : self._ptr_at + m + 1].copy()
+        m, n, T = self._m, self._n, self._T
+        searched = int(self._ints[self._searched_at : self._searched_at + T].sum())
+        self.searches += searched
+        self.reuses += T - searched
+        lens = self._ints[self._len_at : self._len_at + m]
+        ptr = np.zeros(m + 1, np.int64)
+        np.cumsum(lens, out=ptr[1:])
         p0 = self._path0
-        return (
-            self._flt[self._val_at : self._val_at + m].copy(),
-            self._i32[p0 : p0 + ptr[-1]].copy(),
-            ptr,
-        )
+        buf = self._i32
+        if m == 1:
+            flat = buf[p0 : p0 + lens[0]].copy()
+        else:
+            flat = np.concatenate([buf[p0 + j * n : p0 + j * n + lens[j]] for j in range(m)])
+        return self._flt[self._val_at : self._val_at + m].copy(), flat, ptr
 
 
 def canonical_path(values, v, plan: GraphPlan, eta: float, target_cell, start_cell):
