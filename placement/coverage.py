@@ -144,7 +144,8 @@ class Coverage:
         Both masks must be C-contiguous bool arrays of the grid's shape (scope-cache masks
         are); the evaluator's hot path uses it once per moved camera.
         """
-        _replace(self._counts.reshape(-1), self._union.reshape(-1), old.reshape(-1), new.reshape(-1))
+        counts, union = self._counts.reshape(-1), self._union.reshape(-1)
+        _replace(counts, union, old.reshape(-1), new.reshape(-1))
 
     def union_into(self, out: np.ndarray) -> np.ndarray:
         """Write the union into ``out`` (bool, the grid's shape) and return it."""

@@ -169,7 +169,8 @@ def _scope_kernel(opaque, sat, free, fpar, ipar, out):
     own_i)``: packed, because on a small plan the call's argument handling would otherwise
     cost more than the scope.
     """
-    pu, pv, ru, rtol, hrad, half, eps = fpar[0], fpar[1], fpar[2], fpar[3], fpar[4], fpar[5], fpar[6]
+    pu, pv, ru, rtol = fpar[0], fpar[1], fpar[2], fpar[3]
+    hrad, half, eps = fpar[4], fpar[5], fpar[6]
     use_sat = ipar[0] != 0
     all_dirs = ipar[1] != 0
     own_j = ipar[2]

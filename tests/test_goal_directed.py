@@ -24,7 +24,7 @@ BACKENDS = ["dijkstra4", "dijkstra8", "dijkstra16"]
 
 
 def _plan(rng, ny, nx, h, backend, eta, *, n_pairs=4, n_fixed=1, shared=True):
-    """A random validated scenario: rectangles (some glass), pairs sharing targets, fixed cameras."""
+    """A random validated scenario: rectangles (some glass), shared targets, fixed cameras."""
     grid = Grid.from_extent(0.0, nx * h, 0.0, ny * h, h)
     blocked = np.zeros((ny, nx), bool)
     opaque = np.zeros((ny, nx), bool)
@@ -288,6 +288,98 @@ def test_annealing_is_the_same_bit_for_bit_with_and_without_goal_directed_solves
         sa = registry.create("sa", move="mixed")
         r = sa.solve(Problem(ev, count=3), budget=150, rng=np.random.default_rng(4))
         runs.append(r)
+    a, b = runs
+    assert a.objective == b.objective
+    assert a.layout == b.layout
+    assert a.history.equals(b.history)
+
+
+# ---------------------------------------------------------------------- incremental
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_incremental_values_equal_the_full_solve_on_a_thousand_random_moves(backend):
+    # small plans, so that many of the moves leave some target's search untouched (kept)
+    # and many do not; fixed cameras and pairs sharing targets throughout
+    rng = np.random.default_rng({"dijkstra4": 21, "dijkstra8": 22, "dijkstra16": 23}[backend])
+    moves = kept = 0
+    while moves < 1000:
+        ny, nx = (int(a) for a in rng.integers(10, 26, 2))
+        eta = float(rng.choice([0.5, 2.0, 6.0]))
+        sc = _plan(rng, ny, nx, 0.5, backend, eta, n_fixed=int(rng.integers(0, 3)))
+        inc, full = Evaluator(sc), Evaluator(sc, full_fields=True)
+        try:
+            full.J0  # noqa: B018 - unreachable pairs make a new plan
+        except UnreachableError:
+            continue
+        assert inc.incremental and inc.goal_solver is not None
+        layout = [_camera(rng, sc.grid, sc.blocked) for _ in range(3)]
+        for _ in range(50):
+            k = int(rng.integers(1, 3))  # one or two cameras move
+            for i in rng.choice(3, size=k, replace=False):
+                layout[int(i)] = _camera(rng, sc.grid, sc.blocked)
+            a, b = inc.evaluate(layout), full.evaluate(layout)
+            assert np.array_equal(a.values, b.values)
+            assert a.objective == b.objective
+            for pa, pb in zip(a.path_cells(), b.path_cells(), strict=True):
+                assert np.array_equal(pa, pb)
+            moves += 1
+        kept += inc.goal_solver.reuses
+    assert kept > 50  # the incremental path was taken, often
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_incremental_corridor_moves_and_revisits(backend):
+    # shutting and opening a whole corridor, and going back to earlier layouts (an annealing
+    # run's rejected proposals), through the incremental path
+    sc, south, north, away = _corridors(backend)
+    far = Camera(0.25, 0.25, 225.0, 10.0, 0.3)  # sees its own cell only, near no search
+    inc, full = Evaluator(sc), Evaluator(sc, full_fields=True)
+    seq = [(away, away), (south, away), (away, away), (south, north), (far, north),
+           (away, north), (far, away), (away, far), (north, south), (north, far)]  # fmt: skip
+    for layout in seq * 3:
+        a, b = inc.evaluate(layout), full.evaluate(layout)
+        assert np.array_equal(a.values, b.values)
+        for pa, pb in zip(a.path_cells(), b.path_cells(), strict=True):
+            assert np.array_equal(pa, pb)
+    assert inc.goal_solver.reuses > 0 and inc.goal_solver.searches > 0
+
+
+def test_a_kept_search_is_the_search_itself():
+    # the reuse test against its reason: when a target's search is kept, searching again
+    # (reuse off) on the same coverage gives the same values and paths
+    rng = np.random.default_rng(31)
+    sc = _plan(rng, 20, 26, 0.5, "dijkstra8", 2.0, n_fixed=1)
+    ev = Evaluator(sc)
+    fresh = Evaluator(sc, incremental=False)
+    layout = [_camera(rng, sc.grid, sc.blocked) for _ in range(3)]
+    for _ in range(80):
+        layout[int(rng.integers(3))] = _camera(rng, sc.grid, sc.blocked)
+        a, b = ev.evaluate(layout), fresh.evaluate(layout)
+        assert np.array_equal(a.values, b.values)
+        for pa, pb in zip(a.path_cells(), b.path_cells(), strict=True):
+            assert np.array_equal(pa, pb)
+    assert ev.goal_solver.reuses > 0
+    assert fresh.goal_solver.reuses == 0
+
+
+def test_incremental_must_be_a_bool():
+    sc = _plan(np.random.default_rng(0), 8, 8, 0.5, "dijkstra8", 1.0)
+    with pytest.raises(PlacementInputError, match="incremental"):
+        Evaluator(sc, incremental=1)
+
+
+@pytest.mark.parametrize("move", ["mixed", "resample"])
+def test_annealing_is_the_same_bit_for_bit_with_and_without_the_incremental_path(move):
+    from solvers import Problem, registry
+
+    rng = np.random.default_rng(12)
+    sc = _plan(rng, 18, 24, 0.5, "dijkstra16", 1.5, n_fixed=2)
+    runs = []
+    for inc in (True, False):
+        ev = Evaluator(sc, incremental=inc)
+        sa = registry.create("sa", move=move)
+        runs.append(sa.solve(Problem(ev, count=3), budget=150, rng=np.random.default_rng(8)))
+        if inc:
+            assert ev.goal_solver.reuses > 0
     a, b = runs
     assert a.objective == b.objective
     assert a.layout == b.layout

@@ -595,19 +595,29 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
 # of f = g + H, H the exact distance to the nearest start under a coverage ``base`` that every
 # solved v contains (the fixed cameras'; nothing seen by default). An arc costs no less under
 # v than under base, so H is admissible and consistent, and it knows the walls, which the
-# move-set distance (octile and its kin) does not: on the built-in plans it settles 2-5 times
-# fewer cells. H is scaled by (1 - HEURISTIC_SLACK) so that consistency holds with a margin of
-# ``HEURISTIC_SLACK`` times each arc's cost, many orders of magnitude above the round-off of
-# the keys; a popped cell's label is then its exact value, and a cell improved after its pop
-# (never, in practice) is simply queued again. Cells from which no start can be reached
-# (H = inf) are never queued.
+# move-set distance (octile and its kin) does not. On annealing layouts A* pops about 0.37 of
+# the free cells per target on concourse where the early-exit Dijkstra settles 0.84, and 0.8
+# against 0.98 on office (eta = 2, whose paths detour round the cameras). H is scaled by
+# (1 - HEURISTIC_SLACK) so that consistency holds with a margin of ``HEURISTIC_SLACK`` times
+# each arc's cost, many orders of magnitude above the round-off of the keys; a popped cell's
+# label is then its exact value, and a cell improved after its pop (never, in practice) is
+# simply queued again. Cells from which no start can be reached (H = inf) are never queued.
 #
 # Paths. The path of a pair is *canonical*: from the start, repeatedly step to the neighbour
 # whose value plus the arc cost (same expression, same bits) is the current cell's value,
-# the one that advances furthest toward the target among several (see _canonical_next). That depends only on the exact values, never on the order a
-# solver settled cells in, so A*, the early-exit Dijkstra and the full solve give the same
-# path. Every neighbour that can pass the test is settled before the last start is popped
-# (its f is below the start's value by at least the margin), so the walk reads exact values.
+# the one that advances furthest toward the target among several (see _canonical_next).
+# That depends only on the exact values, never on the order a solver settled cells in, so
+# A*, the early-exit Dijkstra and the full solve give the same path. Every neighbour that can
+# pass the test is settled before the last start is popped (its f is below the start's value
+# by at least the margin), so the walk reads exact values.
+#
+# Incremental calls. A search reads v only at the cells it pops and their neighbours. When no
+# cell whose v changed since the previous call is among them, the search would repeat itself
+# step for step, and its result is kept (see _astar_kernel). A full dynamic repair of the
+# shortest-path tree (invalidate the subtrees behind costlier arcs, propagate the cheaper
+# ones) was measured first and not built: on concourse annealing steps 59 % of the cells A*
+# pops change their value (and 59 % of the whole field), so a repair would touch as many
+# cells as the search, at a higher cost per cell.
 
 HEURISTIC_SLACK = 1e-6
 """Relative amount by which the A* heuristic is shrunk (see the notes above)."""
@@ -1054,7 +1064,7 @@ def canonical_path(values, v, plan: GraphPlan, eta: float, target_cell, start_ce
 
 
 def canonical_predecessors(values, v, plan: GraphPlan, eta: float, target_cell, fallback):
-    """Predecessors of the canonical rule wherever a neighbour attains the value, else ``fallback``."""
+    """Canonical predecessors where a neighbour attains the value, ``fallback`` elsewhere."""
     src = int(target_cell[0]) * plan.shape[1] + int(target_cell[1])
     vals = np.ascontiguousarray(values, dtype=np.float64).reshape(-1)
     vb = np.ascontiguousarray(v, dtype=bool).reshape(-1).view(np.uint8)
