@@ -9,8 +9,9 @@ Usage::
 seed 0) is recorded, and the layouts it evaluated are replayed, in order, through two
 evaluators in the same process, alternating repeats: *today* (``goal_directed=False`` and the
 general layout update, i.e. early-exit Dijkstra of every target on every call and Counter
-arithmetic for the scopes: the evaluator as it was before goal-directed solves) and *new*
-(the default evaluator). Only ``Evaluator.evaluate`` is timed (the replay makes the same
+arithmetic for the scopes: the evaluator as it was before goal-directed solves), *A**
+(``incremental=False``) and *new* (the default evaluator: A* and kept searches). The scope
+kernel is the same in all three (its faster call is not counted as a gain). Only ``Evaluator.evaluate`` is timed (the replay makes the same
 calls an annealing run makes, without the proposal work); both must give the same
 objectives, bit for bit. A ``site`` scenario is included when the built-ins have one.
 
@@ -205,7 +206,7 @@ def _today_evaluator(sc):
 
 
 def run_sa(name: str, budget: int, repeats: int, seed: int = 0):
-    """``(grid, n_evals, today_s, new_s, same)``: seconds per evaluation replaying one SA run."""
+    """``(grid, n_evals, {column: s per evaluation}, kept fraction, same)`` for one SA replay."""
     from placement.objective import Evaluator
     from placement.scenario import load
     from solvers import Problem, registry
@@ -222,7 +223,11 @@ def run_sa(name: str, budget: int, repeats: int, seed: int = 0):
     registry.create("sa").solve(
         Problem(ev, count=sc.placement.count), budget=budget, rng=np.random.default_rng(seed)
     )
-    makers = {"today": _today_evaluator, "new": Evaluator}
+    makers = {
+        "today": _today_evaluator,
+        "goal": lambda sc: Evaluator(sc, incremental=False),
+        "new": Evaluator,
+    }
     evs = {k: f(sc) for k, f in makers.items()}
     for e in evs.values():
         e.J0, e.J1  # noqa: B018 - bounds and compilation outside the timings
@@ -240,9 +245,12 @@ def run_sa(name: str, budget: int, repeats: int, seed: int = 0):
                 out.append(e.evaluate(lay).objective)
             times[k].append((_CLOCK() - t0) / len(log))
             objectives[k] = out
-    same = objectives["today"] == objectives["new"]
+    same = objectives["today"] == objectives["new"] == objectives["goal"]
     ny, nx = sc.grid.shape
-    return f"{nx}x{ny}", len(log), min(times["today"]), min(times["new"]), same
+    g = evs["new"].goal_solver
+    kept = g.reuses / max(1, g.reuses + g.searches)
+    best = {k: min(v) for k, v in times.items()}
+    return f"{nx}x{ny}", len(log), best, kept, same
 
 
 def main_sa(a) -> int:
@@ -256,13 +264,17 @@ def main_sa(a) -> int:
         f"load average {os.getloadavg()[0]:.2f}"
     )
     print()
-    print("| scenario | grid | evaluations | today ev/s | new ev/s | speed-up | same J |")
-    print("| --- | --- | ---: | ---: | ---: | ---: | --- |")
+    print(
+        "| scenario | grid | evaluations | today ev/s | A* ev/s | A* + incremental ev/s "
+        "| speed-up A* | speed-up new | searches kept | same J |"
+    )
+    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
     for name in names:
-        grid, n, today, new, same = run_sa(name, a.budget, a.repeats, a.seed)
+        grid, n, t, kept, same = run_sa(name, a.budget, a.repeats, a.seed)
         print(
-            f"| {name} | {grid} | {n} | {1 / today:.0f} | {1 / new:.0f} | {today / new:.2f} "
-            f"| {'yes' if same else 'NO'} |",
+            f"| {name} | {grid} | {n} | {1 / t['today']:.0f} | {1 / t['goal']:.0f} "
+            f"| {1 / t['new']:.0f} | {t['today'] / t['goal']:.2f} | {t['today'] / t['new']:.2f} "
+            f"| {kept:.0%} | {'yes' if same else 'NO'} |",
             flush=True,
         )
     return 0
