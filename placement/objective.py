@@ -326,13 +326,12 @@ class Evaluator:
             self._plan = GraphPlan(self.free, self.backend, self.grid.h)
             self._graph_info = (self._plan, float(model.eta), self.target_cells, self.grid)
         if self._use_goal:
-            from .hj.graph import GoalSolver
-
             groups = {}
             for t, s in zip(self.target_cells, self.start_cells, strict=True):
                 groups.setdefault(t, {})[s] = None
             groups = [(t, list(ss)) for t, ss in groups.items()]
-            self._goal = GoalSolver(self._plan, groups, model.eta, self.fixed_mask)
+            # built on the first evaluation: its heuristic costs one full solve per start
+            self._goal_args = (self._plan, groups, model.eta, self.fixed_mask)
             slot = {}
             j = 0
             for t, ss in groups:
@@ -359,7 +358,14 @@ class Evaluator:
 
     @property
     def goal_solver(self):
-        """The :class:`placement.hj.graph.GoalSolver` of goal-directed evaluations, or None."""
+        """The :class:`placement.hj.graph.GoalSolver` of goal-directed evaluations, or None.
+
+        Built on first use (here or by the first evaluation).
+        """
+        if self._goal is None and self._use_goal:
+            from .hj.graph import GoalSolver
+
+            self._goal = GoalSolver(*self._goal_args)
         return self._goal
 
     @property
@@ -464,7 +470,8 @@ class Evaluator:
 
     def _evaluate_goal(self, v_bool: np.ndarray, layout: Layout) -> Evaluation:
         # values at the starts only; fields on request (see _LazyFields)
-        at_starts, flat, ptr = self._goal.solve(v_bool, reuse=self.incremental)
+        goal = self._goal if self._goal is not None else self.goal_solver
+        at_starts, flat, ptr = goal.solve(v_bool, reuse=self.incremental)
         slot = self._pair_slot
         values = at_starts if slot is None else at_starts[slot]
         if not math.isfinite(values.sum()):
