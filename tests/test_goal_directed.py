@@ -384,3 +384,21 @@ def test_annealing_is_the_same_bit_for_bit_with_and_without_the_incremental_path
     assert a.objective == b.objective
     assert a.layout == b.layout
     assert a.history.equals(b.history)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_plan_move_table_is_the_arc_list(backend):
+    # the legality bits, offsets and lengths give exactly stencils.arcs' directed arcs
+    from placement.hj.stencils import arcs
+
+    rng = np.random.default_rng(2)
+    free = rng.random((13, 17)) > 0.3
+    plan = GraphPlan(free, backend, 0.25)
+    tail, head, length = arcs(free, backend, 0.25)
+    want = sorted(zip(tail.tolist(), head.tolist(), length.tolist(), strict=True))
+    got = []
+    for u in range(free.size):
+        for k in range(plan.offsets.size):
+            if (int(plan.legal[u]) >> k) & 1:
+                got.append((u, u + int(plan.offsets[k]), float(plan.lengths[k])))
+    assert sorted(got) == want
