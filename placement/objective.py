@@ -242,6 +242,24 @@ class Evaluator:
         changed since the previous call was popped by it or lies next to a popped cell (the
         search would repeat itself step for step). Exact; ``False`` searches every target on
         every call. ``Evaluator.goal_solver.searches`` / ``.reuses`` count both outcomes.
+
+    Examples
+    --------
+    Score the built-in ``tiny-corridor`` plan with no camera, then with one camera in the
+    wall's gap looking east; ``J0`` and ``J1`` bracket every layout and are not counted:
+
+    >>> from placement.objective import Evaluator
+    >>> from placement.scenario import load
+    >>> scenario = load("tiny-corridor")
+    >>> ev = Evaluator(scenario)
+    >>> round(ev.J0, 4), round(ev.J1, 4)
+    (1.2226, 3.6678)
+    >>> camera = scenario.make_camera(6.0, 4.0, 0.0)
+    >>> result = ev.evaluate((camera,))
+    >>> round(result.objective, 4), round(result.gain, 4), int(result.coverage.sum())
+    (1.912, 0.2819, 32)
+    >>> ev.n_evaluations
+    1
     """
 
     def __init__(
