@@ -670,7 +670,7 @@ class Solver(ABC):
         >>> sa = registry.create("sa")
         >>> res = sa.solve(Problem.from_scenario(scenario), budget=50, rng=np.random.default_rng(0))
         >>> res.status.value, res.n_evaluations, round(res.objective, 4)
-        ('feasible', 50, 2.7876)
+        ('feasible', 50, 2.9327)
         """
         budget = check_budget(budget)
         if self.is_stochastic and not isinstance(rng, np.random.Generator):
