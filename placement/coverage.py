@@ -7,7 +7,7 @@ from collections.abc import Iterable
 import numpy as np
 from numba import njit
 
-__all__ = ["Coverage"]
+__all__ = ["Coverage", "watched_mask"]
 
 
 # Compiled updates: a scope is a small part of the plan, so the counts (and the union kept
@@ -180,3 +180,96 @@ class Coverage:
     def __repr__(self) -> str:
         ny, nx = self._counts.shape
         return f"Coverage(shape=({ny}, {nx}), n_cameras={self.n_cameras}, covered={int(np.count_nonzero(self._counts))})"
+
+
+# ---------------------------------------------------------------------- k views (§3)
+@njit(cache=True)
+def _distinct_views(bearings, seen, k, a, period):
+    # One row per candidate cell: the line-of-sight orientations (degrees mod ``period``) of
+    # the cameras seeing it. A set of orientations is "distinct" when every two of them lie at
+    # least ``a`` apart on the circle of circumference ``period`` (which is the condition
+    # angle in [a, 180 - a] between the lines of sight). The largest such set contains some
+    # point t_i, and with t_i fixed every other member lies in [t_i + a, t_i + period - a],
+    # where the greedy pick (nearest next point at least ``a`` further on) is optimal for an
+    # interval; so trying each t_i as the first pick is exact.
+    nc, C = bearings.shape
+    out = np.zeros(nc, dtype=np.bool_)
+    buf = np.empty(C)
+    for r in range(nc):
+        m = 0
+        for c in range(C):
+            if seen[r, c]:
+                buf[m] = bearings[r, c]
+                m += 1
+        if m < k:
+            continue
+        t = np.sort(buf[:m])
+        for i in range(m):
+            first = t[i]
+            last = first
+            got = 1
+            for s in range(1, m):
+                j = i + s
+                x = t[j] if j < m else t[j - m] + period
+                if x - last >= a and first + period - x >= a:
+                    got += 1
+                    last = x
+                    if got >= k:
+                        break
+            if got >= k:
+                out[r] = True
+                break
+    return out
+
+
+def watched_mask(counts, union, cameras, scopes, grid, min_views: int, min_angle: float):
+    """The "watched" indicator of docs/model.md §3 from per-camera scopes.
+
+    ``min_views == 1``: ``union`` itself (today's ``v``). ``min_views = k >= 2``: cells seen
+    by at least ``k`` cameras among which ``k`` views are pairwise distinct, two views being
+    distinct when the angle between their lines of sight at the cell centre lies in
+    ``[min_angle, 180 - min_angle]`` (``min_angle = 0``: any ``k`` cameras).
+
+    Parameters
+    ----------
+    counts : ndarray of int, shape (ny, nx)
+        How many of ``scopes`` contain each cell.
+    union : ndarray of bool, shape (ny, nx)
+        ``counts > 0``.
+    cameras, scopes
+        The cameras (fixed and placed) and their scope masks, aligned.
+    grid : placement.grid.Grid
+        Supplies the cell centres.
+    min_views : int
+        ``k >= 1``.
+    min_angle : float
+        Degrees in ``[0, 90]``.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``(ny, nx)`` bool, a new array.
+    """
+    if min_views <= 1:
+        return np.array(union, dtype=bool, copy=True)
+    enough = np.asarray(counts) >= min_views
+    if min_angle <= 0.0:
+        return enough
+    cand = np.flatnonzero(enough)
+    out = np.zeros(enough.shape, dtype=bool)
+    if cand.size == 0:
+        return out
+    iy, ix = np.divmod(cand, grid.nx)
+    cx = grid.xmin + (ix + 0.5) * grid.h
+    cy = grid.ymin + (iy + 0.5) * grid.h
+    C = len(cameras)
+    bearings = np.empty((cand.size, C))
+    seen = np.empty((cand.size, C), dtype=bool)
+    for j, (cam, mask) in enumerate(zip(cameras, scopes, strict=True)):
+        seen[:, j] = np.asarray(mask).reshape(-1)[cand]
+        # orientation of the line of sight, mod 180: the angle between two lines of sight is
+        # in [a, 180 - a] exactly when their orientations are >= a apart on that circle
+        bearings[:, j] = np.mod(np.degrees(np.arctan2(cam.y - cy, cam.x - cx)), 180.0)
+    ok = _distinct_views(bearings, seen, int(min_views), float(min_angle), 180.0)
+    out.reshape(-1)[cand[ok]] = True
+    return out

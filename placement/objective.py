@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .camera import Camera, Layout, as_layout
-from .coverage import Coverage
+from .coverage import Coverage, watched_mask
 from .errors import PlacementInputError, UnreachableError
 from .hj import EXPOSURE_BACKENDS, solve_exposure, solve_headwind
 from .hj.stencils import GRAPH_BACKENDS
@@ -294,7 +294,14 @@ class Evaluator:
         fixed_cov = Coverage(self.grid.shape)
         for c in self.fixed:
             fixed_cov.add(self._scopes.get(c))
-        self.fixed_mask = fixed_cov.union.copy()
+        # docs/model.md §3: with min_views >= 2, "watched" needs k distinct views per cell
+        self._views = model.min_views >= 2
+        # what the fixed cameras alone watch: every layout watches at least that (adding a
+        # camera never removes a distinct view), which the A* heuristic relies on
+        if self._views:
+            self.fixed_mask = self._watched(fixed_cov, self.fixed)
+        else:
+            self.fixed_mask = fixed_cov.union.copy()
         self.fixed_mask.setflags(write=False)
         # coverage of fixed + currently placed cameras, updated by difference
         self._cov = fixed_cov
@@ -391,9 +398,32 @@ class Evaluator:
         return self._scopes
 
     def coverage_mask(self, layout=()) -> np.ndarray:
-        """``v(x)`` as a bool mask for fixed cameras plus ``layout`` (not counted)."""
-        self._set_layout(as_layout(layout))
+        """``v(x)`` (watched, docs/model.md §3) for fixed cameras plus ``layout`` (not counted)."""
+        layout = as_layout(layout)
+        self._set_layout(layout)
+        if self._views:
+            return self._watched(self._cov, self.fixed + layout)
         return self._cov.union  # a new array
+
+    def view_counts(self, layout=()) -> np.ndarray:
+        """How many cameras (fixed plus ``layout``) see each cell: ``int32 (ny, nx)``, a copy."""
+        self._set_layout(as_layout(layout))
+        return np.array(self._cov.counts, dtype=np.int32)
+
+    def _watched(self, cov: Coverage, cams) -> np.ndarray:
+        # recomputed on every call, not updated by difference: a move changes "watched" on
+        # cells whose count did not cross 1 (a second view arriving, a view angle lost), so
+        # the scopes' union change is not the changed set. The incremental A* finds the
+        # changed cells by comparing this mask with the previous call's, which is exact.
+        m = self.model
+        if m.min_angle > 0.0:
+            scopes = [self._scopes.get(c) for c in cams]
+        else:
+            scopes = ()
+            cams = ()
+        return watched_mask(
+            cov.counts, cov.union if m.min_views <= 1 else None, cams, scopes, self.grid, m.min_views, m.min_angle
+        )
 
     def _set_layout(self, layout: Layout) -> None:
         # hot path (an annealing step): same length as the previous layout, which it shares
@@ -477,14 +507,16 @@ class Evaluator:
             normalised = self.model.speed * values / self._norm
         return values, normalised
 
-    def _drift_for(self, layout: Layout):
+    def _drift_for(self, layout: Layout, watched=None):
         from .wind import headwind_drift
 
         cams = self.fixed + layout
         scopes = [self._scopes.get(c) for c in cams]
 
         def make(point):
-            return headwind_drift(self.grid, self.free, scopes, cams, point, self.model)
+            return headwind_drift(
+                self.grid, self.free, scopes, cams, point, self.model, watched=watched
+            )
 
         return make
 
@@ -568,9 +600,14 @@ class Evaluator:
 
     def _evaluate_layout(self, layout: Layout) -> Evaluation:
         self._set_layout(layout)
-        union = self._cov.union  # a new array on every call
-        drift_fn = self._drift_for(layout) if self.model.kind == "headwind" else None
-        return self._evaluate_v(union, layout, drift_fn)
+        if self._views:
+            v = self._watched(self._cov, self.fixed + layout)
+        else:
+            v = self._cov.union  # a new array on every call
+        drift_fn = None
+        if self.model.kind == "headwind":
+            drift_fn = self._drift_for(layout, v if self._views else None)
+        return self._evaluate_v(v, layout, drift_fn)
 
     def _ensure_bounds(self) -> None:
         if self._J0 is None:

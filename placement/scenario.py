@@ -53,6 +53,14 @@ class Model:
     gain: float = 1.0
     wind_cap: float = 0.9
     wind_law: str = "inverse_square"
+    # docs/model.md §3: "watched" needs min_views distinct views (min_angle degrees apart)
+    min_views: int = 1
+    min_angle: float = 0.0
+
+    @property
+    def views_model(self) -> bool:
+        """Whether "watched" differs from "seen by one camera" (``min_views >= 2``)."""
+        return self.min_views >= 2
 
 
 @dataclass(frozen=True)

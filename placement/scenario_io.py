@@ -129,7 +129,9 @@ _REGION_KEYS = ("xmin", "xmax", "ymin", "ymax", "cell")
 _OBSTACLE_KEYS = ("polygon", "see_through")
 _FLOORPLAN_KEYS = ("image", "threshold")
 _DXF_KEYS = ("dxf", "walls", "glass", "ignore", "units", "wall_thickness", "margin")
-_MODEL_KEYS = ("kind", "eta", "backend", "speed", "gain", "wind_cap", "wind_law")
+_MODEL_KEYS = (
+    "kind", "eta", "backend", "speed", "gain", "wind_cap", "wind_law", "min_views", "min_angle",
+)  # fmt: skip
 _PAIR_KEYS = ("start", "target")
 _DEFAULTS_KEYS = ("aperture", "range", "price")
 _TYPE_KEYS = ("name", "aperture", "range", "price")
@@ -231,9 +233,17 @@ def validate_model(model: Model, source: str | None = None) -> Model:
     if not 0.0 <= cap < 1.0:
         c.fail(f"wind_cap must lie in [0, 1), got {cap!r}", "model.wind_cap")
     law = c.choice(model.wind_law, "model.wind_law", WIND_LAWS)
+    k = c.integer(model.min_views, "model.min_views")
+    if k < 1:
+        c.fail(f"min_views must be >= 1, got {k!r}", "model.min_views")
+    a = c.number(model.min_angle, "model.min_angle")
+    if not 0.0 <= a <= 90.0:
+        # above 90 the window [a, 180 - a] is empty: no two views could ever be distinct
+        c.fail(f"min_angle must lie in [0, 90] degrees, got {a!r}", "model.min_angle")
     return Model(
-        kind=kind, eta=eta, backend=backend, speed=speed, gain=gain, wind_cap=cap, wind_law=law
-    )
+        kind=kind, eta=eta, backend=backend, speed=speed, gain=gain, wind_cap=cap, wind_law=law,
+        min_views=k, min_angle=a,
+    )  # fmt: skip
 
 
 def validate_scenario(scenario: Scenario) -> Scenario:
@@ -333,6 +343,14 @@ def validate_scenario(scenario: Scenario) -> Scenario:
     if headings < 1:
         c.fail(f"headings must be >= 1, got {headings}", "placement.headings")
     c.choice(rules.mount, "placement.mount", MOUNTS)
+    k = scenario.model.min_views
+    if k > len(scenario.cameras) + count:
+        # no layout of `count` cameras (plus the installed ones) could watch a single cell
+        c.fail(
+            f"min_views = {k} needs at least {k} cameras on a cell, but the scenario has "
+            f"{len(scenario.cameras)} installed and places {count}",
+            "model.min_views",
+        )
     if rules.candidates is not None:
         if len(rules.candidates) == 0:
             c.fail("an explicit candidate list must not be empty", "placement.candidates")
@@ -757,9 +775,11 @@ class _Parser(_Checker):
         kind = self.choice(t.get("kind", "exposure"), "model.kind", MODEL_KINDS)
         backend = self.string(t.get("backend", DEFAULT_BACKEND[kind]), "model.backend")
         fields: dict[str, Any] = {"kind": kind, "backend": backend}
-        for k in ("eta", "speed", "gain", "wind_cap"):
+        for k in ("eta", "speed", "gain", "wind_cap", "min_angle"):
             if k in t:
                 fields[k] = self.number(t[k], f"model.{k}")
+        if "min_views" in t:
+            fields["min_views"] = self.integer(t["min_views"], "model.min_views")
         if "wind_law" in t:
             fields["wind_law"] = self.string(t["wind_law"], "model.wind_law")
         return validate_model(Model(**fields), self.file)

@@ -43,7 +43,9 @@ def _check_model(model):
     return speed, cap
 
 
-def headwind_drift(grid, free, scopes: Sequence[np.ndarray], cameras, target, model) -> np.ndarray:
+def headwind_drift(
+    grid, free, scopes: Sequence[np.ndarray], cameras, target, model, *, watched=None
+) -> np.ndarray:
     """docs/model.md §5 drift at the cell centres, shape ``(ny, nx, 2)``.
 
     ``W(x) = -min(cap V, sum_k 1[x in scope_k] w_k(x)) (t - x)/|t - x|``, with
@@ -65,6 +67,10 @@ def headwind_drift(grid, free, scopes: Sequence[np.ndarray], cameras, target, mo
         The target point ``(x, y)`` (metres); the drift points away from it.
     model : placement.scenario.Model
         Supplies ``speed``, ``gain``, ``wind_cap`` and ``wind_law``.
+    watched : ndarray of bool, shape (ny, nx), optional
+        The watched cells (docs/model.md §3, ``min_views >= 2``): camera ``k`` contributes
+        only on ``scope_k & watched``, so a cell seen by fewer than ``k`` distinct views has
+        no drift at all. ``None``: every scope counts (``min_views = 1``).
 
     Returns
     -------
@@ -90,6 +96,8 @@ def headwind_drift(grid, free, scopes: Sequence[np.ndarray], cameras, target, mo
         mask = np.asarray(mask, dtype=bool)
         if mask.shape != grid.shape:
             raise ValueError(f"scope has shape {mask.shape}, the grid is {grid.shape}")
+        if watched is not None:
+            mask = mask & watched
         if law == "constant":
             total[mask] += gain
         else:

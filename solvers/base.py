@@ -530,6 +530,9 @@ class NoOptions:
     """A solver without options."""
 
 
+_NO_VIEWS_YET = ("milp", "pathbb", "coverage")
+
+
 class Solver(ABC):
     """Base class of every optimiser: the template method ``solve`` plus a ``_run`` hook.
 
@@ -548,6 +551,11 @@ class Solver(ABC):
         Chooses the number of cameras itself (``tdsa``).
     needs_candidates
         Works on the candidate set whatever the problem's space.
+    models_views
+        Scores the view requirement of docs/model.md §3 (``min_views >= 2``) correctly: true
+        of every solver that scores through the evaluator. A solver with a formulation of
+        its own that does not model it sets ``False`` and ``solve`` refuses such a problem
+        (bad input, exit 2) rather than prove an optimum of another model.
     Options
         Frozen keyword-only dataclass of the options, with defaults.
     """
@@ -557,7 +565,33 @@ class Solver(ABC):
     is_stochastic: ClassVar[bool] = True
     varies_count: ClassVar[bool] = False
     needs_candidates: ClassVar[bool] = False
+    models_views: ClassVar[bool] = True
     Options: ClassVar[type] = NoOptions
+
+    def __init_subclass__(cls, **kwargs: Any):
+        super().__init_subclass__(**kwargs)
+        # Transitional: the exact formulations (interdiction MILP, path branch and bound,
+        # coverage IP) do not model k views yet and their modules are being rewritten
+        # elsewhere; until each declares ``models_views`` itself, their names say it here.
+        if "models_views" not in cls.__dict__ and cls.name in _NO_VIEWS_YET:
+            cls.models_views = False
+
+    @classmethod
+    def check_model(cls, model: Any) -> None:
+        """Reject a model this solver cannot score exactly (see ``models_views``).
+
+        Raises
+        ------
+        PlacementInputError
+            Naming the solver and the key ``model.min_views``.
+        """
+        k = int(getattr(model, "min_views", 1))
+        if k > 1 and not cls.models_views:
+            raise PlacementInputError(
+                f"model.min_views: {cls.name} does not model min_views yet (min_views = {k}); "
+                "use a solver that scores through the evaluator (sa, tdsa, greedy, random, "
+                "hillclimb)"
+            )
 
     def __init__(self, **options: Any):
         # Explicit named options only: check_options rejects anything the dataclass lacks.
@@ -673,6 +707,7 @@ class Solver(ABC):
         ('feasible', 50, 2.9327)
         """
         budget = check_budget(budget)
+        self.check_model(problem.evaluator.model)
         if self.is_stochastic and not isinstance(rng, np.random.Generator):
             raise PlacementInputError(
                 f"solver {self.name!r} is stochastic: pass rng=numpy.random.Generator"
