@@ -421,9 +421,8 @@ class Evaluator:
         else:
             scopes = ()
             cams = ()
-        return watched_mask(
-            cov.counts, cov.union if m.min_views <= 1 else None, cams, scopes, self.grid, m.min_views, m.min_angle
-        )
+        union = cov.union if m.min_views <= 1 else None
+        return watched_mask(cov.counts, union, cams, scopes, self.grid, m.min_views, m.min_angle)
 
     def _set_layout(self, layout: Layout) -> None:
         # hot path (an annealing step): same length as the previous layout, which it shares

@@ -1,4 +1,4 @@
-"""k views and view angles (docs/model.md §3-§5): "watched" against brute force and closed forms."""
+"""k views, view angles (docs/model.md §3-§5): "watched" against brute force and closed forms."""
 
 from __future__ import annotations
 
@@ -104,7 +104,8 @@ def test_incremental_equals_non_incremental_under_k2_and_min_angle(backend):
                    n_fixed=int(rng.integers(0, 3)))  # fmt: skip
         from dataclasses import replace
 
-        sc = replace(sc, model=replace(sc.model, min_views=2, min_angle=float(rng.choice([20, 45]))))
+        a = float(rng.choice([20, 45]))
+        sc = replace(sc, model=replace(sc.model, min_views=2, min_angle=a))
         inc = Evaluator(sc)
         ref = Evaluator(sc, incremental=False)
         full = Evaluator(sc, goal_directed=False, full_fields=True)
