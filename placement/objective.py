@@ -289,7 +289,10 @@ class Evaluator:
         self.grid = scenario.grid
         self.free = np.ascontiguousarray(~scenario.blocked)
         self.opaque = np.ascontiguousarray(scenario.opaque)
-        self._scopes = ScopeCache(self.grid, self.opaque, self.free, maxsize=cache_size)
+        self._scopes = ScopeCache(
+            self.grid, self.opaque, self.free, maxsize=cache_size,
+            quality=model.quality, target_height=model.target_height,
+        )  # fmt: skip
         self.fixed: Layout = tuple(scenario.cameras)
         fixed_cov = Coverage(self.grid.shape)
         for c in self.fixed:
@@ -461,7 +464,7 @@ class Evaluator:
         gone = self._placed - new
         added = new - self._placed
         for pose, k in gone.items():
-            mask = self._scopes.get(Camera(*pose))
+            mask = self._scopes.get(Camera.from_pose(pose))
             for _ in range(k):
                 self._cov.remove(mask)
         for pose, k in added.items():

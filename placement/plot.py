@@ -551,7 +551,12 @@ def plot_cameras(scenario, cameras, scopes=None, ax=None):
     if scopes is None:
         from .visibility import scope
 
-        scopes = [scope(c, grid, scenario.opaque, scenario.free) for c in cameras]
+        m = scenario.model
+        scopes = [
+            scope(c, grid, scenario.opaque, scenario.free, quality=m.quality,
+                  target_height=m.target_height)
+            for c in cameras
+        ]  # fmt: skip
     scopes = [_check_mask(s, grid, "scope").astype(bool) for s in scopes]
     if len(scopes) != len(cameras):
         raise ValueError(f"{len(cameras)} cameras but {len(scopes)} scopes")

@@ -29,6 +29,9 @@ BACKENDS = ("dijkstra4", "dijkstra8", "dijkstra16", "fmm", "oum", "randers")
 MODEL_KINDS = ("exposure", "headwind")
 WIND_LAWS = ("inverse_square", "constant")
 MOUNTS = ("free", "walls")
+OPTICS = ("pixels", "height", "tilt", "vertical_aperture")
+# IEC/EN 62676-4 pixel densities (px/m) of the named [model] quality classes
+QUALITY = {"detect": 25.0, "observe": 62.5, "recognise": 125.0, "identify": 250.0}
 
 
 @dataclass(frozen=True)
@@ -56,6 +59,9 @@ class Model:
     # docs/model.md §3: "watched" needs min_views distinct views (min_angle degrees apart)
     min_views: int = 1
     min_angle: float = 0.0
+    # docs/model.md §3: px/m a camera must resolve (None: no limit) and the plane it watches
+    quality: float | None = None
+    target_height: float = 1.7
 
     @property
     def views_model(self) -> bool:
@@ -78,6 +84,10 @@ class CameraSpec:
     aperture: float = 90.0
     range: float = math.inf
     price: float = 1.0
+    pixels: float | None = None
+    height: float | None = None
+    tilt: float | None = None
+    vertical_aperture: float | None = None
 
 
 @dataclass(frozen=True)
@@ -88,6 +98,15 @@ class CameraType:
     aperture: float
     range: float
     price: float = 1.0
+    pixels: float | None = None
+    height: float | None = None
+    tilt: float | None = None
+    vertical_aperture: float | None = None
+
+    @property
+    def optics(self) -> dict:
+        """The optics keys (``pixels``, ``height``, ``tilt``, ``vertical_aperture``)."""
+        return {k: getattr(self, k) for k in OPTICS}
 
 
 @dataclass(frozen=True)
@@ -153,9 +172,9 @@ class Scenario:
         """A camera at a pose with aperture and range from its type or the defaults."""
         if type is not None:
             t = self.camera_type(type)
-            return Camera(x, y, heading, t.aperture, t.range, type=t.name)
+            return Camera(x, y, heading, t.aperture, t.range, type=t.name, **t.optics)
         d = self.camera_defaults
-        return Camera(x, y, heading, d.aperture, d.range)
+        return Camera(x, y, heading, d.aperture, d.range, **{k: getattr(d, k) for k in OPTICS})
 
     def with_model(self, **changes) -> Scenario:
         """A copy with ``[model]`` fields changed (e.g. ``eta``, ``backend``); validated."""

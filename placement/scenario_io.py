@@ -76,6 +76,7 @@ from .scenario import (
     BACKENDS,
     MODEL_KINDS,
     MOUNTS,
+    QUALITY,
     WIND_LAWS,
     CameraSpec,
     CameraType,
@@ -131,11 +132,13 @@ _FLOORPLAN_KEYS = ("image", "threshold")
 _DXF_KEYS = ("dxf", "walls", "glass", "ignore", "units", "wall_thickness", "margin")
 _MODEL_KEYS = (
     "kind", "eta", "backend", "speed", "gain", "wind_cap", "wind_law", "min_views", "min_angle",
+    "quality", "target_height",
 )  # fmt: skip
 _PAIR_KEYS = ("start", "target")
-_DEFAULTS_KEYS = ("aperture", "range", "price")
-_TYPE_KEYS = ("name", "aperture", "range", "price")
-_CAMERA_KEYS = ("x", "y", "heading", "aperture", "range", "type")
+_OPTICS_KEYS = ("pixels", "height", "tilt", "vertical_aperture")
+_DEFAULTS_KEYS = ("aperture", "range", "price", *_OPTICS_KEYS)
+_TYPE_KEYS = ("name", "aperture", "range", "price", *_OPTICS_KEYS)
+_CAMERA_KEYS = ("x", "y", "heading", "aperture", "range", "type", *_OPTICS_KEYS)
 _PLACEMENT_KEYS = ("count", "stride", "headings", "mount", "candidates")
 
 
@@ -240,10 +243,73 @@ def validate_model(model: Model, source: str | None = None) -> Model:
     if not 0.0 <= a <= 90.0:
         # above 90 the window [a, 180 - a] is empty: no two views could ever be distinct
         c.fail(f"min_angle must lie in [0, 90] degrees, got {a!r}", "model.min_angle")
+    quality = model.quality
+    if quality is not None:
+        if isinstance(quality, str):
+            if quality not in QUALITY:
+                c.fail(
+                    f"quality must be one of {', '.join(QUALITY)} or a number of px/m, "
+                    f"got {quality!r}",
+                    "model.quality",
+                )
+            quality = QUALITY[quality]
+        quality = c.number(quality, "model.quality")
+        if quality <= 0:
+            c.fail(f"quality must be > 0 px/m, got {quality!r}", "model.quality")
+    th = c.number(model.target_height, "model.target_height")
+    if th < 0:
+        c.fail(f"target_height must be >= 0, got {th!r}", "model.target_height")
     return Model(
         kind=kind, eta=eta, backend=backend, speed=speed, gain=gain, wind_cap=cap, wind_law=law,
-        min_views=k, min_angle=a,
+        min_views=k, min_angle=a, quality=quality, target_height=th,
     )  # fmt: skip
+
+
+def _reachable_requirement(c, scenario: Scenario, model: Model) -> None:
+    """Fail on a view or quality requirement no camera of the scenario could ever meet.
+
+    Such a scenario would score every layout as ``J0`` without saying why.
+    """
+    from .visibility import footprint
+
+    k, a = model.min_views, model.min_angle
+    if k >= 2 and a > 0.0 and k > math.floor(180.0 / a + 1e-9):
+        # at most floor(180 / a) orientations fit pairwise a apart on the 180-degree circle
+        c.fail(
+            f"min_views = {k} distinct views need min_angle <= {180.0 / k:g} degrees "
+            f"(at most {math.floor(180.0 / a + 1e-9)} lines of sight can be pairwise "
+            f"{a:g} degrees apart), got {a:g}",
+            "model.min_views",
+        )
+    specs = [("camera_defaults", scenario.camera_defaults)] if not scenario.camera_types else []
+    specs += [(f"camera_types[{i}]", t) for i, t in enumerate(scenario.camera_types)]
+    specs += [(f"cameras[{i}]", cam) for i, cam in enumerate(scenario.cameras)]
+    if scenario.placement.candidates is not None:
+        specs = [(f"cameras[{i}]", cam) for i, cam in enumerate(scenario.cameras)]
+        specs += [
+            (f"placement.candidates[{i}]", cam)
+            for i, cam in enumerate(scenario.placement.candidates)
+        ]
+    h = scenario.grid.h
+    blind = []
+    for key, spec in specs:
+        cam = spec if isinstance(spec, Camera) else Camera(
+            0.0, 0.0, 0.0, spec.aperture, spec.range,
+            **{o: getattr(spec, o) for o in _OPTICS_KEYS},
+        )  # fmt: skip
+        if cam.optics is None:
+            return  # some camera sees as it always did
+        near, far = footprint(cam, model.quality, model.target_height)
+        if far >= near and far >= 0.5 * h:
+            return
+        blind.append(f"{key} (useful from {near:g} m to {far:g} m)")
+    if blind:
+        what = "model.quality" if model.quality is not None else "model.target_height"
+        c.fail(
+            "no camera can watch anything under this requirement (its useful range is empty "
+            "or shorter than half a cell): " + "; ".join(blind),
+            what,
+        )
 
 
 def validate_scenario(scenario: Scenario) -> Scenario:
@@ -282,12 +348,19 @@ def validate_scenario(scenario: Scenario) -> Scenario:
             c.fail(f"must be a boolean array of shape {grid.shape}", key)
     if np.any(scenario.opaque & ~scenario.blocked):
         c.fail("an opaque cell must also be blocked", "opaque")
-    validate_model(scenario.model, scenario.source)
+    model = validate_model(scenario.model, scenario.source)
 
     defaults = scenario.camera_defaults
     c.aperture(defaults.aperture, "camera_defaults.aperture")
     c.range(defaults.range, "camera_defaults.range")
     c.price(defaults.price, "camera_defaults.price")
+    if model.quality is not None and not scenario.camera_types and defaults.pixels is None:
+        c.fail(
+            "model.quality needs the cameras' resolution: set pixels here or on camera types",
+            "camera_defaults.pixels",
+        )
+    if defaults.height is not None or defaults.pixels is not None:
+        c.optics(defaults, "camera_defaults", model)
     type_names: set[str] = set()
     for i, t in enumerate(scenario.camera_types):
         key = f"camera_types[{i}]"
@@ -299,6 +372,9 @@ def validate_scenario(scenario: Scenario) -> Scenario:
         c.aperture(t.aperture, f"{key}.aperture")
         c.range(t.range, f"{key}.range")
         c.price(t.price, f"{key}.price")
+        c.optics(t, key, model)
+        if model.quality is not None and t.pixels is None:
+            c.fail("model.quality needs every camera type's pixels", f"{key}.pixels")
 
     for i, ob in enumerate(scenario.obstacles):
         c.polygon_ok(ob.polygon, f"obstacles[{i}].polygon", grid)
@@ -343,6 +419,7 @@ def validate_scenario(scenario: Scenario) -> Scenario:
     if headings < 1:
         c.fail(f"headings must be >= 1, got {headings}", "placement.headings")
     c.choice(rules.mount, "placement.mount", MOUNTS)
+    _reachable_requirement(c, scenario, model)
     k = scenario.model.min_views
     if k > len(scenario.cameras) + count:
         # no layout of `count` cameras (plus the installed ones) could watch a single cell
@@ -444,6 +521,38 @@ class _Checker:
             self.fail(f"range must be > 0 (inf allowed), got {r!r}", key)
         return r
 
+    def optics(self, spec, key: str, model) -> None:
+        """Check ``pixels``, ``height``, ``tilt``, ``vertical_aperture`` of one camera or spec."""
+        if spec.pixels is not None:
+            if self.number(spec.pixels, f"{key}.pixels") <= 0:
+                self.fail(f"pixels must be > 0, got {spec.pixels!r}", f"{key}.pixels")
+            if model.quality is not None and not spec.aperture < 180.0:
+                self.fail(
+                    f"pixel density needs an aperture below 180 degrees, got {spec.aperture!r}",
+                    f"{key}.aperture",
+                )
+        if spec.tilt is not None:
+            t = self.number(spec.tilt, f"{key}.tilt")
+            if not -90.0 <= t <= 90.0:
+                self.fail(f"tilt must lie in [-90, 90] degrees, got {t!r}", f"{key}.tilt")
+        if spec.vertical_aperture is not None:
+            va = self.number(spec.vertical_aperture, f"{key}.vertical_aperture")
+            if not 0.0 < va < 180.0:
+                self.fail(
+                    f"vertical_aperture must lie in (0, 180) degrees, got {va!r}",
+                    f"{key}.vertical_aperture",
+                )
+        if spec.height is not None:
+            hh = self.number(spec.height, f"{key}.height")
+            if not hh > model.target_height:
+                self.fail(
+                    f"height must exceed model.target_height = {model.target_height!r} m, "
+                    f"got {hh!r}",
+                    f"{key}.height",
+                )
+            if spec.vertical_aperture is None:
+                self.fail("a camera with a height needs a vertical_aperture", f"{key}.height")
+
     def price(self, value, key: str) -> float:
         p = self.number(value, key)
         if p < 0.0:
@@ -498,6 +607,13 @@ class _Checker:
         self.number(cam.heading, f"{key}.heading")
         self.aperture(cam.aperture, f"{key}.aperture")
         self.range(cam.range, f"{key}.range")
+        self.optics(cam, key, scenario.model)
+        if cam.height is None:
+            # a resolved camera's tilt or vertical field means nothing without a height: refuse
+            # it rather than ignore it (a spec may carry them for types that add the height)
+            for k in ("tilt", "vertical_aperture"):
+                if getattr(cam, k) is not None:
+                    self.fail(f"{k} needs a height (the camera has none)", f"{key}.{k}")
         if cam.type is not None:
             if not isinstance(cam.type, str) or cam.type not in type_names:
                 valid = ", ".join(sorted(type_names)) or "(none declared)"
@@ -775,9 +891,12 @@ class _Parser(_Checker):
         kind = self.choice(t.get("kind", "exposure"), "model.kind", MODEL_KINDS)
         backend = self.string(t.get("backend", DEFAULT_BACKEND[kind]), "model.backend")
         fields: dict[str, Any] = {"kind": kind, "backend": backend}
-        for k in ("eta", "speed", "gain", "wind_cap", "min_angle"):
+        for k in ("eta", "speed", "gain", "wind_cap", "min_angle", "target_height"):
             if k in t:
                 fields[k] = self.number(t[k], f"model.{k}")
+        if "quality" in t:
+            q = t["quality"]
+            fields["quality"] = q if isinstance(q, str) else self.number(q, "model.quality")
         if "min_views" in t:
             fields["min_views"] = self.integer(t["min_views"], "model.min_views")
         if "wind_law" in t:
@@ -796,6 +915,7 @@ class _Parser(_Checker):
         self.keys(t, _DEFAULTS_KEYS, "camera_defaults")
         base = CameraSpec()
         return CameraSpec(
+            **self.optics_keys(t, "camera_defaults", base),
             aperture=self.aperture(t.get("aperture", base.aperture), "camera_defaults.aperture"),
             range=self.range(t.get("range", base.range), "camera_defaults.range"),
             price=self.price(t.get("price", base.price), "camera_defaults.price"),
@@ -808,6 +928,7 @@ class _Parser(_Checker):
             self.fail("must be a non-empty string", f"{key}.name")
         return CameraType(
             name=name,
+            **self.optics_keys(value, key, defaults),
             aperture=self.aperture(value.get("aperture", defaults.aperture), f"{key}.aperture"),
             range=self.range(value.get("range", defaults.range), f"{key}.range"),
             price=self.price(value.get("price", defaults.price), f"{key}.price"),
@@ -828,6 +949,7 @@ class _Parser(_Checker):
         heading = self.number(value["heading"], f"{key}.heading")
         type_name = None
         aperture, rng = defaults.aperture, defaults.range
+        optics = self.optics_keys({}, key, defaults)
         if "type" in value:
             type_name = self.string(value["type"], f"{key}.type")
             match = [t for t in types if t.name == type_name]
@@ -837,11 +959,23 @@ class _Parser(_Checker):
                     f"unknown camera type {type_name!r}; declared types: {valid}", f"{key}.type"
                 )
             aperture, rng = match[0].aperture, match[0].range
+            optics = match[0].optics
         if "aperture" in value:
             aperture = self.aperture(value["aperture"], f"{key}.aperture")
         if "range" in value:
             rng = self.range(value["range"], f"{key}.range")
-        return Camera(x, y, heading, aperture, rng, type=type_name, fixed=fixed)
+        optics = self.optics_keys(value, key, optics)
+        return Camera(x, y, heading, aperture, rng, type=type_name, fixed=fixed, **optics)
+
+    def optics_keys(self, table: dict, key: str, base) -> dict:
+        """The optics of one table, each key from the table else from ``base`` (a spec)."""
+        out = {}
+        for k in _OPTICS_KEYS:
+            v = base.get(k) if isinstance(base, dict) else getattr(base, k)
+            if k in table:
+                v = self.number(table[k], f"{key}.{k}")
+            out[k] = v
+        return out
 
     def placement(self, value, defaults: CameraSpec, types) -> PlacementRules:
         t = self.table(value, "placement")

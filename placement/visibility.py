@@ -12,7 +12,7 @@ from .camera import Camera
 from .errors import PlacementInputError
 from .grid import Grid
 
-__all__ = ["ScopeCache", "line_of_sight", "scope", "scope_reference"]
+__all__ = ["ScopeCache", "footprint", "line_of_sight", "scope", "scope_reference"]
 
 #: Relative tolerance of the range test: ``|c_q - p| <= range + RANGE_TOL * max(1, range)``.
 RANGE_TOL = 1e-9
@@ -266,8 +266,94 @@ def _check_camera(camera: Camera, grid: Grid, free: np.ndarray) -> tuple[int, in
     return iy, ix
 
 
+# ---------------------------------------------------------------------------- footprint
+def footprint(camera: Camera, quality=None, target_height: float = 1.7) -> tuple[float, float]:
+    """The horizontal distances ``(near, far)`` between which a camera is useful (§3).
+
+    ``far`` starts as ``camera.range``. With ``quality`` (px/m) and ``camera.pixels``, the
+    horizontal pixel density at slant distance ``r`` is ``pixels / (2 r tan(aperture / 2))``,
+    so the camera resolves ``quality`` out to ``R = pixels / (2 quality tan(aperture / 2))``
+    (slant); without a height that is the horizontal distance, with one the horizontal
+    ``sqrt(R^2 - D^2)``, ``D = height - target_height``. With ``camera.height``, the lines of
+    sight to the plane at ``target_height`` are ``atan(D / d)`` below horizontal, inside the
+    vertical field ``[tilt - vertical_aperture / 2, tilt + vertical_aperture / 2]`` exactly
+    when ``near <= d <= far`` with ``near = D / tan(tilt + vertical_aperture / 2)`` (0 when
+    that angle reaches 90: the camera sees straight down) and ``far = D / tan(tilt -
+    vertical_aperture / 2)`` (no limit when that angle is <= 0). ``far < 0`` means the camera
+    sees nothing at all. A camera without optics gives ``(0.0, range)``.
+
+    Raises
+    ------
+    PlacementInputError
+        A height at or below the target plane, a missing vertical aperture, or pixels on an
+        aperture of 180 degrees or more (the flat-sensor density formula needs less).
+    """
+    near, far = 0.0, float(camera.range)
+    if camera.optics is None:
+        return near, far
+    drop = None
+    if camera.height is not None:
+        drop = float(camera.height) - float(target_height)
+        if not drop > 0.0:
+            raise PlacementInputError(
+                f"camera height {camera.height!r} must exceed the target height {target_height!r}"
+            )
+    if quality is not None and camera.pixels is not None:
+        if not float(camera.aperture) < 180.0:
+            raise PlacementInputError(
+                f"pixel density needs an aperture below 180 degrees, got {camera.aperture!r}"
+            )
+        half_ap = math.radians(float(camera.aperture)) / 2.0
+        r = float(camera.pixels) / (2.0 * float(quality) * math.tan(half_ap))
+        if drop is None:
+            far = min(far, r)
+        elif r >= drop:
+            far = min(far, math.sqrt(r * r - drop * drop))
+        else:
+            return near, -1.0  # too coarse even straight below
+    if drop is not None:
+        if camera.vertical_aperture is None:
+            raise PlacementInputError("a camera with a height needs a vertical_aperture")
+        tilt = 0.0 if camera.tilt is None else float(camera.tilt)
+        half = float(camera.vertical_aperture) / 2.0
+        lo, hi = tilt - half, tilt + half
+        if hi <= 0.0:
+            return near, -1.0  # looks at or above the target plane
+        if hi < 90.0:
+            near = drop / math.tan(math.radians(hi))
+        if lo > 0.0:
+            far = min(far, drop / math.tan(math.radians(lo)))
+    return near, far
+
+
+def _limited(camera: Camera, quality, target_height: float, grid, free, scope_fn):
+    # the scope of a camera with optics: the plain scope with range = far, then the cells
+    # nearer than `near` (the blind zone) taken out, the camera's own cell included
+    near, far = footprint(camera, quality, target_height)
+    if far < 0.0 or far < near:
+        _check_camera(camera, grid, free)
+        return np.zeros(grid.shape, dtype=np.bool_)
+    cam = camera if far >= camera.range else Camera(
+        camera.x, camera.y, camera.heading, camera.aperture, far
+    )  # fmt: skip
+    out = scope_fn(cam)
+    if near > 0.0:
+        X, Y = grid.centres()
+        d2 = (X - float(camera.x)) ** 2 + (Y - float(camera.y)) ** 2
+        out &= d2 >= (near * (1.0 - RANGE_TOL)) ** 2
+    return out
+
+
 # ---------------------------------------------------------------------------- public API
-def scope(camera: Camera, grid: Grid, opaque: np.ndarray, free: np.ndarray) -> np.ndarray:
+def scope(
+    camera: Camera,
+    grid: Grid,
+    opaque: np.ndarray,
+    free: np.ndarray,
+    *,
+    quality: float | None = None,
+    target_height: float = 1.7,
+) -> np.ndarray:
     """The free cells a camera sees (docs/model.md §3).
 
     A free cell ``q`` with centre ``c_q`` is in scope when (1) ``|c_q - p| <= range`` with
@@ -287,6 +373,10 @@ def scope(camera: Camera, grid: Grid, opaque: np.ndarray, free: np.ndarray) -> n
         The grid.
     opaque, free
         Boolean ``(ny, nx)`` masks; opaque cells must be blocked (not free).
+    quality, target_height
+        ``[model] quality`` (px/m, or ``None``) and ``target_height`` (m): with a camera's
+        optics they limit the scope to the annulus of :func:`footprint`. A camera without
+        optics ignores them (its scope is the same, bit for bit).
 
     Returns
     -------
@@ -309,7 +399,12 @@ def scope(camera: Camera, grid: Grid, opaque: np.ndarray, free: np.ndarray) -> n
     in the worst case, much less when nearby walls end the walks early.
     """
     opaque, free = _check_masks(grid, opaque, free)
-    return _scope_checked(camera, grid, opaque, free, None)
+    if camera.optics is None:
+        return _scope_checked(camera, grid, opaque, free, None)
+    return _limited(
+        camera, quality, target_height, grid, free,
+        lambda c: _scope_checked(c, grid, opaque, free, None),
+    )  # fmt: skip
 
 
 def _scope_checked(
@@ -412,6 +507,8 @@ class ScopeCache:
         maxsize: int = 4096,
         *,
         max_bytes: int = 256 * 2**20,
+        quality: float | None = None,
+        target_height: float = 1.7,
     ):
         if int(maxsize) < 1:
             raise ValueError(f"maxsize must be >= 1, got {maxsize!r}")
@@ -427,14 +524,19 @@ class ScopeCache:
         self._store: OrderedDict[tuple, np.ndarray] = OrderedDict()
         self.hits = 0
         self.misses = 0
+        # the model's limits on cameras with optics (see ``footprint``)
+        self.quality = None if quality is None else float(quality)
+        self.target_height = float(target_height)
 
     @staticmethod
     def _key(camera: Camera) -> tuple:
-        x, y, heading, aperture, rng = camera.pose
+        pose = camera.pose
+        x, y, heading, aperture, rng = pose[:5]
         # With the full circle the heading is irrelevant: one entry for every heading.
         if aperture >= 360.0:
             heading = 0.0
-        return (float(x), float(y), float(heading), float(aperture), float(rng))
+        key = (float(x), float(y), float(heading), float(aperture), float(rng))
+        return key if len(pose) == 5 else key + pose[5:]
 
     def get(self, camera: Camera) -> np.ndarray:
         """The camera's scope as a read-only boolean ``(ny, nx)`` array."""
@@ -445,7 +547,13 @@ class ScopeCache:
             self.hits += 1
         else:
             self.misses += 1
-            mask = _scope_checked(camera, self.grid, self._opaque, self._free, self._sat)
+            if camera.optics is None:
+                mask = _scope_checked(camera, self.grid, self._opaque, self._free, self._sat)
+            else:
+                mask = _limited(
+                    camera, self.quality, self.target_height, self.grid, self._free,
+                    lambda c: _scope_checked(c, self.grid, self._opaque, self._free, self._sat),
+                )  # fmt: skip
             mask.flags.writeable = False
             self._store[key] = mask
             if len(self._store) > self.capacity:

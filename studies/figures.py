@@ -166,20 +166,8 @@ def best_rows(rows: list[dict]) -> dict[str, dict]:
 def _cameras(layout: list[dict]):
     from placement.camera import Camera
 
-    cams = []
-    for c in layout or []:
-        rng = c.get("range")
-        cams.append(
-            Camera(
-                float(c["x"]),
-                float(c["y"]),
-                float(c["heading"]),
-                float(c["aperture"]),
-                math.inf if rng is None else float(rng),
-                type=c.get("type"),
-            )
-        )
-    return tuple(cams)
+    # Camera.from_dict keeps the optics keys (pixels, height, ...) of the layout JSON
+    return tuple(Camera.from_dict({**c, "fixed": False}) for c in layout or [])
 
 
 def _scenario_for(row: dict, spec: StudySpec):

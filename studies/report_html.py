@@ -231,16 +231,9 @@ def _point_section(out: Path, row: dict, spec, index: int, figures: bool) -> dic
     source = sources.get(row["scenario"], row["scenario"])
     try:
         scenario = _apply_sweep(_base_scenario(source), _Sweep(row))
+        # Camera.from_dict keeps the optics keys (pixels, height, ...) of the layout JSON
         layout = tuple(
-            Camera(
-                c["x"],
-                c["y"],
-                c["heading"],
-                c["aperture"],
-                math.inf if c.get("range") is None else c["range"],
-                type=c.get("type"),
-            )
-            for c in row.get("layout") or []
+            Camera.from_dict({**c, "fixed": False}) for c in row.get("layout") or []
         )
         ev = Evaluator(scenario, full_fields=True)
         evaluation = ev.evaluate(layout)
