@@ -21,6 +21,8 @@ from .paths import piece_v, polyline_pieces, walk_v
 
 __all__ = [
     "COLOURS",
+    "DORI_CLASSES",
+    "dori_classes",
     "drift_arrows",
     "fov_wedge_polygon",
     "plan_rgba",
@@ -31,6 +33,7 @@ __all__ = [
     "plot_refined",
     "plot_plan",
     "plot_value",
+    "plot_views",
     "save_figure",
     "scope_rgba",
     "split_path_by_exposure",
@@ -839,6 +842,140 @@ def plot_drift(drift, grid: Grid, ax=None, every=None):
             color=COLOURS["drift"],
             label=f"headwind drift (max |W| = {mag:.3g} m/s)",
         )
+    _frame_axes(ax, grid)
+    _legend_outside(ax)
+    return ax
+
+
+DORI_CLASSES = ("none", "detect", "observe", "recognise", "identify")
+"""Labels of :func:`dori_classes`' values 0-4 (IEC/EN 62676-4 densities 25-250 px/m)."""
+
+
+def dori_classes(scenario, cameras) -> np.ndarray:
+    """The best DORI class any camera reaches on each cell (docs/model.md §3).
+
+    A camera counts on the cells of its scope without the quality limit (the height limits
+    stay); there its horizontal density is ``pixels / (2 r tan(aperture / 2))`` at the slant
+    distance ``r`` to the cell centre (on the plane of ``target_height`` when the camera
+    has a height). The class is how many of 25, 62.5, 125, 250 px/m that density reaches.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``int8 (ny, nx)``: 0 (no camera with ``pixels`` reaches ``detect``, or none sees the
+        cell) to 4 (``identify``); ``-1`` on blocked cells.
+    """
+    from .scenario import QUALITY
+    from .visibility import scope
+
+    grid = scenario.grid
+    th = float(scenario.model.target_height)
+    X, Y = grid.centres()
+    best = np.zeros(grid.shape)
+    for cam in cameras:
+        if cam.pixels is None:
+            continue
+        mask = scope(cam, grid, scenario.opaque, scenario.free, quality=None, target_height=th)
+        r2 = (X - cam.x) ** 2 + (Y - cam.y) ** 2
+        if cam.height is not None:
+            r2 = r2 + (float(cam.height) - th) ** 2
+        with np.errstate(divide="ignore"):
+            dens = float(cam.pixels) / (
+                2.0 * np.sqrt(r2) * math.tan(math.radians(float(cam.aperture)) / 2.0)
+            )
+        np.maximum(best, np.where(mask, dens, 0.0), out=best)
+    out = np.zeros(grid.shape, np.int8)
+    for q in QUALITY.values():
+        out += (best >= q).astype(np.int8)
+    out[scenario.blocked] = -1
+    return out
+
+
+def plot_views(scenario, cameras, ax=None, *, by: str = "views", evaluator=None):
+    """Colour the free cells by the number of views, or by the DORI class reached.
+
+    Parameters
+    ----------
+    scenario
+        The scenario (its grid, plan and model).
+    cameras
+        The cameras to count: fixed and placed together.
+    ax
+        Axes to draw into; a new figure when ``None``.
+    by
+        ``"views"``: how many cameras see each cell, with the watched cells of the model's
+        ``min_views`` / ``min_angle`` (docs/model.md §3) outlined; ``"dori"``: the best class
+        of :func:`dori_classes`.
+    evaluator
+        Optional :class:`placement.objective.Evaluator` of ``scenario`` whose scope cache
+        is used (built here when ``None``).
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
+    if by not in ("views", "dori"):
+        raise ValueError(f"by must be 'views' or 'dori', got {by!r}")
+    grid = scenario.grid
+    cameras = list(cameras)
+    if ax is None:
+        ax = _new_axes(grid)
+    if by == "views":
+        from .coverage import Coverage, watched_mask
+
+        if evaluator is None:
+            from .objective import Evaluator
+
+            evaluator = Evaluator(scenario)
+        scopes = [evaluator.scope(c) for c in cameras]
+        cov = Coverage.from_masks(scopes, grid.shape)
+        counts = np.array(cov.counts)
+        m = scenario.model
+        watched = watched_mask(counts, cov.union, cameras, scopes, grid, m.min_views, m.min_angle)
+        top = max(2, int(counts.max()))
+        data = np.ma.masked_where(scenario.blocked, counts)
+        blues = mpl.colormaps["Blues"]
+        colours = ["white"] + [blues(0.3 + 0.7 * i / top) for i in range(1, top + 1)]
+        labels = [str(i) for i in range(top + 1)]
+        label = "cameras seeing the cell"
+    else:
+        data = np.ma.masked_where(scenario.blocked, dori_classes(scenario, cameras))
+        top = 4
+        colours = ["white", "#fee391", "#fdae61", "#f46d43", "#a50026"]
+        labels = list(DORI_CLASSES)
+        label = "best DORI class"
+        watched = None
+    cmap = ListedColormap(colours)
+    norm = BoundaryNorm(np.arange(-0.5, top + 1.5), cmap.N)
+    im = ax.imshow(
+        data, extent=grid.extent(), origin="lower", interpolation="nearest", cmap=cmap,
+        norm=norm, zorder=_Z_VALUE, gid=f"views-{by}",
+    )  # fmt: skip
+    bar = ax.figure.colorbar(im, ax=ax, shrink=0.85, label=label, ticks=range(top + 1))
+    bar.ax.set_yticklabels(labels)
+    if watched is not None and watched.any():
+        patch = PathPatch(
+            _cells_path(watched, grid), facecolor="none", edgecolor=COLOURS["exposed"],
+            linewidth=1.4, zorder=_Z_WEDGE, gid="watched", label="watched",
+        )  # fmt: skip
+        ax.add_patch(patch)
+    ax.imshow(
+        plan_rgba(scenario.blocked, scenario.opaque), extent=grid.extent(), origin="lower",
+        interpolation="nearest", zorder=_Z_PLAN,
+    )  # fmt: skip
+    for k, cam in enumerate(cameras):
+        ax.plot(
+            [cam.x], [cam.y], marker="s" if cam.fixed else "o", color=_camera_colour(k),
+            markeredgecolor="black", markersize=7, zorder=_Z_MARK, linestyle="none",
+        )  # fmt: skip
+        rad = math.radians(cam.heading)
+        ax.annotate(
+            "", xy=(cam.x + 0.8 * math.cos(rad), cam.y + 0.8 * math.sin(rad)),
+            xytext=(cam.x, cam.y),
+            arrowprops={"arrowstyle": "->", "color": "black"}, zorder=_Z_MARK,
+        )  # fmt: skip
     _frame_axes(ax, grid)
     _legend_outside(ax)
     return ax

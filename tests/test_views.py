@@ -197,3 +197,26 @@ def test_cli_optimise_refusal_is_exit_2(tmp_path, capsys):
     assert main(["optimise", str(path), "--solver", "pathbb", "--json"]) == 2
     out = capsys.readouterr()
     assert out.out == "" and "model.min_views" in out.err
+
+
+def test_doorway_views_triangulation_changes_the_best_layout():
+    # The candidate-set optima of the shipped scenario (brute force over all 480 x 481 / 2
+    # pairs of its wall-mounted candidates, done once when it was written; see its docs):
+    # with one view the cameras sit on either side of the wall, each on its room; with two
+    # distinct views they cross at the doorway. Each is strictly better under its own model.
+    sc2 = load("doorway-views")
+    sc1 = sc2.with_model(min_views=1)
+    one = (sc1.make_camera(8.5, 2.5, 45.0), sc1.make_camera(6.5, 7.5, 225.0))
+    two = (sc2.make_camera(7.5, 4.5, 45.0), sc2.make_camera(8.5, 6.5, 270.0))
+    ev1, ev2 = Evaluator(sc1), Evaluator(sc2)
+    assert ev1.evaluate(one).objective > ev1.evaluate(two).objective
+    assert ev2.evaluate(two).objective > ev2.evaluate(one).objective > ev2.J0 - 1e-12
+    # the k = 2 layout watches only where both see the doorway region from 30 degrees apart
+    w = ev2.coverage_mask(two)
+    assert w.any() and np.all(w <= (ev2.scope(two[0]) & ev2.scope(two[1])))
+    # and the greedy baseline, which scores through the evaluator, finds a crossing pair
+    from solvers import Problem, registry
+
+    res = registry.create("greedy").solve(Problem.from_scenario(sc2, space="candidates"),
+                                          budget=2000)  # fmt: skip
+    assert res.objective > ev2.J0
