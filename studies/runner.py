@@ -193,6 +193,10 @@ def execute_run(run: dict, imports: tuple[str, ...] = (), *, reuse: bool = True)
             "eta": scenario.model.eta,
             "backend": scenario.model.backend,
             "count": scenario.placement.count,
+            # the view requirement and image quality of the point (docs/model.md §3)
+            "min_views": scenario.model.min_views,
+            "min_angle": scenario.model.min_angle,
+            "quality": scenario.model.quality,
         }
         row["grid"] = {"nx": scenario.grid.nx, "ny": scenario.grid.ny, "cell": scenario.grid.cell}
         cls = registry.get(spec.solver)

@@ -41,6 +41,11 @@ MODEL_AXES = {
     "gain": "number",
     "wind_cap": "number",
     "wind_law": "wind_law",
+    # docs/model.md §3: the view requirement and image quality
+    "min_views": "int",
+    "min_angle": "number",
+    "quality": "number",
+    "target_height": "number",
 }
 SWEEP_AXES = {**MODEL_AXES, "count": "int"}
 

@@ -143,7 +143,7 @@ def runs_frame(rows: list[dict], spec: StudySpec | None = None) -> pd.DataFrame:
         ):
             d[k] = r.get(k)
         for group, fields in (
-            ("model", ("kind", "eta", "backend", "count")),
+            ("model", ("kind", "eta", "backend", "count", "min_views", "min_angle", "quality")),
             ("grid", ("nx", "ny", "cell")),
         ):
             sub = r.get(group) or {}
@@ -194,6 +194,22 @@ def evaluations_to_reach(row: dict, target: float) -> float:
     # reached only by the final layout (e.g. an exact solver that evaluates it at the end)
     n = row.get("evaluations")
     return float(n) if n is not None else math.nan
+
+
+def model_settings(row: dict) -> str:
+    """``"min_views = 2, min_angle = 30, quality = 125"``: a run's view and quality model.
+
+    Read from the row's ``model`` record (docs/model.md §3); rows written before these
+    settings existed read as the defaults (``min_views = 1``, no angle, no quality).
+    """
+    m = row.get("model") or {}
+    k = int(m.get("min_views") or 1)
+    parts = [f"min_views = {k}"]
+    if k >= 2 and m.get("min_angle"):  # the angle means nothing to a single view
+        parts.append(f"min_angle = {_short(m['min_angle'])}")
+    if m.get("quality") is not None:
+        parts.append(f"quality = {_short(m['quality'])}")
+    return ", ".join(parts)
 
 
 def point_label(scenario: str, sweep: dict) -> str:
@@ -347,6 +363,7 @@ def summarise(rows: list[dict], spec: StudySpec | None = None) -> pd.DataFrame:
             bounds = [r["bound"] for r in gok if r.get("bound") is not None]
             rec["bound"] = min(bounds) if bounds else math.nan
             rec["J0"] = J0
+            rec["model"] = model_settings(gok[0] if gok else first)
             rec["best_known"] = J_star
             rec["best_known_source"] = source
             if n and math.isfinite(J_star):
@@ -579,6 +596,9 @@ def to_markdown(summary: pd.DataFrame, spec: StudySpec | None = None, *, extra: 
             f"J\\* = {jstar} ({first['best_known_source']}); J0 = {_fmt(first['J0'], 'J')}.",
             "",
         ]
+        settings = first.get("model")
+        if isinstance(settings, str) and settings and settings != "min_views = 1":
+            out += [f"Model: {settings}.", ""]
         cols = list(_MD_COLUMNS)
         if not (block["errors"] > 0).any():
             cols = [c for c in cols if c[1] != "errors"]

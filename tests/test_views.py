@@ -220,3 +220,25 @@ def test_doorway_views_triangulation_changes_the_best_layout():
     res = registry.create("greedy").solve(Problem.from_scenario(sc2, space="candidates"),
                                           budget=2000)  # fmt: skip
     assert res.objective > ev2.J0
+
+
+def test_tables_show_each_points_view_model():
+    from studies import tables
+    from tests.test_study_tables import row
+
+    def with_model(r, **m):
+        r["model"] = {"kind": "exposure", "eta": 1.0, "backend": "dijkstra8", "count": 2, **m}
+        return r
+
+    rows = [
+        with_model(row("SA", 2.0, sweep={"min_views": 1}), min_views=1, min_angle=30.0),
+        with_model(row("SA", 1.5, sweep={"min_views": 2}), min_views=2, min_angle=30.0,
+                   quality=125.0),  # fmt: skip
+    ]
+    s = tables.summarise(rows)
+    assert list(s["model"]) == ["min_views = 1", "min_views = 2, min_angle = 30, quality = 125"]
+    md = tables.to_markdown(s)
+    assert md.count("Model: ") == 1 and "Model: min_views = 2, min_angle = 30, quality = 125." in md
+    runs = tables.runs_frame(rows)
+    assert list(runs["model.min_views"]) == [1, 2]
+    assert tables.model_settings({}) == "min_views = 1"  # rows older than the settings
