@@ -5,6 +5,14 @@ Usage::
     python benchmarks/bench_evaluate.py [--sizes 100 300 1000] [--moves 9] [--backends dijkstra8 fmm]
     python benchmarks/bench_evaluate.py --sa [--scenarios paper-20 office concourse] [--budget 300]
 
+    python benchmarks/bench_evaluate.py --views [--views-size 300] [--views-cameras 6]
+
+``--views``: the cost of the view requirement of docs/model.md §3. The same sequence of
+one-camera moves (random plan as below, ``--views-cameras`` cameras with range a quarter of
+the plan width) is evaluated, alternating, by a default evaluator (``min_views = 1``) and by
+one with ``min_views = 2, min_angle = 30``; the table gives each one's median CPU time per
+evaluation and their ratio (issue target: at most 1.5 at 300 x 300).
+
 ``--sa``: SA-step evaluations per second on built-in scenarios. One SA run (default options,
 seed 0) is recorded, and the layouts it evaluated are replayed, in order, through two
 evaluators in the same process, alternating repeats: *today* (``goal_directed=False`` and the
@@ -46,7 +54,7 @@ import time
 
 import numpy as np
 
-__all__ = ["baseline_evaluate", "main", "make_scenario", "run_sa"]
+__all__ = ["baseline_evaluate", "main", "main_views", "make_scenario", "run_sa"]
 
 H = 0.1
 ETA = 2.0
@@ -280,6 +288,47 @@ def main_sa(a) -> int:
     return 0
 
 
+def main_views(a) -> int:
+    """``--views``: k = 2, min_angle = 30 against k = 1 on the same moves, as a ratio."""
+    from dataclasses import replace
+
+    from placement.objective import Evaluator
+
+    n = a.views_size
+    rng = np.random.default_rng(a.seed)
+    sc1 = make_scenario(n, rng)
+    sc2 = replace(sc1, model=replace(sc1.model, min_views=2, min_angle=30.0))
+    layout = [_random_camera(sc1, rng) for _ in range(a.views_cameras)]
+    seq = []
+    for _ in range(a.moves * 3):
+        layout[int(rng.integers(len(layout)))] = _random_camera(sc1, rng)
+        seq.append(tuple(layout))
+    ev1, ev2 = Evaluator(sc1), Evaluator(sc2)
+    ev1.evaluate(seq[0]), ev2.evaluate(seq[0])  # J0, J1, heuristics and kernels out of the way
+    t1, t2, tw, watched1, watched2 = [], [], [], [], []
+    for lay in seq:
+        for ev, ts, ws in ((ev1, t1, watched1), (ev2, t2, watched2)):
+            dt, e = _timed(ev.evaluate, lay)
+            ts.append(dt)
+            ws.append(int(e.coverage.sum()))
+        # the watched mask alone (the layout is already set: no scope work)
+        tw.append(_timed(ev2.coverage_mask, lay)[0])
+    m1, m2 = float(np.median(t1)), float(np.median(t2))
+    print(f"{a.clock} time, median of {len(seq)} moves; load average {os.getloadavg()[0]:.2f}")
+    print()
+    print(
+        "| grid | cameras | k=1 ms | k=2, 30 deg ms | ratio | watched mask ms "
+        "| watched k=1 | watched k=2 |"
+    )
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    print(
+        f"| {n}x{n} | {a.views_cameras} | {m1 * 1e3:.2f} | {m2 * 1e3:.2f} | {m2 / m1:.2f} "
+        f"| {float(np.median(tw)) * 1e3:.2f} "
+        f"| {int(np.median(watched1))} | {int(np.median(watched2))} |"
+    )
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[100, 300, 1000])
@@ -299,9 +348,14 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--no-site", dest="site", action="store_false", help="--sa: skip a built-in 'site'"
     )
+    ap.add_argument("--views", action="store_true", help="min_views = 2 against 1, a ratio")
+    ap.add_argument("--views-size", type=int, default=300, help="--views: grid side")
+    ap.add_argument("--views-cameras", type=int, default=6, help="--views: cameras")
     a = ap.parse_args(argv)
     global _CLOCK
     _CLOCK = time.process_time if a.clock == "cpu" else time.perf_counter
+    if a.views:
+        return main_views(a)
     if a.sa:
         return main_sa(a)
     print(
