@@ -88,8 +88,9 @@ class PlacementRules:
 
     count: int = 1
     stride: int = 1
-    headings: int = 8
+    headings: int | str = 8
     mount: str = "free"
+    wall_spacing: float | None = None
     candidates: tuple[Camera, ...] | None = None
 
 

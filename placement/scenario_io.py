@@ -32,7 +32,8 @@ Defaults of optional keys
   to ``[camera_defaults]``.
 * ``[[cameras]]`` (installed, ``fixed=True``): ``x``, ``y``, ``heading`` required; ``aperture``
   and ``range`` from the camera, else its ``type``, else ``[camera_defaults]`` (SPEC 3).
-* ``[placement]``: ``count = 1``, ``stride = 1``, ``headings = 8``, ``mount = "free"``;
+* ``[placement]``: ``count = 1``, ``stride = 1``, ``headings = 8`` (or ``"exact"``),
+  ``mount = "free"``, ``wall_spacing`` (metres, optional: wall-edge candidate points);
   ``[[placement.candidates]]`` entries need ``x``, ``y``, ``heading`` and may give
   ``aperture``, ``range``, ``type`` (resolved like installed cameras, ``fixed=False``).
 * ``[obstacles]``: ``see_through = false``.
@@ -126,7 +127,7 @@ _PAIR_KEYS = ("start", "target")
 _DEFAULTS_KEYS = ("aperture", "range", "price")
 _TYPE_KEYS = ("name", "aperture", "range", "price")
 _CAMERA_KEYS = ("x", "y", "heading", "aperture", "range", "type")
-_PLACEMENT_KEYS = ("count", "stride", "headings", "mount", "candidates")
+_PLACEMENT_KEYS = ("count", "stride", "headings", "mount", "wall_spacing", "candidates")
 
 
 # --------------------------------------------------------------------------- entry points
@@ -321,9 +322,14 @@ def validate_scenario(scenario: Scenario) -> Scenario:
     stride = c.integer(rules.stride, "placement.stride")
     if stride < 1:
         c.fail(f"stride must be >= 1, got {stride}", "placement.stride")
-    headings = c.integer(rules.headings, "placement.headings")
-    if headings < 1:
-        c.fail(f"headings must be >= 1, got {headings}", "placement.headings")
+    if rules.headings != "exact":  # "exact": every heading that matters (solvers.headings)
+        headings = c.integer(rules.headings, "placement.headings")
+        if headings < 1:
+            c.fail(f"headings must be >= 1 or \"exact\", got {headings}", "placement.headings")
+    if rules.wall_spacing is not None:
+        spacing = c.number(rules.wall_spacing, "placement.wall_spacing")
+        if spacing <= 0:
+            c.fail(f"wall_spacing must be > 0 m, got {spacing!r}", "placement.wall_spacing")
     c.choice(rules.mount, "placement.mount", MOUNTS)
     if rules.candidates is not None:
         if len(rules.candidates) == 0:
@@ -742,7 +748,18 @@ class _Parser(_Checker):
         return PlacementRules(
             count=self.integer(t.get("count", base.count), "placement.count"),
             stride=self.integer(t.get("stride", base.stride), "placement.stride"),
-            headings=self.integer(t.get("headings", base.headings), "placement.headings"),
+            headings=self._headings(t.get("headings", base.headings)),
             mount=self.string(t.get("mount", base.mount), "placement.mount"),
+            wall_spacing=None
+            if "wall_spacing" not in t
+            else self.number(t["wall_spacing"], "placement.wall_spacing"),
             candidates=candidates,
         )
+
+    def _headings(self, value):
+        """``placement.headings``: a whole number, or ``"exact"`` (heading-exact candidates)."""
+        if value == "exact":
+            return "exact"
+        if isinstance(value, str):
+            self.fail(f'must be a whole number or "exact", got {value!r}', "placement.headings")
+        return self.integer(value, "placement.headings")

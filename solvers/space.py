@@ -93,6 +93,10 @@ def generate_candidates(scenario) -> tuple[Camera, ...]:
     rules = scenario.placement
     if rules.candidates is not None:
         cams = tuple(rules.candidates)
+    elif rules.headings == "exact":
+        from .headings import heading_exact_candidates  # every heading that matters
+
+        cams = heading_exact_candidates(scenario).cameras
     else:
         stride = int(rules.stride)
         headings = int(rules.headings)
@@ -142,7 +146,9 @@ class ContinuousSpace:
         self.n_positions = len(self.cells)
         self.edges = wall_edges(scenario) if mount == "walls" else None
         self.types: tuple[str | None, ...] = tuple(t.name for t in scenario.camera_types) or (None,)
-        self.headings = max(1, int(scenario.placement.headings))
+        h = scenario.placement.headings
+        # "exact" has no fixed count; 8 stands in for the nominal size below
+        self.headings = 8 if h == "exact" else max(1, int(h))
 
     @property
     def size(self) -> int:
