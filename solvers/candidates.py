@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -13,12 +14,17 @@ from placement.errors import PlacementInputError
 __all__ = [
     "CandidateSet",
     "Pruning",
+    "candidate_scopes",
     "coverage_matrix",
     "free_cells",
     "generate",
     "prepare",
     "prune",
+    "prune_fast",
 ]
+
+# columns of the dominance test between two looks at the clock
+_PRUNE_CHUNK = 4096
 
 # columns of the pairwise-overlap product computed at once: bounds the dense work to
 # about K * _BLOCK entries, so 10^4 candidates stay well under a gigabyte
@@ -54,16 +60,75 @@ def free_cells(free: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return cells, index
 
 
-def coverage_matrix(evaluator, candidates) -> sp.csc_matrix:
+def candidate_scopes(
+    evaluator, candidates, *, deadline: float | None = None
+) -> tuple[list[np.ndarray | None], bool]:
+    """The scope of each candidate as sorted flat cell indices, one visibility pass per point.
+
+    Candidates sharing a point, aperture and range differ only in heading, so their line of
+    sight is computed once (:func:`solvers.headings.scope_cells_at_headings`, exact against
+    ``placement.visibility.scope``). Points are done in order of first appearance.
+
+    Parameters
+    ----------
+    evaluator
+        Supplies ``grid``, ``opaque`` and ``free``.
+    candidates
+        Sequence of cameras.
+    deadline
+        ``time.perf_counter()`` value; past it the remaining points are left undone.
+
+    Returns
+    -------
+    scopes : list
+        Per candidate, an ``int64`` array of flat cell indices, or ``None`` if not done.
+    complete : bool
+        Whether every candidate was done.
+    """
+    from placement.visibility import ScopeCache
+
+    from .headings import scope_cells_at_headings
+
+    grid = evaluator.grid
+    opaque = np.ascontiguousarray(np.asarray(evaluator.opaque, dtype=bool))
+    free = np.ascontiguousarray(np.asarray(evaluator.free, dtype=bool))
+    cache = ScopeCache(grid, opaque, free, maxsize=1)
+    groups: dict[tuple, list[int]] = {}
+    for k, c in enumerate(candidates):
+        groups.setdefault((float(c.x), float(c.y), float(c.aperture), float(c.range)), []).append(k)
+    out: list[np.ndarray | None] = [None] * len(candidates)
+    for (x, y, aperture, rng_), ks in groups.items():
+        if deadline is not None and time.perf_counter() > deadline:
+            return out, False
+        got = scope_cells_at_headings(
+            grid,
+            opaque,
+            free,
+            x,
+            y,
+            aperture,
+            rng_,
+            [candidates[k].heading for k in ks],
+            cache=cache,
+        )
+        for k, c in zip(ks, got, strict=True):
+            out[k] = c
+    return out, True
+
+
+def coverage_matrix(evaluator, candidates, scopes=None) -> sp.csc_matrix:
     """Which free cell each candidate sees.
 
     Parameters
     ----------
     evaluator
-        A :class:`placement.objective.Evaluator`; its ``scope`` (cached by pose) and ``free``
-        mask are used, so the matrix agrees with what ``evaluate`` scores.
+        A :class:`placement.objective.Evaluator`; its ``grid``, ``opaque`` and ``free`` masks
+        are used, so the matrix agrees with what ``evaluate`` scores (``docs/model.md §3``).
     candidates
         Sequence of :class:`~placement.camera.Camera`.
+    scopes
+        Their scopes as flat cell indices, when already known (:func:`candidate_scopes`,
+        :func:`solvers.headings.heading_exact_candidates`); computed when ``None``.
 
     Returns
     -------
@@ -72,11 +137,12 @@ def coverage_matrix(evaluator, candidates) -> sp.csc_matrix:
         scope of candidate ``k``. Float so products count exactly (integers below 2**53).
     """
     cells, index = free_cells(evaluator.free)
+    if scopes is None:
+        scopes, _ = candidate_scopes(evaluator, candidates)
     indptr = np.zeros(len(candidates) + 1, dtype=np.int64)
     rows = []
-    for k, cam in enumerate(candidates):
-        mask = np.asarray(evaluator.scope(cam), dtype=bool).ravel()
-        r = index[np.flatnonzero(mask)]
+    for k in range(len(candidates)):
+        r = index[np.asarray(scopes[k], dtype=np.int64)]
         # scopes are subsets of the free cells by SPEC 3; drop anything else defensively
         r = r[r >= 0]
         rows.append(r)
@@ -97,12 +163,16 @@ class Pruning:
     n_empty, n_duplicate, n_dominated
         How many were dropped for seeing nothing new (beyond fixed cameras), for seeing
         exactly what an earlier candidate sees, and for seeing a strict subset of another's.
+    complete
+        ``False`` when a deadline cut the subset tests short: the candidates not yet tested
+        were kept, which is still exact (only proven-dominated ones are dropped).
     """
 
     keep: np.ndarray
     n_empty: int
     n_duplicate: int
     n_dominated: int
+    complete: bool = True
 
     @property
     def n_removed(self) -> int:
@@ -166,6 +236,81 @@ def prune(matrix: sp.spmatrix, fixed: np.ndarray | None = None) -> Pruning:
     )
 
 
+def _masked(matrix: sp.spmatrix, fixed: np.ndarray | None) -> sp.csc_matrix:
+    """The 0/1 coverage beyond the fixed cameras, canonical CSC with sorted indices."""
+    A = sp.csc_matrix(matrix, dtype=np.float64)
+    n = A.shape[0]
+    if fixed is not None:
+        fixed = np.asarray(fixed, dtype=bool).ravel()
+        if fixed.shape != (n,):
+            raise ValueError(f"fixed has shape {fixed.shape}, expected ({n},)")
+        A = sp.csc_matrix(sp.diags((~fixed).astype(np.float64)) @ A)
+    A.eliminate_zeros()
+    A.sum_duplicates()
+    A.sort_indices()
+    A.data[:] = 1.0
+    return A
+
+
+def prune_fast(
+    matrix: sp.spmatrix, fixed: np.ndarray | None = None, *, deadline: float | None = None
+) -> Pruning:
+    """Exactly :func:`prune`, without comparing every pair of candidates.
+
+    Identical coverages are found by hashing each column's cell set (exact comparison within
+    equal hashes); a strict superset of a column must see the column's least-seen cells, so
+    it is looked for only among the candidates that see them (the inverted index cell ->
+    candidates), with an exact merge test (:mod:`solvers.exact_kernels`). The cost grows
+    with how many candidates overlap near each one, not with ``K^2``.
+
+    Parameters
+    ----------
+    matrix, fixed
+        As for :func:`prune`.
+    deadline
+        ``time.perf_counter()`` value: past it the subset tests stop and the untested
+        candidates are kept (``Pruning.complete = False``); still exact.
+    """
+    from .exact_kernels import column_hashes, duplicate_of, strictly_dominated
+
+    A = _masked(matrix, fixed)
+    n, K = A.shape
+    cindptr = A.indptr.astype(np.int64)
+    cind = A.indices.astype(np.int64)
+    size = np.diff(cindptr)
+    empty = size == 0
+    R = sp.csr_matrix(A)
+    R.sort_indices()
+    rindptr = R.indptr.astype(np.int64)
+    rind = R.indices.astype(np.int64)
+    hashes = column_hashes(cindptr, cind)
+    order = np.lexsort((np.arange(K), hashes, size)).astype(np.int64)
+    dup = duplicate_of(cindptr, cind, order, size, hashes)
+    rep = ~empty & (dup < 0)
+    dom = np.zeros(K, dtype=np.bool_)
+    complete = True
+    for k0 in range(0, K, _PRUNE_CHUNK):
+        if deadline is not None and time.perf_counter() > deadline:
+            complete = False
+            break
+        strictly_dominated(
+            cindptr, cind, rindptr, rind, size, rep, k0, min(K, k0 + _PRUNE_CHUNK), dom
+        )
+    is_dup = (dup >= 0) & ~empty
+    # a duplicate shares its representative's fate
+    dominated = dom.copy()
+    dominated[is_dup] = dom[dup[is_dup]]
+    duplicate = is_dup & ~dominated
+    keep = np.flatnonzero(~(empty | dominated | duplicate))
+    return Pruning(
+        keep=keep,
+        n_empty=int(empty.sum()),
+        n_duplicate=int(duplicate.sum()),
+        n_dominated=int(dominated.sum()),
+        complete=complete,
+    )
+
+
 @dataclass(frozen=True)
 class CandidateSet:
     """Candidates ready for an exact solver.
@@ -182,6 +327,11 @@ class CandidateSet:
         Coverage matrix of ``original``.
     pruning
         What was removed (``None`` when not pruned).
+    complete
+        ``False`` when a deadline stopped the scope computation: ``original`` then holds only
+        the candidates whose scopes were computed, so no bound over the full set is known.
+    timings
+        Seconds spent per preparation step (``scopes``, ``matrix``, ``prune``).
     """
 
     cameras: tuple[Camera, ...]
@@ -189,12 +339,22 @@ class CandidateSet:
     original: tuple[Camera, ...]
     original_matrix: sp.csc_matrix
     pruning: Pruning | None
+    complete: bool = True
+    timings: dict = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.cameras)
 
 
-def prepare(evaluator, candidates=None, *, do_prune: bool = True) -> CandidateSet:
+def prepare(
+    evaluator,
+    candidates=None,
+    *,
+    do_prune: bool = True,
+    scopes=None,
+    deadline: float | None = None,
+    fast: bool = True,
+) -> CandidateSet:
     """Coverage matrix and (optionally) pruning of a candidate set.
 
     Parameters
@@ -204,7 +364,14 @@ def prepare(evaluator, candidates=None, *, do_prune: bool = True) -> CandidateSe
     candidates
         Cameras to choose from; default :func:`generate` of the evaluator's scenario.
     do_prune
-        Apply :func:`prune` (exact; on by default).
+        Apply dominance pruning (exact; on by default).
+    scopes
+        The candidates' scopes as flat cell indices when known (skips their computation).
+    deadline
+        ``time.perf_counter()`` value honoured by the scope computation (the candidates done
+        by then are kept, ``complete = False``) and the pruning (stops early, still exact).
+    fast
+        :func:`prune_fast` (default) or the all-pairs :func:`prune` (the reference).
 
     Raises
     ------
@@ -219,11 +386,29 @@ def prepare(evaluator, candidates=None, *, do_prune: bool = True) -> CandidateSe
             f"{evaluator.scenario.source or evaluator.scenario.name}: the candidate set is "
             "empty (check [placement] stride/mount/headings or [[placement.candidates]])"
         )
-    M = coverage_matrix(evaluator, candidates)
+    timings: dict[str, float] = {}
+    t = time.perf_counter()
+    complete = True
+    if scopes is None:
+        scopes, complete = candidate_scopes(evaluator, candidates, deadline=deadline)
+        if not complete:
+            done = [k for k, c in enumerate(scopes) if c is not None]
+            if not done:  # nothing computed in time: the first point, so a layout exists
+                first, _ = candidate_scopes(evaluator, candidates[:1])
+                scopes[0] = first[0]
+                done = [0]
+            candidates = tuple(candidates[k] for k in done)
+            scopes = [scopes[k] for k in done]
+    timings["scopes"] = time.perf_counter() - t
+    t = time.perf_counter()
+    M = coverage_matrix(evaluator, candidates, scopes)
+    timings["matrix"] = time.perf_counter() - t
     if not do_prune:
-        return CandidateSet(candidates, M, candidates, M, None)
+        return CandidateSet(candidates, M, candidates, M, None, complete, timings)
+    t = time.perf_counter()
     _, index = free_cells(evaluator.free)
     fixed = np.asarray(evaluator.fixed_mask, dtype=bool).ravel()[index >= 0]
-    p = prune(M, fixed)
+    p = prune_fast(M, fixed, deadline=deadline) if fast else prune(M, fixed)
+    timings["prune"] = time.perf_counter() - t
     kept = tuple(candidates[i] for i in p.keep)
-    return CandidateSet(kept, sp.csc_matrix(M[:, p.keep]), candidates, M, p)
+    return CandidateSet(kept, sp.csc_matrix(M[:, p.keep]), candidates, M, p, complete, timings)

@@ -37,6 +37,7 @@ __all__ = [
     "exact_heading_cells",
     "exact_headings",
     "heading_exact_candidates",
+    "scope_cells_at_headings",
     "wall_points",
 ]
 
@@ -172,6 +173,63 @@ def exact_heading_cells(
         out.append((heading, np.sort(cells).astype(np.int64)))
     out.sort(key=lambda t: t[0])
     return _drop_subsets(out)
+
+
+def scope_cells_at_headings(
+    grid,
+    opaque: np.ndarray,
+    free: np.ndarray,
+    x: float,
+    y: float,
+    aperture: float,
+    range: float,  # noqa: A002 - the camera's field name
+    headings,
+    *,
+    cache: ScopeCache | None = None,
+) -> list[np.ndarray]:
+    """Scopes of one point at several headings, from one all-round visibility pass.
+
+    Line of sight does not depend on the heading, so the cells an all-round camera sees are
+    computed once and each heading's sector test is applied to them with the kernel's own
+    arithmetic. A heading at which some cell direction lies within 1e-11 rad of a sector edge
+    (beyond the 1e-9 tolerance both tests share) is recomputed with the kernel, so every
+    returned scope equals :func:`placement.visibility.scope` exactly.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        Per heading, the sorted ``int64`` flat indices of the scope.
+    """
+    headings = [float(hd) for hd in headings]
+    rng_ = float(range)
+    aperture = float(aperture)
+    flat = _visible(grid, opaque, free, x, y, rng_, cache)
+    if aperture >= 360.0 or flat.size == 0:
+        return [flat.copy() for _ in headings]
+    nx = grid.nx
+    h = grid.h
+    pu = (float(x) - grid.xmin) / h
+    pv = (float(y) - grid.ymin) / h
+    iy, ix = grid.cell_of(float(x), float(y))
+    cx = (flat % nx).astype(np.float64) + 0.5 - pu
+    cy = (flat // nx).astype(np.float64) + 0.5 - pv
+    always = (flat == iy * nx + ix) | ((cx == 0.0) & (cy == 0.0))
+    theta = np.arctan2(cy, cx)
+    half = math.radians(aperture) / 2.0 + ANGLE_TOL
+    two_pi = 2.0 * math.pi
+    out = []
+    for hd in headings:
+        diff = theta - math.radians(hd % 360.0)
+        diff = np.where(diff > math.pi, diff - two_pi, diff)
+        diff = np.where(diff < -math.pi, diff + two_pi, diff)
+        ad = np.abs(diff)
+        tested = ~always
+        if tested.any() and float(np.min(np.abs(ad[tested] - half))) <= _SAFE_MARGIN:
+            mask = scope(Camera(float(x), float(y), hd, aperture, rng_), grid, opaque, free)
+            out.append(np.flatnonzero(mask.ravel()).astype(np.int64))
+        else:
+            out.append(flat[always | (ad <= half)].astype(np.int64))
+    return out
 
 
 def _drop_subsets(entries: list[tuple[float, np.ndarray]]) -> list[tuple[float, np.ndarray]]:
