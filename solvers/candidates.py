@@ -139,17 +139,29 @@ def coverage_matrix(evaluator, candidates, scopes=None) -> sp.csc_matrix:
     cells, index = free_cells(evaluator.free)
     if scopes is None:
         scopes, _ = candidate_scopes(evaluator, candidates)
-    indptr = np.zeros(len(candidates) + 1, dtype=np.int64)
-    rows = []
-    for k in range(len(candidates)):
-        r = index[np.asarray(scopes[k], dtype=np.int64)]
-        # scopes are subsets of the free cells by SPEC 3; drop anything else defensively
-        r = r[r >= 0]
-        rows.append(r)
-        indptr[k + 1] = indptr[k] + r.size
-    ind = np.concatenate(rows) if rows else np.zeros(0, dtype=np.int64)
-    data = np.ones(ind.size, dtype=np.float64)
-    return sp.csc_matrix((data, ind, indptr), shape=(cells.size, len(candidates)))
+    K = len(candidates)
+    sizes = np.array([np.asarray(scopes[k]).size for k in range(K)], dtype=np.int64)
+    flat = (
+        np.concatenate([np.asarray(scopes[k], dtype=np.int64) for k in range(K)])
+        if K
+        else np.zeros(0, dtype=np.int64)
+    )
+    r = index[flat]
+    del flat
+    indptr = np.zeros(K + 1, dtype=np.int64)
+    ok = r >= 0
+    if ok.all():
+        np.cumsum(sizes, out=indptr[1:])
+    else:
+        # scopes are subsets of the free cells (docs/model.md §3); drop anything else
+        col = np.repeat(np.arange(K, dtype=np.int64), sizes)
+        r = r[ok]
+        np.cumsum(np.bincount(col[ok], minlength=K), out=indptr[1:])
+    data = np.ones(r.size, dtype=np.float64)
+    # each scope is sorted and the free-cell numbering is monotone: rows come out sorted
+    A = sp.csc_matrix((data, r, indptr), shape=(cells.size, K))
+    A.has_sorted_indices = True
+    return A
 
 
 @dataclass(frozen=True)
@@ -236,20 +248,30 @@ def prune(matrix: sp.spmatrix, fixed: np.ndarray | None = None) -> Pruning:
     )
 
 
-def _masked(matrix: sp.spmatrix, fixed: np.ndarray | None) -> sp.csc_matrix:
-    """The 0/1 coverage beyond the fixed cameras, canonical CSC with sorted indices."""
-    A = sp.csc_matrix(matrix, dtype=np.float64)
+def _masked(matrix: sp.spmatrix, fixed: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, int]:
+    """The CSC pattern ``(indptr, indices, n_rows)`` of the coverage beyond the fixed cameras.
+
+    Indices sorted, no duplicates, explicit zeros dropped; O(nnz), no sparse product.
+    """
+    A = sp.csc_matrix(matrix)
     n = A.shape[0]
+    if not (A.has_canonical_format and A.has_sorted_indices):
+        A = A.copy()
+        A.sum_duplicates()
+        A.sort_indices()
+    keep = A.data != 0
     if fixed is not None:
         fixed = np.asarray(fixed, dtype=bool).ravel()
         if fixed.shape != (n,):
             raise ValueError(f"fixed has shape {fixed.shape}, expected ({n},)")
-        A = sp.csc_matrix(sp.diags((~fixed).astype(np.float64)) @ A)
-    A.eliminate_zeros()
-    A.sum_duplicates()
-    A.sort_indices()
-    A.data[:] = 1.0
-    return A
+        keep &= ~fixed[A.indices]
+    indptr = A.indptr.astype(np.int64)
+    indices = A.indices.astype(np.int64)
+    if not keep.all():
+        c = np.concatenate([[0], np.cumsum(keep, dtype=np.int64)])
+        indptr = c[indptr]
+        indices = indices[keep]
+    return indptr, indices, n
 
 
 def prune_fast(
@@ -271,18 +293,18 @@ def prune_fast(
         ``time.perf_counter()`` value: past it the subset tests stop and the untested
         candidates are kept (``Pruning.complete = False``); still exact.
     """
-    from .exact_kernels import column_hashes, duplicate_of, strictly_dominated
+    from .exact_kernels import (
+        column_hashes,
+        duplicate_of,
+        strictly_dominated,
+        transpose_pattern,
+    )
 
-    A = _masked(matrix, fixed)
-    n, K = A.shape
-    cindptr = A.indptr.astype(np.int64)
-    cind = A.indices.astype(np.int64)
+    cindptr, cind, n = _masked(matrix, fixed)
+    K = cindptr.size - 1
     size = np.diff(cindptr)
     empty = size == 0
-    R = sp.csr_matrix(A)
-    R.sort_indices()
-    rindptr = R.indptr.astype(np.int64)
-    rind = R.indices.astype(np.int64)
+    rindptr, rind = transpose_pattern(cindptr, cind, n)
     hashes = column_hashes(cindptr, cind)
     order = np.lexsort((np.arange(K), hashes, size)).astype(np.int64)
     dup = duplicate_of(cindptr, cind, order, size, hashes)
@@ -408,7 +430,11 @@ def prepare(
     t = time.perf_counter()
     _, index = free_cells(evaluator.free)
     fixed = np.asarray(evaluator.fixed_mask, dtype=bool).ravel()[index >= 0]
-    p = prune_fast(M, fixed, deadline=deadline) if fast else prune(M, fixed)
+    if fast and deadline is not None and time.perf_counter() > deadline:
+        # no time left to prune: keep everything (exact, only larger)
+        p = Pruning(np.arange(len(candidates)), 0, 0, 0, complete=False)
+    else:
+        p = prune_fast(M, fixed, deadline=deadline) if fast else prune(M, fixed)
     timings["prune"] = time.perf_counter() - t
     kept = tuple(candidates[i] for i in p.keep)
     return CandidateSet(kept, sp.csc_matrix(M[:, p.keep]), candidates, M, p, complete, timings)

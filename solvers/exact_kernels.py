@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["column_hashes", "duplicate_of", "strictly_dominated"]
+__all__ = ["column_hashes", "duplicate_of", "strictly_dominated", "transpose_pattern"]
 
 _C1 = np.uint64(0x9E3779B97F4A7C15)
 _C2 = np.uint64(0xBF58476D1CE4E5B9)
@@ -159,3 +159,26 @@ def strictly_dominated(cindptr, cind, rindptr, rind, size, rep, k0, k1, out):
             if _contains(cind, cindptr[j], cindptr[j + 1], a0, a1):
                 out[k] = True
                 break
+
+
+@njit(cache=True)
+def transpose_pattern(indptr, indices, n_rows):
+    """The CSR pattern ``(indptr, indices)`` of a CSC pattern's rows, indices sorted.
+
+    Scanning the columns in order appends each column index to its rows' lists in increasing
+    order, so the result needs no sort.
+    """
+    counts = np.zeros(n_rows + 1, dtype=np.int64)
+    for p in range(indices.size):
+        counts[indices[p] + 1] += 1
+    for r in range(n_rows):
+        counts[r + 1] += counts[r]
+    fill = counts[:-1].copy()
+    out = np.empty(indices.size, dtype=np.int64)
+    K = indptr.size - 1
+    for k in range(K):
+        for p in range(indptr[k], indptr[k + 1]):
+            r = indices[p]
+            out[fill[r]] = k
+            fill[r] += 1
+    return counts, out

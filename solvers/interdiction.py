@@ -30,6 +30,7 @@ through cvxpy instead; the HiGHS dual bound is read from ``solver_stats.extra_st
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import os
 import sys
@@ -120,16 +121,27 @@ class Network:
         f = self.fixed.astype(np.float64)
         self.base = length * (1.0 + self.eta * (f[self.tail] + f[self.head]) / 2.0)
         self.half = length * self.eta / 2.0
-        A = sp.csr_matrix(matrix, dtype=np.float64)
-        if A.shape[0] != n:
-            raise ValueError(f"coverage matrix has {A.shape[0]} rows, expected {n} free cells")
-        self.K = A.shape[1]
-        coverable = (A.getnnz(axis=1) > 0) & ~self.fixed
+        C = sp.csc_matrix(matrix, dtype=np.float64)
+        if C.shape[0] != n:
+            raise ValueError(f"coverage matrix has {C.shape[0]} rows, expected {n} free cells")
+        self.K = C.shape[1]
+        # the inverted index cell -> candidates that see it (rows of A, sorted), built by
+        # one linear pass rather than a general sparse conversion
+        from .exact_kernels import transpose_pattern
+
+        C.sum_duplicates()
+        rptr, rind = transpose_pattern(
+            C.indptr.astype(np.int64), C.indices.astype(np.int64), n
+        )
+        A = sp.csr_matrix((np.ones(rind.size), rind, rptr), shape=C.shape)
+        A.has_sorted_indices = True
+        coverable = (np.diff(rptr) > 0) & ~self.fixed
         self.U = np.flatnonzero(coverable)
         self.uindex = np.full(n, -1, dtype=np.int64)
         self.uindex[self.U] = np.arange(self.U.size)
         self.AU = sp.csr_matrix(A[self.U])
-        self.A = sp.csc_matrix(A)
+        self.A = C
+        self.Ar = A
         # pairs
         g = self.grid
         self.starts = np.array([self.index[g.flat(*g.cell_of(*p.start))] for p in sc.pairs])
@@ -310,11 +322,18 @@ def _solve_highs(
     rel_gap: float,
     start: np.ndarray | None,
     save_pool: bool,
+    node_limit: int | None = None,
+    iteration_limit: int | None = None,
 ) -> MipResult:
     h, hp = _highs_instance()
     h.setOptionValue("threads", 1)
     h.setOptionValue("random_seed", 0)
     h.setOptionValue("time_limit", float(max(time_limit, 1e-3)))
+    # work limits: deterministic, unlike the clock
+    if node_limit is not None:
+        h.setOptionValue("mip_max_nodes", int(max(node_limit, 1)))
+    if iteration_limit is not None:
+        h.setOptionValue("simplex_iteration_limit", int(max(iteration_limit, 1)))
     h.setOptionValue("mip_rel_gap", float(rel_gap))
     h.setOptionValue("mip_abs_gap", 1e-12)
     if save_pool and not lp:
@@ -490,6 +509,8 @@ def solve_mip(
     rel_gap: float = 1e-7,
     start: np.ndarray | None = None,
     save_pool: bool = False,
+    node_limit: int | None = None,
+    iteration_limit: int | None = None,
 ) -> MipResult:
     """Solve a :class:`MipModel` (or its LP relaxation with ``lp=True``).
 
@@ -506,11 +527,20 @@ def solve_mip(
         A feasible point to start from (HiGHS only).
     save_pool
         Also return the improving solutions found on the way (HiGHS only).
+    node_limit, iteration_limit
+        HiGHS ``mip_max_nodes`` and ``simplex_iteration_limit`` (HiGHS only; ``None``: none).
     """
     name = solver.upper()
     if name == "HIGHS":
         return _solve_highs(
-            model, lp=lp, time_limit=time_limit, rel_gap=rel_gap, start=start, save_pool=save_pool
+            model,
+            lp=lp,
+            time_limit=time_limit,
+            rel_gap=rel_gap,
+            start=start,
+            save_pool=save_pool,
+            node_limit=node_limit,
+            iteration_limit=iteration_limit,
         )
     if name.startswith("CVXPY:"):
         name = name.split(":", 1)[1]
@@ -581,12 +611,47 @@ class _Tracker:
         """Per-candidate upper bounds on what it adds to each pair's current path.
 
         Returns ``G`` (K,) (weighted sum over pairs), ``g`` (K, P) and ``cap`` (P,) (the
-        most any cameras can add to each path).
+        most any cameras can add to each path). Only the candidates that see a cell of a
+        current path are touched (through the inverted index ``Network.Ar``); the rest get
+        0, so the cost grows with the candidates near the paths, not with ``K``.
         """
+        net = self.net
         cov = self.covered(chosen)
-        W = np.stack([self.net.path_gains(a, cov) for a in paths], axis=1)  # (n, P)
-        g = np.asarray(self.net.A.T @ W)  # over-counts overlaps: a valid upper bound
-        return g @ self.net.weight, g, W.sum(axis=0)
+        W = np.stack([net.path_gains(a, cov) for a in paths], axis=1)  # (n, P)
+        rows = np.flatnonzero(W.any(axis=1))
+        sub = net.Ar[rows]  # the path cells' seers, CSR
+        reps = np.diff(sub.indptr)
+        g = np.empty((net.K, net.P))
+        for p in range(net.P):
+            # over-counts overlaps: a valid upper bound
+            g[:, p] = np.bincount(
+                sub.indices, weights=np.repeat(W[rows, p], reps), minlength=net.K
+            )
+        return g @ net.weight, g, W.sum(axis=0)
+
+
+def root_bound(tracker: _Tracker, count: int) -> float:
+    """An upper bound on ``J`` over every ``count``-subset of the tracker's candidates.
+
+    The no-camera paths' costs plus the best ``count`` per-candidate gains on them (each
+    capped per pair by the path's uncovered part): what ``pathbb`` bounds its root with.
+    Costs one (cached) evaluation and one gain pass, so a solver stopped by its limit before
+    any search can still report a bound.
+    """
+    J, paths, _ = tracker.evaluate((), "init")
+    if count <= 0:
+        return J
+    G, g, cap = tracker.candidate_gains((), paths)
+    net = tracker.net
+
+    def topsum(v):
+        v = v[v > 0]
+        if v.size <= count:
+            return float(v.sum())
+        return float(np.partition(v, v.size - count)[-count:].sum())
+
+    per_pair = sum(net.weight[p] * min(cap[p], topsum(g[:, p])) for p in range(net.P))
+    return J + min(topsum(G), per_pair)
 
 
 def greedy(
@@ -598,10 +663,12 @@ def greedy(
     """Path-guided greedy: add the candidate with the best evaluated gain, ``count`` times.
 
     Only candidates that see an uncovered cell of a current best-response path can change
-    the value, so only they are evaluated. When none improves, the one with the largest
-    path gain bound is added (it may pay off with later cameras). Past ``deadline``
-    (a ``time.perf_counter`` value) a round after the first takes the best candidate
-    evaluated so far.
+    the value, so only they are evaluated, in decreasing order of their path-gain bound
+    ``G_k`` (``J(S + k) <= J(S) + G_k``); a round stops as soon as no remaining bound can
+    beat the best evaluated gain, so each round still finds the best single addition. When
+    none improves, the one with the largest bound is added (it may pay off with later
+    cameras). Past ``deadline`` (a ``time.perf_counter`` value) a round takes the best
+    candidate evaluated so far, or the one with the largest bound if none was.
     """
     chosen: list[int] = []
     K = tracker.net.K
@@ -611,21 +678,22 @@ def greedy(
         G, _, _ = tracker.candidate_gains(chosen, paths)
         G[~ok] = 0.0
         G[chosen] = 0.0
-        order = [int(k) for k in np.argsort(-G, kind="stable") if G[k] > 0]
+        pos = np.flatnonzero(G > 0)
+        order = [int(k) for k in pos[np.argsort(-G[pos], kind="stable")]]
         if not order:
-            rest = [k for k in range(K) if ok[k] and k not in chosen]
-            if not rest:
+            taken = set(chosen)
+            rest = next((k for k in np.flatnonzero(ok) if int(k) not in taken), None)
+            if rest is None:
                 break
-            chosen.append(rest[0])
+            chosen.append(int(rest))
             J, paths, _ = tracker.evaluate(chosen, "greedy")
             continue
         best_k, best = order[0], -math.inf
         for k in order:
-            # out of time: the best of this round so far; the first round always runs to
-            # the end, so the incumbent is at least the best single camera
-            if deadline is not None and chosen and math.isfinite(best):
-                if time.perf_counter() > deadline:
-                    break
+            if math.isfinite(best) and J + G[k] <= best + 1e-12 * max(1.0, abs(best)):
+                break  # later bounds are smaller: none can beat the best of this round
+            if deadline is not None and time.perf_counter() > deadline:
+                break
             Jk, _, _ = tracker.evaluate((*chosen, k), "greedy")
             if Jk > best + 1e-12 * abs(best if math.isfinite(best) else 1.0):
                 best_k, best = k, Jk
@@ -734,6 +802,8 @@ def _run_monolithic(net, tracker, count, opts, deadline, start_set):
         time_limit=deadline - time.perf_counter(),
         rel_gap=opts.rel_gap / 10,
         start=start,
+        node_limit=opts.node_limit,
+        iteration_limit=opts.lp_iteration_limit,
     )
     info = {
         "rows": int(model.A.shape[0]),
@@ -846,6 +916,7 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
                 solver=opts.mip_solver,
                 lp=True,
                 time_limit=deadline - time.perf_counter(),
+                iteration_limit=opts.lp_iteration_limit,
             )
             if res.x is None:
                 break
@@ -878,6 +949,8 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
         info["lp_cuts"] = master.n_cuts
     # ---- MIP phase: re-solve the master with the incumbent until the bound meets it
     status = "time_limit"
+    nodes_used = 0
+    info["nodes"] = 0
     while True:
         remaining = deadline - time.perf_counter()
         if remaining <= 0:
@@ -885,6 +958,11 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
         if ub - tracker.best_value <= tol(tracker.best_value):
             status = "optimal"
             break
+        node_budget = None
+        if opts.node_limit is not None:
+            node_budget = opts.node_limit - nodes_used
+            if node_budget <= 0:
+                break
         start = master.start(tracker.best_set, tracker.evaluate(tracker.best_set)[2])
         res = solve_mip(
             master.model(),
@@ -893,8 +971,13 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
             rel_gap=opts.rel_gap / 10,
             start=start,
             save_pool=True,
+            node_limit=node_budget,
+            iteration_limit=opts.lp_iteration_limit,
         )
         info["mip_rounds"] += 1
+        # a master that stops at once still costs a node of the budget
+        nodes_used += max(1, res.nodes)
+        info["nodes"] = nodes_used
         if math.isfinite(res.bound):
             ub = min(ub, -res.bound)
         if res.status in ("infeasible", "error"):
@@ -943,6 +1026,13 @@ class MilpOptions:
         Benders: solve the LP relaxation by row generation before the integer master.
     max_lp_rounds
         Benders: cap on LP-phase rounds.
+    node_limit
+        Deterministic work limit: branch-and-bound nodes of HiGHS in total (Benders: over
+        all master solves); ``None`` for none. With it (and ``lp_iteration_limit``) binding
+        before ``time_limit``, the result does not depend on the machine's speed.
+    lp_iteration_limit
+        Deterministic work limit: simplex iterations per HiGHS solve (HiGHS
+        ``simplex_iteration_limit``); ``None`` for none.
     """
 
     method: str = "auto"
@@ -954,6 +1044,8 @@ class MilpOptions:
     incumbent: tuple | None = None
     lp_phase: bool = True
     max_lp_rounds: int = 500
+    node_limit: int | None = None
+    lp_iteration_limit: int | None = None
 
     def validate(self) -> None:
         if self.method not in METHODS:
@@ -970,6 +1062,10 @@ class MilpOptions:
             )
         if not isinstance(self.max_lp_rounds, int) or self.max_lp_rounds < 0:
             raise PlacementInputError("milp: max_lp_rounds must be a whole number >= 0")
+        for name in ("node_limit", "lp_iteration_limit"):
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+                raise PlacementInputError(f"milp: {name} must be a whole number >= 1, got {v!r}")
         check_mip_solver(self.mip_solver)
 
 
@@ -1010,40 +1106,93 @@ def _pad(cset: CandidateSet, layout: tuple[Camera, ...], count: int, net: Networ
     return tuple(out)
 
 
+def exact_candidates(problem, *, deadline: float | None = None):
+    """The problem's candidates and, when generated heading-exact, their scopes.
+
+    With ``[placement] headings = "exact"`` and no explicit candidates, the heading-exact
+    generator (:func:`solvers.headings.heading_exact_candidates`) runs here under the
+    deadline and hands its scopes on, so they are not computed twice. Returns
+    ``(cameras, scopes or None, complete)``.
+    """
+    rules = problem.scenario.placement
+    given = getattr(problem, "_candidates", None)
+    if given is None and rules.candidates is None and rules.headings == "exact":
+        from .headings import heading_exact_candidates
+
+        hc = heading_exact_candidates(problem.scenario, deadline=deadline)
+        if len(hc) == 0:  # out of time before the first point: do one anyway
+            hc = heading_exact_candidates(
+                problem.scenario,
+                points=_first_point(problem.scenario),
+            )
+            return hc.cameras, hc.cells, False
+        return hc.cameras, hc.cells, hc.complete
+    return problem.candidates, None, True
+
+
+def _first_point(scenario):
+    from .headings import dense_points
+
+    rules = scenario.placement
+    pts = dense_points(
+        scenario, stride=int(rules.stride), mount=rules.mount, wall_spacing=rules.wall_spacing
+    )
+    return pts[:1]
+
+
 def exact_setup(problem, recorder, opts):
     """What every exact solver starts from: the clock, the pruned candidates, the network.
 
     Returns ``(t0, deadline, count, cset, net, tracker, notes)``; ``opts`` needs
-    ``time_limit`` and ``prune``.
+    ``time_limit`` and ``prune``. The deadline is honoured while the candidates are
+    generated, their scopes computed and pruned: what is ready by then is used, and
+    ``cset.complete`` says whether that is the whole candidate set.
     """
     t0 = time.perf_counter()
     deadline = t0 + float(opts.time_limit)
     ev = problem.evaluator
     check_supported(ev)
     count = problem.count
-    cset = prepare(ev, problem.candidates, do_prune=opts.prune)
+    cands, scopes, complete = exact_candidates(problem, deadline=deadline)
+    cset = prepare(ev, cands, do_prune=opts.prune, scopes=scopes, deadline=deadline)
+    if not complete:
+        cset = dataclasses.replace(cset, complete=False)
+    cset.timings["total"] = time.perf_counter() - t0
     net = Network(ev, cset.matrix)
     tracker = _Tracker(recorder, cset.cameras, net)
     notes = []
+    if not cset.complete:
+        notes.append(
+            f"time limit reached while preparing candidates: only {len(cset.original)} "
+            "prepared, no bound over the full set"
+        )
     if count > len(cset.original):
         notes.append(f"count {count} exceeds the {len(cset.original)} candidates: all placed")
     return t0, deadline, count, cset, net, tracker, notes
 
 
-def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
-    """The body of ``milp``: prepare candidates, warm start, run the chosen method."""
-    t0, deadline, count, cset, net, tracker, notes = exact_setup(problem, recorder, opts)
-    extra = {
+def prep_extra(cset) -> dict:
+    """What the exact solvers report about their candidates in ``extra``."""
+    out = {
         "n_candidates": len(cset.original),
         "n_kept": len(cset.cameras),
-        "pruned": None
-        if cset.pruning is None
-        else {
+        "candidates_complete": bool(cset.complete),
+        "prep_s": {k: round(float(v), 4) for k, v in cset.timings.items()},
+    }
+    if cset.pruning is not None:
+        out["pruned"] = {
             "empty": cset.pruning.n_empty,
             "duplicate": cset.pruning.n_duplicate,
             "dominated": cset.pruning.n_dominated,
-        },
-    }
+            "complete": bool(cset.pruning.complete),
+        }
+    return out
+
+
+def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
+    """The body of ``milp``: prepare candidates, warm start, run the chosen method."""
+    t0, deadline, count, cset, net, tracker, notes = exact_setup(problem, recorder, opts)
+    extra = prep_extra(cset)
 
     def finish(status, ub, msg=""):
         chosen = tracker.best_set
@@ -1083,14 +1232,16 @@ def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
             tracker.evaluate(greedy(tracker, count, deadline=deadline), "greedy")
         if start_set is None or tracker.best_set != start_set:
             start_set = tracker.best_set
-        if time.perf_counter() > deadline:
+        if time.perf_counter() > deadline or not cset.complete:
             # preparing the candidates and the warm start used the whole limit: keep the
-            # incumbent rather than start a model that cannot be solved in no time
+            # incumbent rather than start a model that cannot be solved in no time; the
+            # root bound holds when every candidate was prepared
+            ub = root_bound(tracker, count) if cset.complete else math.inf
             return finish(
                 Status.TIME_LIMIT,
-                math.inf,
+                ub,
                 f"time limit {opts.time_limit:g} s reached before the MIP (candidates and "
-                "warm start); no bound",
+                "warm start)" + ("" if math.isfinite(ub) else "; no bound"),
             )
         method = opts.method
         if method == "auto":
@@ -1107,6 +1258,8 @@ def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
         return finish(Status.INFEASIBLE, ub, "the MIP reported infeasibility")
     if st == "error":
         return finish(Status.ERROR, ub, "the MIP solver failed")
+    if time.perf_counter() < deadline and (opts.node_limit or opts.lp_iteration_limit):
+        return finish(Status.TIME_LIMIT, ub, "work limit (node_limit / lp_iteration_limit) reached")
     return finish(Status.TIME_LIMIT, ub, f"time limit {opts.time_limit:g} s reached")
 
 

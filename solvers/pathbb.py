@@ -21,7 +21,7 @@ import numpy as np
 from placement.errors import PlacementInputError
 
 from .base import Outcome, Solver, Status
-from .interdiction import _Budget, _pad, _Tracker, exact_setup, greedy
+from .interdiction import _Budget, _pad, _Tracker, exact_setup, greedy, prep_extra, root_bound
 from .registry import register
 
 __all__ = ["PathBB", "PathBBOptions", "solve_pathbb"]
@@ -39,21 +39,28 @@ class PathBBOptions:
         A subtree is pruned when its bound is within ``rel_gap`` (relative) of the incumbent.
     prune
         Exact dominance pruning of the candidates first.
+    node_limit
+        Deterministic work limit: search nodes (each one evaluation); ``None`` for none.
+        With it binding before ``time_limit`` the result does not depend on the machine.
     """
 
     time_limit: float = 60.0
     rel_gap: float = 1e-9
     prune: bool = True
+    node_limit: int | None = None
 
     def validate(self) -> None:
         if not (isinstance(self.time_limit, int | float) and self.time_limit > 0):
             raise PlacementInputError(f"pathbb: time_limit must be > 0 s, got {self.time_limit!r}")
         if not (isinstance(self.rel_gap, int | float) and 0 <= self.rel_gap < 1):
             raise PlacementInputError(f"pathbb: rel_gap must be in [0, 1), got {self.rel_gap!r}")
+        v = self.node_limit
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+            raise PlacementInputError(f"pathbb: node_limit must be a whole number >= 1, got {v!r}")
 
 
 class _TimeUp(Exception):
-    """The time limit passed; carries the best bound of what was left unexplored."""
+    """A limit (time or nodes) was reached; carries the best bound of what was left unexplored."""
 
 
 def _topsum(values: np.ndarray, r: int) -> float:
@@ -64,10 +71,21 @@ def _topsum(values: np.ndarray, r: int) -> float:
     return float(np.partition(values, values.size - r)[-r:].sum())
 
 
-def _search(tracker: _Tracker, count: int, deadline: float, rel_gap: float) -> tuple[float, int]:
-    """Depth-first branch and bound; returns ``(bound on the unexplored part, nodes)``."""
+def _search(
+    tracker: _Tracker,
+    count: int,
+    deadline: float,
+    rel_gap: float,
+    node_limit: int | None = None,
+) -> tuple[float, int]:
+    """Depth-first branch and bound; returns ``(bound on the unexplored part, nodes)``.
+
+    The root always runs (its bound is the first one known); then each child is entered
+    only while the clock and ``node_limit`` allow.
+    """
     net = tracker.net
     nodes = 0
+    max_nodes = math.inf if node_limit is None else int(node_limit)
 
     def tol() -> float:
         return rel_gap * max(1.0, abs(tracker.best_value))
@@ -99,7 +117,7 @@ def _search(tracker: _Tracker, count: int, deadline: float, rel_gap: float) -> t
             pre = J + Gb[i] + float(Gb[i + 1 : i + r].sum())
             if pre <= tracker.best_value + tol():
                 break  # later siblings have smaller gains and tails
-            if time.perf_counter() > deadline:
+            if nodes >= max_nodes or time.perf_counter() > deadline:
                 rest = [J + Gb[j] + float(Gb[j + 1 : j + r].sum()) for j in range(i, branch.size)]
                 raise _TimeUp(max(rest))
             child_allowed[k] = False
@@ -125,17 +143,28 @@ def _search(tracker: _Tracker, count: int, deadline: float, rel_gap: float) -> t
 def solve_pathbb(problem, recorder, opts: PathBBOptions) -> Outcome:
     """The body of ``pathbb``."""
     t0, deadline, count, cset, net, tracker, notes = exact_setup(problem, recorder, opts)
-    extra = {"n_candidates": len(cset.original), "n_kept": len(cset.cameras)}
+    extra = prep_extra(cset)
     status, left, msg = Status.OPTIMAL, -math.inf, ""
     try:
         if count == 0 or len(cset.cameras) <= count:
             tracker.evaluate(range(len(cset.cameras)) if count else (), "all")
+        elif time.perf_counter() > deadline or not cset.complete:
+            # the preparation used the limit: the greedy incumbent and the root bound only
+            # (no bound at all if not every candidate could be prepared)
+            tracker.evaluate(greedy(tracker, count, deadline=deadline), "greedy")
+            left = root_bound(tracker, count) if cset.complete else math.inf
+            status, msg = Status.TIME_LIMIT, f"time limit {opts.time_limit:g} s reached"
+            extra["nodes"] = 0
         else:
-            tracker.evaluate(greedy(tracker, count), "greedy")
-            left, nodes = _search(tracker, count, deadline, opts.rel_gap)
+            tracker.evaluate(greedy(tracker, count, deadline=deadline), "greedy")
+            left, nodes = _search(tracker, count, deadline, opts.rel_gap, opts.node_limit)
             extra["nodes"] = nodes
             if left > tracker.best_value + opts.rel_gap * max(1.0, abs(tracker.best_value)):
-                status, msg = Status.TIME_LIMIT, f"time limit {opts.time_limit:g} s reached"
+                status = Status.TIME_LIMIT
+                if opts.node_limit is not None and nodes >= opts.node_limit:
+                    msg = f"node limit {opts.node_limit} reached"
+                else:
+                    msg = f"time limit {opts.time_limit:g} s reached"
     except _Budget:
         status, left, msg = Status.FEASIBLE, math.inf, "evaluation budget exhausted"
     best = tracker.best_value
