@@ -23,7 +23,12 @@ _BUILTIN_MODULES = (
     "solvers.baselines",
     "solvers.transdimensional",
 )
-_OPTIONAL_MODULES = ("solvers.interdiction", "solvers.pathbb", "solvers.coverage_ip")
+_OPTIONAL_MODULES = (
+    "solvers.interdiction",
+    "solvers.pathbb",
+    "solvers.coverage_ip",
+    "solvers.exact_polish",
+)
 _loaded = False
 
 
