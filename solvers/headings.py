@@ -122,7 +122,6 @@ def exact_heading_cells(
     ts = theta[order]
     # groups of (numerically) one direction
     starts = np.concatenate([[True], np.diff(ts) > _SAME_DIRECTION])
-    gid_sorted = np.cumsum(starts) - 1
     g = ts[starts]  # group directions (the smallest member), increasing in [-pi, pi]
     m = g.size
     width = 2.0 * half
@@ -131,47 +130,56 @@ def exact_heading_cells(
     # e[k]: last (extended) group index whose direction lies within the window from g[k]
     e = np.searchsorted(ext, g + width, side="right") - 1
     e = np.minimum(e, np.arange(m) + m - 1)
-    cells_of_group = np.split(flat[tested][order], np.flatnonzero(starts)[1:])
     if np.any(e - np.arange(m) + 1 >= m):
         # one window holds every direction: a single maximal scope
-        k = int(np.flatnonzero(e - np.arange(m) + 1 >= m)[0])
-        kept = [k]
+        kept = np.flatnonzero(e - np.arange(m) + 1 >= m)[:1]
     else:
         prev_e = np.concatenate([[e[m - 1] - m], e[:-1]])
-        kept = [int(k) for k in np.flatnonzero(e > prev_e)]
+        kept = np.flatnonzero(e > prev_e)
+    gstart = np.flatnonzero(starts)
+    gend = np.append(gstart[1:], ts.size)
+    cs = flat[tested][order]  # the tested cells in direction order
+    ek = e[kept]
+    right = g[kept] + half  # last heading that still holds direction k
+    prev_right = np.where(kept > 0, g[kept - 1], g[m - 1] - two_pi) + half
+    last_left = ext[ek] - half  # the heading at which the run's last direction enters
+    lo = np.maximum(prev_right, last_left)
+    gap = right - lo
+    mid = np.where(gap > 0.0, 0.5 * (lo + right), right)
+    headings = np.degrees(mid) % 360.0
+    headings[headings >= 360.0] = 0.0  # -tiny % 360 rounds to 360
+    # check the kernel's decision for the groups at the sector's edges (the first and last
+    # of the run, and their outer neighbours), at both ends of each group
+    hrad = np.radians(headings % 360.0)
+    near = np.stack([kept - 1, kept, ek, ek + 1]) % m
+    want = ((near - kept) % m) <= (ek - kept)
+    safe = gap / 2.0 > _SAFE_MARGIN
+    for t in (ts[gstart[near]], ts[gend[near] - 1]):
+        diff = t - hrad
+        diff = np.where(diff > math.pi, diff - two_pi, diff)
+        diff = np.where(diff < -math.pi, diff + two_pi, diff)
+        ad = np.abs(diff)
+        safe &= np.all((ad <= half) == want, axis=0)
+        safe &= np.all(np.abs(ad - half) > _SAFE_MARGIN, axis=0)
     out: list[tuple[float, np.ndarray]] = []
-    for k in kept:
-        right = g[k] + half  # last heading that still holds direction k
-        prev_right = (g[k - 1] if k > 0 else g[m - 1] - two_pi) + half
-        last_left = ext[e[k]] - half  # the heading at which the run's last direction enters
-        lo = max(prev_right, last_left)
-        mid = 0.5 * (lo + right) if right - lo > 0.0 else right
-        heading = math.degrees(mid) % 360.0
-        if heading >= 360.0:  # -tiny % 360 rounds to 360
-            heading = 0.0
-        groups = np.arange(k, e[k] + 1) % m
-        cells = np.concatenate([base, *(cells_of_group[int(q)] for q in groups)])
-        # check the decision of every cell near the sector's edges against the kernel's test
-        hrad = math.radians(heading % 360.0)
-        near = np.unique(np.array([k - 1, k, e[k], e[k] + 1]) % m)
-        safe = (right - lo) / 2.0 > _SAFE_MARGIN
-        if safe:
-            for q in near:
-                members = order[gid_sorted == q]
-                diff = theta[members] - hrad
-                diff = np.where(diff > math.pi, diff - two_pi, diff)
-                diff = np.where(diff < -math.pi, diff + two_pi, diff)
-                inside = np.abs(diff) <= half
-                want = bool(np.any(groups == q))
-                margin = float(np.min(np.abs(np.abs(diff) - half)))
-                if margin <= _SAFE_MARGIN or np.any(inside != want):
-                    safe = False
-                    break
-        if not safe:
+    recomputed = False
+    for w in np.arange(kept.size):
+        heading = float(headings[w])
+        if safe[w]:
+            a, b = gstart[kept[w]], ek[w]
+            if b < m:
+                cells = np.concatenate([base, cs[a : gend[b]]])
+            else:
+                cells = np.concatenate([base, cs[a:], cs[: gend[b - m]]])
+            cells = np.sort(cells)
+        else:
             mask = scope(Camera(float(x), float(y), heading, aperture, rng_), grid, opaque, free)
             cells = np.flatnonzero(mask.ravel())
-        out.append((heading, np.sort(cells).astype(np.int64)))
+            recomputed = True
+        out.append((heading, cells.astype(np.int64, copy=False)))
     out.sort(key=lambda t: t[0])
+    if not recomputed:
+        return out  # the two-pointer rule gives an antichain
     return _drop_subsets(out)
 
 

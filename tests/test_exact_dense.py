@@ -135,7 +135,7 @@ def test_limit_after_preparation_reports_a_valid_bound(solver):
         count=2, stride=1, headings="exact"
     )
     pb = Problem(Evaluator(sc), count=2)
-    opts = {"node_limit": 1} if solver == "pathbb" else {"node_limit": 1, "lp_phase": False}
+    opts = {"node_limit": 1} if solver == "pathbb" else {"node_limit": 1, "method": "benders"}
     res = registry.create(solver, time_limit=300, **opts).solve(pb, budget=None)
     full = registry.create("pathbb", time_limit=300).solve(pb, budget=None)
     assert full.status is Status.OPTIMAL
