@@ -404,6 +404,8 @@ class Problem:
             raise PlacementInputError(f"unknown mount {self.mount!r}; valid: free, walls")
         self.space_name = space
         self._candidates = None if candidates is None else as_layout(candidates)
+        # exact solvers may regenerate generated candidates (e.g. heading-exact), never given ones
+        self.candidates_given = candidates is not None
         self._candidate_space = None
         self._continuous_space = None
         if space == "candidates":
@@ -466,13 +468,15 @@ class Problem:
 
     def with_count(self, count: int) -> Problem:
         """The same evaluator and space with another camera count."""
-        return Problem(
+        p = Problem(
             self.evaluator,
             count=count,
             space=self.space_name,
             candidates=self._candidates,
             mount=self.mount,
         )
+        p.candidates_given = self.candidates_given
+        return p
 
     def __repr__(self) -> str:
         return (

@@ -58,6 +58,8 @@ class ExactPolishOptions:
     aims
         Heading-exact headings tried per camera and sweep at its own point (half as many at
         each neighbouring point), those holding most cells of the current escape paths.
+    headings, stride, wall_spacing
+        The exact phase's candidate-set overrides (as for ``pathbb`` and ``milp``).
     """
 
     exact: str = "pathbb"
@@ -69,8 +71,14 @@ class ExactPolishOptions:
     step: float | None = None
     min_step: float = 1.0 / 64.0
     aims: int = 6
+    headings: int | str | None = None
+    stride: int | None = None
+    wall_spacing: float | None = None
 
     def validate(self) -> None:
+        from .interdiction import check_candidate_options
+
+        check_candidate_options(self, "exactpolish")
         if self.exact not in EXACT_SOLVERS:
             raise PlacementInputError(
                 f"exactpolish: exact must be one of {', '.join(EXACT_SOLVERS)}, "
@@ -281,7 +289,14 @@ class ExactPolish(Solver):
             first = solve_pathbb(
                 problem,
                 recorder,
-                PathBBOptions(time_limit=o.time_limit, prune=o.prune, node_limit=o.node_limit),
+                PathBBOptions(
+                    time_limit=o.time_limit,
+                    prune=o.prune,
+                    node_limit=o.node_limit,
+                    headings=o.headings,
+                    stride=o.stride,
+                    wall_spacing=o.wall_spacing,
+                ),
             )
         else:
             from .interdiction import MilpOptions, solve_interdiction
@@ -289,7 +304,14 @@ class ExactPolish(Solver):
             first = solve_interdiction(
                 problem,
                 recorder,
-                MilpOptions(time_limit=o.time_limit, prune=o.prune, node_limit=o.node_limit),
+                MilpOptions(
+                    time_limit=o.time_limit,
+                    prune=o.prune,
+                    node_limit=o.node_limit,
+                    headings=o.headings,
+                    stride=o.stride,
+                    wall_spacing=o.wall_spacing,
+                ),
             )
         certified = tuple(first.layout) if first.layout is not None else ()
         ev = problem.evaluator

@@ -422,7 +422,12 @@ def heading_exact_candidates(
         point and the result says ``complete = False``.
     """
     rules = scenario.placement
+    key = None
     if points is None:
+        key = _memo_key(scenario)
+        hit = _MEMO.get("last")
+        if hit is not None and hit[0] == key and hit[1].complete:
+            return hit[1]
         points = dense_points(
             scenario,
             stride=int(rules.stride),
@@ -448,4 +453,31 @@ def heading_exact_candidates(
                 cams.append(scenario.make_camera(float(x), float(y), heading, name))
                 cells.append(c)
         done += 1
-    return HeadingCandidates(cams, cells, done, done == len(points))
+    out = HeadingCandidates(cams, cells, done, done == len(points))
+    if key is not None and out.complete:
+        # the last complete set is kept: a Problem over candidates generates it before an
+        # exact solver asks again for the same set with its scopes
+        _MEMO["last"] = (key, out)
+    return out
+
+
+_MEMO: dict = {}
+
+
+def forget() -> None:
+    """Drop the kept candidate set (its scopes can take hundreds of megabytes)."""
+    _MEMO.clear()
+
+
+def _memo_key(scenario) -> tuple:
+    """What the default candidate set depends on: the plan's masks, camera kinds, the rules."""
+    r = scenario.placement
+    d = scenario.camera_defaults
+    return (
+        scenario.grid,
+        np.asarray(scenario.blocked).tobytes(),
+        np.asarray(scenario.opaque).tobytes(),
+        tuple((t.name, t.aperture, t.range) for t in scenario.camera_types),
+        (d.aperture, d.range),
+        (r.stride, r.mount, r.wall_spacing),
+    )

@@ -1033,6 +1033,9 @@ class MilpOptions:
     lp_iteration_limit
         Deterministic work limit: simplex iterations per HiGHS solve (HiGHS
         ``simplex_iteration_limit``); ``None`` for none.
+    headings, stride, wall_spacing
+        Override the scenario's ``[placement]`` keys of the same names when generating the
+        candidates (``headings = "exact"``: heading-exact); ``None`` keeps the scenario's.
     """
 
     method: str = "auto"
@@ -1046,6 +1049,9 @@ class MilpOptions:
     max_lp_rounds: int = 500
     node_limit: int | None = None
     lp_iteration_limit: int | None = None
+    headings: int | str | None = None
+    stride: int | None = None
+    wall_spacing: float | None = None
 
     def validate(self) -> None:
         if self.method not in METHODS:
@@ -1066,6 +1072,7 @@ class MilpOptions:
             v = getattr(self, name)
             if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
                 raise PlacementInputError(f"milp: {name} must be a whole number >= 1, got {v!r}")
+        check_candidate_options(self, "milp")
         check_mip_solver(self.mip_solver)
 
 
@@ -1106,27 +1113,57 @@ def _pad(cset: CandidateSet, layout: tuple[Camera, ...], count: int, net: Networ
     return tuple(out)
 
 
-def exact_candidates(problem, *, deadline: float | None = None):
+CANDIDATE_OPTIONS = ("headings", "stride", "wall_spacing")
+
+
+def check_candidate_options(opts, solver: str) -> None:
+    """Validate the candidate-set overrides ``headings``, ``stride``, ``wall_spacing``."""
+    h = getattr(opts, "headings", None)
+    if h is not None and h != "exact" and (isinstance(h, bool) or not isinstance(h, int) or h < 1):
+        raise PlacementInputError(
+            f'{solver}: headings must be "exact" or a whole number >= 1, got {h!r}'
+        )
+    v = getattr(opts, "stride", None)
+    if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+        raise PlacementInputError(f"{solver}: stride must be a whole number >= 1, got {v!r}")
+    v = getattr(opts, "wall_spacing", None)
+    if v is not None and not (
+        isinstance(v, int | float) and not isinstance(v, bool) and 0 < v < math.inf
+    ):
+        raise PlacementInputError(f"{solver}: wall_spacing must be > 0 m, got {v!r}")
+
+
+def exact_candidates(problem, *, deadline: float | None = None, opts=None):
     """The problem's candidates and, when generated heading-exact, their scopes.
 
-    With ``[placement] headings = "exact"`` and no explicit candidates, the heading-exact
-    generator (:func:`solvers.headings.heading_exact_candidates`) runs here under the
-    deadline and hands its scopes on, so they are not computed twice. Returns
+    ``opts`` may override the scenario's ``[placement]`` ``headings``, ``stride`` and
+    ``wall_spacing`` for generating the candidates (options of the same names; ``None``
+    keeps the scenario's; ignored when the problem or the scenario lists candidates). With
+    ``headings = "exact"`` the heading-exact generator
+    (:func:`solvers.headings.heading_exact_candidates`) runs here under the deadline and
+    hands its scopes on, so they are not computed twice. Returns
     ``(cameras, scopes or None, complete)``.
     """
-    rules = problem.scenario.placement
-    given = getattr(problem, "_candidates", None)
-    if given is None and rules.candidates is None and rules.headings == "exact":
-        from .headings import heading_exact_candidates
+    sc = problem.scenario
+    over = {k: getattr(opts, k, None) for k in CANDIDATE_OPTIONS}
+    over = {k: v for k, v in over.items() if v is not None}
+    if getattr(problem, "candidates_given", False) or sc.placement.candidates is not None:
+        return problem.candidates, None, True
+    if over:
+        sc = sc.with_placement(**over)
+    if sc.placement.headings == "exact":
+        from .headings import forget, heading_exact_candidates
 
-        hc = heading_exact_candidates(problem.scenario, deadline=deadline)
+        hc = heading_exact_candidates(sc, deadline=deadline)
+        forget()
         if len(hc) == 0:  # out of time before the first point: do one anyway
-            hc = heading_exact_candidates(
-                problem.scenario,
-                points=_first_point(problem.scenario),
-            )
+            hc = heading_exact_candidates(sc, points=_first_point(sc))
             return hc.cameras, hc.cells, False
         return hc.cameras, hc.cells, hc.complete
+    if over:
+        from .space import generate_candidates
+
+        return generate_candidates(sc), None, True
     return problem.candidates, None, True
 
 
@@ -1153,7 +1190,7 @@ def exact_setup(problem, recorder, opts):
     ev = problem.evaluator
     check_supported(ev)
     count = problem.count
-    cands, scopes, complete = exact_candidates(problem, deadline=deadline)
+    cands, scopes, complete = exact_candidates(problem, deadline=deadline, opts=opts)
     cset = prepare(ev, cands, do_prune=opts.prune, scopes=scopes, deadline=deadline)
     if not complete:
         cset = dataclasses.replace(cset, complete=False)

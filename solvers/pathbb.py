@@ -21,7 +21,16 @@ import numpy as np
 from placement.errors import PlacementInputError
 
 from .base import Outcome, Solver, Status
-from .interdiction import _Budget, _pad, _Tracker, exact_setup, greedy, prep_extra, root_bound
+from .interdiction import (
+    _Budget,
+    _pad,
+    _Tracker,
+    check_candidate_options,
+    exact_setup,
+    greedy,
+    prep_extra,
+    root_bound,
+)
 from .registry import register
 
 __all__ = ["PathBB", "PathBBOptions", "solve_pathbb"]
@@ -42,12 +51,18 @@ class PathBBOptions:
     node_limit
         Deterministic work limit: search nodes (each one evaluation); ``None`` for none.
         With it binding before ``time_limit`` the result does not depend on the machine.
+    headings, stride, wall_spacing
+        Override the scenario's ``[placement]`` keys of the same names when generating the
+        candidates (``headings = "exact"``: heading-exact); ``None`` keeps the scenario's.
     """
 
     time_limit: float = 60.0
     rel_gap: float = 1e-9
     prune: bool = True
     node_limit: int | None = None
+    headings: int | str | None = None
+    stride: int | None = None
+    wall_spacing: float | None = None
 
     def validate(self) -> None:
         if not (isinstance(self.time_limit, int | float) and self.time_limit > 0):
@@ -57,6 +72,7 @@ class PathBBOptions:
         v = self.node_limit
         if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
             raise PlacementInputError(f"pathbb: node_limit must be a whole number >= 1, got {v!r}")
+        check_candidate_options(self, "pathbb")
 
 
 class _TimeUp(Exception):

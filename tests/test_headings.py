@@ -174,7 +174,7 @@ def test_dense_points_and_exact_candidates_from_the_scenario():
 
 def test_deadline_stops_generation_early():
     sc = _load(WALLS.replace("headings = 4", 'headings = "exact"'))
-    hc = heading_exact_candidates(sc, deadline=-math.inf)
+    hc = heading_exact_candidates(sc, points=dense_points(sc), deadline=-math.inf)
     assert not hc.complete and len(hc) == 0 and hc.n_points == 0
 
 

@@ -1,0 +1,177 @@
+"""Exact solvers on dense heading-exact candidate sets: preparation, proofs, time limits.
+
+For office, gallery and concourse at N cameras it prints, per scenario and N:
+
+* raw and kept candidates, and the preparation time (generation, matrix, fast pruning);
+* the fast pruning against the old all-pairs pruning on the same matrix, as a ratio (on the
+  first ``--ref-columns`` candidates when the set is larger, so the old pass stays bounded);
+* for ``pathbb`` and ``milp``: status, value, bound and gap at the limit (or time to proof);
+* the certified (or best) value against the best continuous SA value known today.
+
+Then the time-limit overshoot of ``milp`` and ``pathbb`` at ``--time-limit 10`` on the
+built-in concourse (its own stride-4, 8-heading candidates): wall seconds minus the limit.
+
+``--quick`` (a few minutes): N = 3, 30 s per exact run; office and gallery at stride 2
+without wall points, concourse at stride 8. Full mode (hours): N = 3..5, 600 s per run;
+office and gallery at stride 1 with wall points every cell side, concourse at stride 4.
+Run from the repository root: ``python benchmarks/bench_dense.py --quick``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from placement.objective import Evaluator  # noqa: E402
+from placement.scenario import load  # noqa: E402
+from solvers import registry  # noqa: E402
+from solvers.base import Problem  # noqa: E402
+from solvers.candidates import coverage_matrix, free_cells, prune, prune_fast  # noqa: E402
+from solvers.headings import heading_exact_candidates  # noqa: E402
+
+# best continuous SA values in reports/compare today (None: not in that study)
+SA_BEST = {"office": 3.3916, "gallery": 2.5762, "paper-20": 2.5413, "tiny-corridor": 3.4012}
+
+# scenario -> (stride, wall spacing in cells or None), per mode
+DENSITY = {
+    "quick": {"office": (2, None), "gallery": (2, None), "concourse": (8, None)},
+    "full": {"office": (1, 1.0), "gallery": (1, 1.0), "concourse": (4, None)},
+}
+
+
+def dense_scenario(name: str, mode: str):
+    sc = load(name)
+    stride, spacing = DENSITY[mode][name]
+    ws = None if spacing is None else spacing * sc.grid.h
+    return sc.with_placement(stride=stride, headings="exact", wall_spacing=ws)
+
+
+def prep_row(sc, ref_columns: int) -> dict:
+    ev = Evaluator(sc)
+    t = time.perf_counter()
+    hc = heading_exact_candidates(sc)
+    t_gen = time.perf_counter() - t
+    t = time.perf_counter()
+    M = coverage_matrix(ev, hc.cameras, hc.cells)
+    t_mat = time.perf_counter() - t
+    _, index = free_cells(ev.free)
+    fixed = np.asarray(ev.fixed_mask).ravel()[index >= 0]
+    prune_fast(M[:, :1], fixed)  # compile outside the timing (numba caches to disk)
+    t = time.perf_counter()
+    p = prune_fast(M, fixed)
+    t_fast = time.perf_counter() - t
+    # old all-pairs pruning on (a prefix of) the same matrix, against the fast one there
+    sub = M[:, : min(ref_columns, M.shape[1])]
+    t = time.perf_counter()
+    pa = prune(sub, fixed)
+    t_old = time.perf_counter() - t
+    t = time.perf_counter()
+    pb = prune_fast(sub, fixed)
+    t_new = time.perf_counter() - t
+    assert np.array_equal(pa.keep, pb.keep), "fast pruning disagrees with the all-pairs pruning"
+    return {
+        "raw": M.shape[1],
+        "kept": len(p.keep),
+        "points": hc.n_points,
+        "gen_s": t_gen,
+        "matrix_s": t_mat,
+        "prune_s": t_fast,
+        "ref_cols": sub.shape[1],
+        "old_over_fast": t_old / max(t_new, 1e-9),
+    }
+
+
+def exact_row(sc, solver: str, count: int, limit: float) -> dict:
+    pb = Problem.from_scenario(sc, count=count)
+    r = registry.create(solver, time_limit=limit).solve(pb, budget=None)
+    return {
+        "status": r.status.value,
+        "J": r.objective,
+        "bound": r.bound,
+        "gap": r.gap,
+        "wall": r.wall_time_s,
+        "evals": r.n_evaluations,
+        "prep": r.extra.get("prep_s", {}).get("total", math.nan),
+    }
+
+
+def overshoot(limit: float) -> list[str]:
+    rows = []
+    sc = load("concourse")
+    for solver in ("milp", "pathbb"):
+        pb = Problem.from_scenario(sc)
+        r = registry.create(solver, time_limit=limit).solve(pb, budget=None)
+        over = r.wall_time_s - limit
+        rows.append(
+            f"| concourse | {solver} | {limit:g} | {r.wall_time_s:.2f} | {over:+.2f} | "
+            f"{100 * over / limit:+.1f} % | {r.status.value} | {r.objective:.4f} | "
+            f"{r.bound:.4f} |"
+        )
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="N = 3, 30 s per run, coarser sets")
+    ap.add_argument("--scenarios", default="office,gallery,concourse")
+    ap.add_argument("--counts", default=None, help="comma list (default 3 quick, 3,4,5 full)")
+    ap.add_argument("--time-limit", type=float, default=None, help="s per exact run")
+    ap.add_argument("--ref-columns", type=int, default=None, help="columns for the old pruning")
+    ap.add_argument("--no-overshoot", action="store_true")
+    args = ap.parse_args(argv)
+    mode = "quick" if args.quick else "full"
+    counts = [int(c) for c in (args.counts or ("3" if args.quick else "3,4,5")).split(",")]
+    limit = args.time_limit or (30.0 if args.quick else 600.0)
+    ref_cols = args.ref_columns or (8000 if args.quick else 20000)
+    print(f"# bench_dense ({mode}): N = {counts}, {limit:g} s per exact run\n")
+    print("| scenario | stride | wall pts | points | raw | kept | gen s | matrix s | prune s "
+          "| old/fast prune (cols) |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    scen = [s.strip() for s in args.scenarios.split(",") if s.strip()]
+    dense = {}
+    for name in scen:
+        sc = dense_scenario(name, mode)
+        dense[name] = sc
+        p = prep_row(sc, ref_cols)
+        stride, spacing = DENSITY[mode][name]
+        print(
+            f"| {name} | {stride} | {'every ' + format(spacing, 'g') + ' cell' if spacing else '-'}"
+            f" | {p['points']} | {p['raw']} | {p['kept']} | {p['gen_s']:.2f} | "
+            f"{p['matrix_s']:.2f} | {p['prune_s']:.2f} | {p['old_over_fast']:.1f}x "
+            f"({p['ref_cols']}) |",
+            flush=True,
+        )
+    print("\n| scenario | N | solver | status | J | bound | gap % | wall s | prep s | evals "
+          "| SA best today | J - SA |")
+    print("| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    for name in scen:
+        for n in counts:
+            for solver in ("pathbb", "milp"):
+                r = exact_row(dense[name], solver, n, limit)
+                sa = SA_BEST.get(name) if n == load(name).placement.count else None
+                print(
+                    f"| {name} | {n} | {solver} | {r['status']} | {r['J']:.4f} | "
+                    f"{r['bound']:.4f} | {100 * r['gap']:.2f} | {r['wall']:.1f} | "
+                    f"{r['prep']:.1f} | {r['evals']} | "
+                    f"{'-' if sa is None else format(sa, '.4f')} | "
+                    f"{'-' if sa is None else format(r['J'] - sa, '+.4f')} |",
+                    flush=True,
+                )
+    if not args.no_overshoot:
+        print("\n| scenario | solver | limit s | wall s | overshoot s | overshoot | status | J "
+              "| bound |")
+        print("| --- | --- | ---: | ---: | ---: | ---: | --- | ---: | ---: |")
+        for row in overshoot(10.0):
+            print(row, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
