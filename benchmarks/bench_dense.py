@@ -11,9 +11,11 @@ For office, gallery and concourse at N cameras it prints, per scenario and N:
 Then the time-limit overshoot of ``milp`` and ``pathbb`` at ``--time-limit 10`` on the
 built-in concourse (its own stride-4, 8-heading candidates): wall seconds minus the limit.
 
-``--quick`` (a few minutes): N = 3, 30 s per exact run; office and gallery at stride 2
-without wall points, concourse at stride 8. Full mode (hours): N = 3..5, 600 s per run;
-office and gallery at stride 1 with wall points every cell side, concourse at stride 4.
+``--quick`` (a few minutes): N = 3, 30 s per exact run; office and gallery heading-exact
+at stride 2 without wall points. Full mode (hours): N = 3..5, 600 s per run; office and
+gallery heading-exact at stride 1 with wall points every cell side (ceiling raised to 8e7
+scope entries). Concourse always uses its built-in lattice (stride 4, 8 headings): a
+heading-exact set of that open hall is refused by the default ceiling at any useful stride.
 Run from the repository root: ``python benchmarks/bench_dense.py --quick``.
 """
 
@@ -33,33 +35,59 @@ from placement.objective import Evaluator  # noqa: E402
 from placement.scenario import load  # noqa: E402
 from solvers import registry  # noqa: E402
 from solvers.base import Problem  # noqa: E402
-from solvers.candidates import coverage_matrix, free_cells, prune, prune_fast  # noqa: E402
+from solvers.candidates import (  # noqa: E402
+    candidate_scopes,
+    coverage_matrix,
+    free_cells,
+    prune,
+    prune_fast,
+)
 from solvers.headings import heading_exact_candidates  # noqa: E402
+from solvers.space import generate_candidates  # noqa: E402
 
 # best continuous SA values in reports/compare today (None: not in that study)
 SA_BEST = {"office": 3.3916, "gallery": 2.5762, "paper-20": 2.5413, "tiny-corridor": 3.4012}
 
-# scenario -> (stride, wall spacing in cells or None), per mode
+# scenario -> (stride, wall spacing in cells or None, headings), per mode. Concourse is an
+# open hall with 25 m range: about 1,500 maximal scopes per point and 1e6 scope entries, so
+# a heading-exact set is refused at any useful stride (2e6 candidates, 3e9 entries at
+# stride 4); its exact rows use the built-in lattice (stride 4, 8 headings) instead.
 DENSITY = {
-    "quick": {"office": (2, None), "gallery": (2, None), "concourse": (8, None)},
-    "full": {"office": (1, 1.0), "gallery": (1, 1.0), "concourse": (4, None)},
+    "quick": {
+        "office": (2, None, "exact"),
+        "gallery": (2, None, "exact"),
+        "concourse": (4, None, 8),
+    },
+    "full": {
+        "office": (1, 1.0, "exact"),
+        "gallery": (1, 1.0, "exact"),
+        "concourse": (4, None, 8),
+    },
 }
+# full mode's office and gallery sets exceed the default ceiling (about 5e7 entries)
+MAX_ENTRIES = 80_000_000
 
 
 def dense_scenario(name: str, mode: str):
     sc = load(name)
-    stride, spacing = DENSITY[mode][name]
+    stride, spacing, headings = DENSITY[mode][name]
     ws = None if spacing is None else spacing * sc.grid.h
-    return sc.with_placement(stride=stride, headings="exact", wall_spacing=ws)
+    return sc.with_placement(stride=stride, headings=headings, wall_spacing=ws)
 
 
 def prep_row(sc, ref_columns: int) -> dict:
     ev = Evaluator(sc)
     t = time.perf_counter()
-    hc = heading_exact_candidates(sc)
+    if sc.placement.headings == "exact":
+        hc = heading_exact_candidates(sc, max_entries=MAX_ENTRIES)
+        cams, cells, n_points = hc.cameras, hc.cells, hc.n_points
+    else:
+        cams = generate_candidates(sc)
+        cells, _ = candidate_scopes(ev, cams)
+        n_points = len({(c.x, c.y) for c in cams})
     t_gen = time.perf_counter() - t
     t = time.perf_counter()
-    M = coverage_matrix(ev, hc.cameras, hc.cells)
+    M = coverage_matrix(ev, cams, cells)
     t_mat = time.perf_counter() - t
     _, index = free_cells(ev.free)
     fixed = np.asarray(ev.fixed_mask).ravel()[index >= 0]
@@ -79,7 +107,7 @@ def prep_row(sc, ref_columns: int) -> dict:
     return {
         "raw": M.shape[1],
         "kept": len(p.keep),
-        "points": hc.n_points,
+        "points": n_points,
         "gen_s": t_gen,
         "matrix_s": t_mat,
         "prune_s": t_fast,
@@ -90,7 +118,9 @@ def prep_row(sc, ref_columns: int) -> dict:
 
 def exact_row(sc, solver: str, count: int, limit: float) -> dict:
     pb = Problem.from_scenario(sc, count=count)
-    r = registry.create(solver, time_limit=limit).solve(pb, budget=None)
+    r = registry.create(solver, time_limit=limit, max_scope_entries=MAX_ENTRIES).solve(
+        pb, budget=None
+    )
     return {
         "status": r.status.value,
         "J": r.objective,
@@ -131,18 +161,19 @@ def main(argv=None) -> int:
     limit = args.time_limit or (30.0 if args.quick else 600.0)
     ref_cols = args.ref_columns or (8000 if args.quick else 20000)
     print(f"# bench_dense ({mode}): N = {counts}, {limit:g} s per exact run\n")
-    print("| scenario | stride | wall pts | points | raw | kept | gen s | matrix s | prune s "
-          "| old/fast prune (cols) |")
-    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    print("| scenario | stride | headings | wall pts | points | raw | kept | gen s | matrix s "
+          "| prune s | old/fast prune (cols) |")
+    print("| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     scen = [s.strip() for s in args.scenarios.split(",") if s.strip()]
     dense = {}
     for name in scen:
         sc = dense_scenario(name, mode)
         dense[name] = sc
         p = prep_row(sc, ref_cols)
-        stride, spacing = DENSITY[mode][name]
+        stride, spacing, headings = DENSITY[mode][name]
         print(
-            f"| {name} | {stride} | {'every ' + format(spacing, 'g') + ' cell' if spacing else '-'}"
+            f"| {name} | {stride} | {headings} "
+            f"| {'every ' + format(spacing, 'g') + ' cell' if spacing else '-'}"
             f" | {p['points']} | {p['raw']} | {p['kept']} | {p['gen_s']:.2f} | "
             f"{p['matrix_s']:.2f} | {p['prune_s']:.2f} | {p['old_over_fast']:.1f}x "
             f"({p['ref_cols']}) |",

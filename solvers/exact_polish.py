@@ -58,8 +58,8 @@ class ExactPolishOptions:
     aims
         Heading-exact headings tried per camera and sweep at its own point (half as many at
         each neighbouring point), those holding most cells of the current escape paths.
-    headings, stride, wall_spacing
-        The exact phase's candidate-set overrides (as for ``pathbb`` and ``milp``).
+    headings, stride, wall_spacing, max_scope_entries
+        The exact phase's candidate-set overrides and ceiling (as for ``pathbb``, ``milp``).
     """
 
     exact: str = "pathbb"
@@ -74,6 +74,7 @@ class ExactPolishOptions:
     headings: int | str | None = None
     stride: int | None = None
     wall_spacing: float | None = None
+    max_scope_entries: int = 30_000_000
 
     def validate(self) -> None:
         from .interdiction import check_candidate_options
@@ -296,6 +297,7 @@ class ExactPolish(Solver):
                     headings=o.headings,
                     stride=o.stride,
                     wall_spacing=o.wall_spacing,
+                    max_scope_entries=o.max_scope_entries,
                 ),
             )
         else:
@@ -311,6 +313,7 @@ class ExactPolish(Solver):
                     headings=o.headings,
                     stride=o.stride,
                     wall_spacing=o.wall_spacing,
+                    max_scope_entries=o.max_scope_entries,
                 ),
             )
         certified = tuple(first.layout) if first.layout is not None else ()

@@ -399,12 +399,21 @@ class HeadingCandidates:
         return len(self.cameras)
 
 
+#: Default ceiling on the scope entries (candidate x cell pairs) of a heading-exact set.
+#: The exact solvers' preparation holds about 60-80 bytes per entry at its peak (scopes,
+#: coverage matrix, its transpose, the kept copy), so this is about 2-2.5 GB. Open halls
+#: with long ranges have thousands of maximal scopes per point (concourse: about 1,500 per
+#: point, 2 million candidates and 3e9 entries at stride 4), which no default should allow.
+MAX_SCOPE_ENTRIES = 30_000_000
+
+
 def heading_exact_candidates(
     scenario,
     *,
     points: np.ndarray | None = None,
     cache: ScopeCache | None = None,
     deadline: float | None = None,
+    max_entries: int | None = MAX_SCOPE_ENTRIES,
 ) -> HeadingCandidates:
     """Heading-exact candidates at every point (default: the scenario's dense points).
 
@@ -420,6 +429,14 @@ def heading_exact_candidates(
     deadline
         A ``time.perf_counter()`` value; past it the generation stops after the current
         point and the result says ``complete = False``.
+    max_entries
+        Ceiling on the total scope size (candidate x cell pairs), checked as points are
+        done and, after a tenth of them, against the projected total; ``None``: none.
+
+    Raises
+    ------
+    PlacementInputError
+        The set would exceed ``max_entries`` (names ``placement.headings``).
     """
     rules = scenario.placement
     key = None
@@ -443,22 +460,45 @@ def heading_exact_candidates(
     ]
     cams, cells = [], []
     done = 0
-    for x, y in np.asarray(points, dtype=np.float64).reshape(-1, 2):
+    entries = 0
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    for x, y in pts:
         if deadline is not None and time.perf_counter() > deadline:
             break
+        if max_entries is not None and done:
+            projected = entries / done * len(pts)
+            if entries > max_entries or (done >= max(10, len(pts) // 10) and projected > 2 * max_entries):
+                raise _too_big(scenario, entries, done, len(pts), max_entries)
         for name, aperture, rng_ in types:
             for heading, c in exact_heading_cells(
                 scenario.grid, opaque, free, float(x), float(y), aperture, rng_, cache=cache
             ):
                 cams.append(scenario.make_camera(float(x), float(y), heading, name))
                 cells.append(c)
+                entries += c.size
         done += 1
+    if max_entries is not None and entries > max_entries:
+        raise _too_big(scenario, entries, done, len(pts), max_entries)
     out = HeadingCandidates(cams, cells, done, done == len(points))
     if key is not None and out.complete:
         # the last complete set is kept: a Problem over candidates generates it before an
         # exact solver asks again for the same set with its scopes
         _MEMO["last"] = (key, out)
     return out
+
+
+def _too_big(scenario, entries, done, n_points, max_entries):
+    from placement.errors import ScenarioError
+
+    projected = entries / max(done, 1) * n_points
+    return ScenarioError(
+        f"heading-exact candidates would hold about {projected:.3g} scope entries "
+        f"({entries} after {done} of {n_points} points), above the ceiling of "
+        f"{max_entries:g}: raise placement.stride or wall_spacing, use a whole number of "
+        "headings, or raise the ceiling (exact solvers' max_scope_entries)",
+        file=scenario.source,
+        key="placement.headings",
+    )
 
 
 _MEMO: dict = {}

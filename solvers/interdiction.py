@@ -72,6 +72,9 @@ AUTO_MONOLITHIC_ROWS = 40_000
 # Benders: share of the time limit the LP (row generation) phase may use
 LP_PHASE_SHARE = 0.4
 
+# heading-exact sets above this many scope entries are refused (solvers.headings)
+MAX_SCOPE_ENTRIES = 30_000_000
+
 
 # ====================================================================== the graph
 def check_supported(evaluator) -> None:
@@ -620,13 +623,8 @@ class _Tracker:
         W = np.stack([net.path_gains(a, cov) for a in paths], axis=1)  # (n, P)
         rows = np.flatnonzero(W.any(axis=1))
         sub = net.Ar[rows]  # the path cells' seers, CSR
-        reps = np.diff(sub.indptr)
-        g = np.empty((net.K, net.P))
-        for p in range(net.P):
-            # over-counts overlaps: a valid upper bound
-            g[:, p] = np.bincount(
-                sub.indices, weights=np.repeat(W[rows, p], reps), minlength=net.K
-            )
+        # one pass over those entries for every pair; over-counts overlaps: a valid bound
+        g = np.asarray(sub.T @ W[rows])
         return g @ net.weight, g, W.sum(axis=0)
 
 
@@ -1036,6 +1034,9 @@ class MilpOptions:
     headings, stride, wall_spacing
         Override the scenario's ``[placement]`` keys of the same names when generating the
         candidates (``headings = "exact"``: heading-exact); ``None`` keeps the scenario's.
+    max_scope_entries
+        Ceiling on a heading-exact set's scope entries (candidate x cell pairs, about 60-80
+        bytes each at the preparation's peak); above it the run is refused as bad input.
     """
 
     method: str = "auto"
@@ -1052,6 +1053,7 @@ class MilpOptions:
     headings: int | str | None = None
     stride: int | None = None
     wall_spacing: float | None = None
+    max_scope_entries: int = MAX_SCOPE_ENTRIES
 
     def validate(self) -> None:
         if self.method not in METHODS:
@@ -1131,6 +1133,11 @@ def check_candidate_options(opts, solver: str) -> None:
         isinstance(v, int | float) and not isinstance(v, bool) and 0 < v < math.inf
     ):
         raise PlacementInputError(f"{solver}: wall_spacing must be > 0 m, got {v!r}")
+    v = getattr(opts, "max_scope_entries", MAX_SCOPE_ENTRIES)
+    if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+        raise PlacementInputError(
+            f"{solver}: max_scope_entries must be a whole number >= 1, got {v!r}"
+        )
 
 
 def exact_candidates(problem, *, deadline: float | None = None, opts=None):
@@ -1154,10 +1161,11 @@ def exact_candidates(problem, *, deadline: float | None = None, opts=None):
     if sc.placement.headings == "exact":
         from .headings import forget, heading_exact_candidates
 
-        hc = heading_exact_candidates(sc, deadline=deadline)
+        cap = getattr(opts, "max_scope_entries", MAX_SCOPE_ENTRIES)
+        hc = heading_exact_candidates(sc, deadline=deadline, max_entries=cap)
         forget()
         if len(hc) == 0:  # out of time before the first point: do one anyway
-            hc = heading_exact_candidates(sc, points=_first_point(sc))
+            hc = heading_exact_candidates(sc, points=_first_point(sc), max_entries=cap)
             return hc.cameras, hc.cells, False
         return hc.cameras, hc.cells, hc.complete
     if over:

@@ -22,6 +22,7 @@ from placement.errors import PlacementInputError
 
 from .base import Outcome, Solver, Status
 from .interdiction import (
+    MAX_SCOPE_ENTRIES,
     _Budget,
     _pad,
     _Tracker,
@@ -54,6 +55,8 @@ class PathBBOptions:
     headings, stride, wall_spacing
         Override the scenario's ``[placement]`` keys of the same names when generating the
         candidates (``headings = "exact"``: heading-exact); ``None`` keeps the scenario's.
+    max_scope_entries
+        Ceiling on a heading-exact set's scope entries (as for ``milp``).
     """
 
     time_limit: float = 60.0
@@ -63,6 +66,7 @@ class PathBBOptions:
     headings: int | str | None = None
     stride: int | None = None
     wall_spacing: float | None = None
+    max_scope_entries: int = MAX_SCOPE_ENTRIES
 
     def validate(self) -> None:
         if not (isinstance(self.time_limit, int | float) and self.time_limit > 0):
