@@ -207,3 +207,28 @@ def test_polish_respects_its_evaluation_cap():
     )
     assert res.extra["polish_evaluations"] <= 5
     assert res.objective >= res.extra["certified_value"]
+
+
+def test_candidate_overrides_equal_the_scenario_keys():
+    base = random_scenario(n=7, seed=2, pairs=2, fixed=1)
+    dense = base.with_placement(stride=1, headings="exact", count=2)
+    a = registry.create("pathbb", time_limit=120).solve(
+        Problem(Evaluator(dense), count=2), budget=None
+    )
+    b = registry.create("pathbb", time_limit=120, headings="exact", stride=1).solve(
+        Problem(Evaluator(base), count=2), budget=None
+    )
+    assert a.status is b.status is Status.OPTIMAL
+    assert a.objective == b.objective
+    assert a.extra["n_candidates"] == b.extra["n_candidates"] == len(generate_candidates(dense))
+
+
+def test_bad_candidate_overrides_are_refused():
+    from placement.errors import PlacementInputError
+
+    for bad in ({"headings": "many"}, {"stride": 0}, {"wall_spacing": -1.0},
+                {"max_scope_entries": 0}, {"node_limit": 0}):
+        with pytest.raises(PlacementInputError):
+            registry.create("pathbb", **bad)
+        with pytest.raises(PlacementInputError):
+            registry.create("milp", **bad)

@@ -194,3 +194,14 @@ def test_bad_placement_keys_name_the_key(line, key):
     with pytest.raises(ScenarioError) as err:
         _load(text)
     assert err.value.key == key
+
+
+def test_ceiling_on_scope_entries_is_an_input_error():
+    sc = _load(WALLS.replace("headings = 4", 'headings = "exact"'))
+    full = heading_exact_candidates(sc, points=dense_points(sc), max_entries=None)
+    total = sum(c.size for c in full.cells)
+    ok = heading_exact_candidates(sc, points=dense_points(sc), max_entries=total)
+    assert len(ok) == len(full)
+    with pytest.raises(ScenarioError) as err:
+        heading_exact_candidates(sc, points=dense_points(sc), max_entries=total - 1)
+    assert err.value.key == "placement.headings"
