@@ -906,6 +906,9 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
         # the LP phase may take at most this share of the time: the integer master needs
         # the rest, and late LP rounds tighten the bound only slowly
         lp_deadline = time.perf_counter() + LP_PHASE_SHARE * (deadline - time.perf_counter())
+        if opts.node_limit is not None or opts.lp_iteration_limit is not None:
+            # a work-limited run must not depend on the clock: max_lp_rounds bounds the phase
+            lp_deadline = deadline
         for rnd in range(opts.max_lp_rounds):
             if time.perf_counter() > lp_deadline:
                 break
@@ -1027,7 +1030,8 @@ class MilpOptions:
     node_limit
         Deterministic work limit: branch-and-bound nodes of HiGHS in total (Benders: over
         all master solves); ``None`` for none. With it (and ``lp_iteration_limit``) binding
-        before ``time_limit``, the result does not depend on the machine's speed.
+        before ``time_limit``, the result does not depend on the machine's speed; Benders'
+        LP phase is then bounded by ``max_lp_rounds`` instead of a share of the time limit.
     lp_iteration_limit
         Deterministic work limit: simplex iterations per HiGHS solve (HiGHS
         ``simplex_iteration_limit``); ``None`` for none.
