@@ -155,7 +155,16 @@ def main(argv=None) -> int:
     ap.add_argument("--time-limit", type=float, default=None, help="s per exact run")
     ap.add_argument("--ref-columns", type=int, default=None, help="columns for the old pruning")
     ap.add_argument("--no-overshoot", action="store_true")
+    ap.add_argument("--overshoot-only", action="store_true")
     args = ap.parse_args(argv)
+    if args.overshoot_only:
+        print("| scenario | solver | limit s | wall s | overshoot s | overshoot | status | J "
+              "| bound |")
+        print("| --- | --- | ---: | ---: | ---: | ---: | --- | ---: | ---: |")
+        for _ in range(2):
+            for row in overshoot(10.0):
+                print(row, flush=True)
+        return 0
     mode = "quick" if args.quick else "full"
     counts = [int(c) for c in (args.counts or ("3" if args.quick else "3,4,5")).split(",")]
     limit = args.time_limit or (30.0 if args.quick else 600.0)

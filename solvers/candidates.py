@@ -142,7 +142,7 @@ def coverage_matrix(evaluator, candidates, scopes=None) -> sp.csc_matrix:
     K = len(candidates)
     sizes = np.array([np.asarray(scopes[k]).size for k in range(K)], dtype=np.int64)
     flat = (
-        np.concatenate([np.asarray(scopes[k], dtype=np.int64) for k in range(K)])
+        np.concatenate([scopes[k] for k in range(K)]).astype(np.int64, copy=False)
         if K
         else np.zeros(0, dtype=np.int64)
     )
@@ -265,8 +265,8 @@ def _masked(matrix: sp.spmatrix, fixed: np.ndarray | None) -> tuple[np.ndarray, 
         if fixed.shape != (n,):
             raise ValueError(f"fixed has shape {fixed.shape}, expected ({n},)")
         keep &= ~fixed[A.indices]
-    indptr = A.indptr.astype(np.int64)
-    indices = A.indices.astype(np.int64)
+    indptr = A.indptr.astype(np.int64, copy=False)
+    indices = A.indices.astype(np.int64, copy=False)
     if not keep.all():
         c = np.concatenate([[0], np.cumsum(keep, dtype=np.int64)])
         indptr = c[indptr]

@@ -234,9 +234,9 @@ def scope_cells_at_headings(
         tested = ~always
         if tested.any() and float(np.min(np.abs(ad[tested] - half))) <= _SAFE_MARGIN:
             mask = scope(Camera(float(x), float(y), hd, aperture, rng_), grid, opaque, free)
-            out.append(np.flatnonzero(mask.ravel()).astype(np.int64))
+            out.append(np.flatnonzero(mask.ravel()).astype(np.int64, copy=False))
         else:
-            out.append(flat[always | (ad <= half)].astype(np.int64))
+            out.append(flat[always | (ad <= half)].astype(np.int64, copy=False))
     return out
 
 

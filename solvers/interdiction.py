@@ -46,7 +46,7 @@ from placement.errors import PlacementInputError
 from placement.hj.stencils import GRAPH_BACKENDS, arcs
 
 from .base import BudgetExhausted, Outcome, Solver, Status
-from .candidates import CandidateSet, free_cells, prepare
+from .candidates import CandidateSet, candidate_scopes, free_cells, prepare
 from .registry import register
 
 __all__ = [
@@ -74,6 +74,13 @@ LP_PHASE_SHARE = 0.4
 
 # heading-exact sets above this many scope entries are refused (solvers.headings)
 MAX_SCOPE_ENTRIES = 30_000_000
+
+# Shares of the time limit by which the candidates' scopes must be done, and their pruning.
+# What follows the scopes (matrix, pruning, network) costs about as much again, linear in
+# the scope entries, and cannot be interrupted; stopping the scopes at this share leaves
+# it the time (measured on concourse: scopes 7 s, then matrix + prune + network 7 s).
+PREP_SCOPES_SHARE = 0.45
+PREP_PRUNE_SHARE = 0.7
 
 
 # ====================================================================== the graph
@@ -1198,12 +1205,27 @@ def exact_setup(problem, recorder, opts):
     ``cset.complete`` says whether that is the whole candidate set.
     """
     t0 = time.perf_counter()
-    deadline = t0 + float(opts.time_limit)
+    limit = float(opts.time_limit)
+    deadline = t0 + limit
     ev = problem.evaluator
     check_supported(ev)
     count = problem.count
-    cands, scopes, complete = exact_candidates(problem, deadline=deadline, opts=opts)
-    cset = prepare(ev, cands, do_prune=opts.prune, scopes=scopes, deadline=deadline)
+    scopes_by = t0 + PREP_SCOPES_SHARE * limit
+    cands, scopes, complete = exact_candidates(problem, deadline=scopes_by, opts=opts)
+    if scopes is None:
+        scopes, complete_scopes = candidate_scopes(ev, cands, deadline=scopes_by)
+        if not complete_scopes:
+            complete = False
+            done = [k for k, c in enumerate(scopes) if c is not None] or [0]
+            if scopes[0] is None:
+                scopes[0] = candidate_scopes(ev, cands[:1])[0][0]
+            cands = tuple(cands[k] for k in done)
+            scopes = [scopes[k] for k in done]
+    t_scopes = time.perf_counter() - t0
+    cset = prepare(
+        ev, cands, do_prune=opts.prune, scopes=scopes, deadline=t0 + PREP_PRUNE_SHARE * limit
+    )
+    cset.timings["scopes"] = t_scopes  # generation and scopes, before prepare
     if not complete:
         cset = dataclasses.replace(cset, complete=False)
     cset.timings["total"] = time.perf_counter() - t0
