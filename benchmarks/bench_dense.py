@@ -11,8 +11,8 @@ For office, gallery and concourse at N cameras it prints, per scenario and N:
 Then the time-limit overshoot of ``milp`` and ``pathbb`` at ``--time-limit 10`` on the
 built-in concourse (its own stride-4, 8-heading candidates): wall seconds minus the limit.
 
-``--quick`` (a few minutes): N = 3, 30 s per exact run; office and gallery heading-exact
-at stride 2 without wall points. Full mode (hours): N = 3..5, 600 s per run; office and
+``--quick`` (about ten minutes): N = 3, 45 s per exact run; office and gallery
+heading-exact at strides 2 and 3 without wall points. Full mode (hours): N = 3..5, 600 s per run; office and
 gallery heading-exact at stride 1 with wall points every cell side (ceiling raised to 8e7
 scope entries). Concourse always uses its built-in lattice (stride 4, 8 headings): a
 heading-exact set of that open hall is refused by the default ceiling at any useful stride.
@@ -55,7 +55,7 @@ SA_BEST = {"office": 3.3916, "gallery": 2.5762, "paper-20": 2.5413, "tiny-corrid
 DENSITY = {
     "quick": {
         "office": (2, None, "exact"),
-        "gallery": (2, None, "exact"),
+        "gallery": (3, None, "exact"),
         "concourse": (4, None, 8),
     },
     "full": {
@@ -149,7 +149,7 @@ def overshoot(limit: float) -> list[str]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="N = 3, 30 s per run, coarser sets")
+    ap.add_argument("--quick", action="store_true", help="N = 3, 45 s per run, coarser sets")
     ap.add_argument("--scenarios", default="office,gallery,concourse")
     ap.add_argument("--counts", default=None, help="comma list (default 3 quick, 3,4,5 full)")
     ap.add_argument("--time-limit", type=float, default=None, help="s per exact run")
@@ -167,7 +167,7 @@ def main(argv=None) -> int:
         return 0
     mode = "quick" if args.quick else "full"
     counts = [int(c) for c in (args.counts or ("3" if args.quick else "3,4,5")).split(",")]
-    limit = args.time_limit or (30.0 if args.quick else 600.0)
+    limit = args.time_limit or (45.0 if args.quick else 600.0)
     ref_cols = args.ref_columns or (8000 if args.quick else 20000)
     print(f"# bench_dense ({mode}): N = {counts}, {limit:g} s per exact run\n")
     print("| scenario | stride | headings | wall pts | points | raw | kept | gen s | matrix s "
