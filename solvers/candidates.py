@@ -32,7 +32,7 @@ _BLOCK = 512
 
 
 def generate(scenario) -> tuple[Camera, ...]:
-    """The scenario's candidate cameras (SPEC 7), from :mod:`solvers.space`."""
+    """The scenario's candidate cameras (docs/model.md §7), from :mod:`solvers.space`."""
     from .space import generate_candidates
 
     return tuple(generate_candidates(scenario))

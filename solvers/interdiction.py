@@ -1,6 +1,6 @@
 """The exact ``milp`` solver: the adversary's shortest path dualised into one MILP, or row generation.
 
-Model (SPEC 4 exposure on the graph backends; NOTES "The integer program"). For a root cell
+Model (docs/model.md §4 exposure on the graph backends; docs/solvers.md `milp`). For a root cell
 ``r`` the potentials ``d`` over the free cells satisfy, for every arc ``(i, j)`` of the
 graph (both directions, :func:`placement.hj.stencils.arcs`),
 
