@@ -635,6 +635,42 @@ class _Tracker:
         return g @ net.weight, g, W.sum(axis=0)
 
 
+def coverage_bound(tracker: _Tracker, chosen, paths, cand: np.ndarray, r: int) -> float:
+    """An upper bound on what any ``r`` of ``cand`` add to the current paths' weighted cost.
+
+    The added cost ``F(T)`` (each uncovered path cell's weight, summed over the pairs that
+    use it, counted once if any camera of ``T`` sees it) is a weighted coverage, so it is
+    submodular: for the greedy set ``S`` of ``r`` candidates,
+    ``F(OPT) <= F(S) + sum of the r largest marginal gains over S``. Much tighter than the
+    sum of the ``r`` largest single gains when the candidates overlap (dense sets).
+    """
+    net = tracker.net
+    if r <= 0 or cand.size == 0:
+        return 0.0
+    cov = tracker.covered(chosen)
+    w = np.zeros(net.n)
+    for p, a in enumerate(paths):
+        w += net.weight[p] * net.path_gains(a, cov)
+    rows = np.flatnonzero(w > 0)
+    if rows.size == 0:
+        return 0.0
+    sub = sp.csc_matrix(net.Ar[rows][:, cand])
+    wr = w[rows]
+    total = 0.0
+    for _ in range(r):
+        gains = sub.T @ wr
+        j = int(np.argmax(gains))
+        if gains[j] <= 0:
+            return total
+        total += float(gains[j])
+        wr[sub.indices[sub.indptr[j] : sub.indptr[j + 1]]] = 0.0
+    gains = sub.T @ wr
+    gains = gains[gains > 0]
+    if gains.size > r:
+        gains = np.partition(gains, gains.size - r)[-r:]
+    return total + float(gains.sum())
+
+
 def root_bound(tracker: _Tracker, count: int) -> float:
     """An upper bound on ``J`` over every ``count``-subset of the tracker's candidates.
 
@@ -656,7 +692,8 @@ def root_bound(tracker: _Tracker, count: int) -> float:
         return float(np.partition(v, v.size - count)[-count:].sum())
 
     per_pair = sum(net.weight[p] * min(cap[p], topsum(g[:, p])) for p in range(net.P))
-    return J + min(topsum(G), per_pair)
+    cover = coverage_bound(tracker, (), paths, np.flatnonzero(G > 0), count)
+    return J + min(topsum(G), per_pair, cover)
 
 
 def greedy(

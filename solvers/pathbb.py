@@ -27,6 +27,7 @@ from .interdiction import (
     _pad,
     _Tracker,
     check_candidate_options,
+    coverage_bound,
     exact_setup,
     greedy,
     prep_extra,
@@ -130,6 +131,11 @@ def _search(
         bound = J + min(_topsum(Gb, r), per_pair)
         if bound <= tracker.best_value + tol():
             return -math.inf
+        if r > 1:
+            # overlapping candidates: the submodular (greedy) bound is much tighter
+            bound = min(bound, J + coverage_bound(tracker, chosen, paths, branch, r))
+            if bound <= tracker.best_value + tol():
+                return -math.inf
         child_allowed = allowed.copy()
         for i, k in enumerate(branch):
             # completions through child i contain k and r-1 of the later siblings (the
