@@ -145,7 +145,8 @@ def _search(
                 break  # later siblings have smaller gains and tails
             if nodes >= max_nodes or time.perf_counter() > deadline:
                 rest = [J + Gb[j] + float(Gb[j + 1 : j + r].sum()) for j in range(i, branch.size)]
-                raise _TimeUp(max(rest))
+                # nothing below this node exceeds its own bound
+                raise _TimeUp(min(bound, max(rest)))
             child_allowed[k] = False
             try:
                 left = node(tuple(sorted((*chosen, int(k)))), child_allowed.copy())
@@ -153,7 +154,7 @@ def _search(
                 rest = [
                     J + Gb[j] + float(Gb[j + 1 : j + r].sum()) for j in range(i + 1, branch.size)
                 ]
-                raise _TimeUp(max([up.args[0], *rest])) from None
+                raise _TimeUp(min(bound, max([up.args[0], *rest]))) from None
             if left > -math.inf:
                 return max(left, bound)
         return -math.inf
