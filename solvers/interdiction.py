@@ -81,6 +81,32 @@ MAX_SCOPE_ENTRIES = 30_000_000
 # it the time (measured on concourse: scopes 7 s, then matrix + prune + network 7 s).
 PREP_SCOPES_SHARE = 0.45
 PREP_PRUNE_SHARE = 0.7
+# milp: share of the time left after preparation that the greedy warm start may use
+GREEDY_SHARE = 0.5
+
+
+class _Clock:
+    """The deadline as HiGHS sees it: less the worst overrun of a solve past its own limit.
+
+    HiGHS checks its time limit only between some phases (presolve of a master with
+    millions of nonzeros ran 3.8 s past a 1.7 s limit on gallery's dense set), so each
+    solve is given the time left minus the largest overrun seen so far, and none is
+    started without at least that much time.
+    """
+
+    def __init__(self, deadline: float, limit: float):
+        self.deadline = deadline
+        self.slack = 0.02 * limit  # before any measurement
+
+    def left(self) -> float:
+        return self.deadline - time.perf_counter() - self.slack
+
+    def solve(self, model, **kw):
+        given = max(self.left(), 1e-3)
+        t = time.perf_counter()
+        res = solve_mip(model, time_limit=given, **kw)
+        self.slack = max(self.slack, time.perf_counter() - t - given)
+        return res
 
 
 # ====================================================================== the graph
@@ -838,10 +864,9 @@ def _run_monolithic(net, tracker, count, opts, deadline, start_set):
     start = None
     if start_set is not None:
         start = _monolithic_start(net, start_set, roots, dcols, comps, model.c.size)
-    res = solve_mip(
+    res = _Clock(deadline, float(opts.time_limit)).solve(
         model,
         solver=opts.mip_solver,
-        time_limit=deadline - time.perf_counter(),
         rel_gap=opts.rel_gap / 10,
         start=start,
         node_limit=opts.node_limit,
@@ -885,6 +910,9 @@ class _Master:
         self.nrow = 1 + nU
         self.seen: set = set()
         self.n_cuts = 0
+        self.count = count
+        self._cuts: list[tuple[int, float, np.ndarray, np.ndarray]] = []
+        self._active = np.zeros(nU, dtype=bool)  # cells of U that some cut prices
 
     def add_path(self, p: int, arc_ids: np.ndarray) -> bool:
         """Add ``theta_p <= cost of the path`` unless it is already there."""
@@ -900,7 +928,70 @@ class _Master:
         self._hi.append(const)
         self.nrow += 1
         self.n_cuts += 1
+        self._cuts.append((p, const, ucols, coef))
+        self._active[ucols] = True
         return True
+
+    def solve(self, clock, **kw) -> MipResult:
+        """Solve the master restricted to what the cuts can see; solutions in full form.
+
+        Only the cells some cut prices carry a ``y`` (the others appear in no cut and no
+        objective term), and only the candidates that see one of them carry a ``z`` (the
+        others could only cover unpriced cells, so ``z = 0`` is as good): an exact
+        restriction, which on dense candidate sets shrinks the master from millions of
+        nonzeros to thousands (HiGHS's presolve otherwise spends seconds, uninterruptibly,
+        finding the same). Columns enter as new cuts price new cells.
+        """
+        net, K, P = self.net, self.K, self.P
+        au = np.flatnonzero(self._active)
+        sub = net.AU[au]
+        kact = np.unique(sub.indices).astype(np.int64)
+        sub = sp.csr_matrix(sub[:, kact])
+        nz, ny = kact.size, au.size
+        umap = np.full(self.nU, -1, dtype=np.int64)
+        umap[au] = np.arange(ny)
+        rows = [np.zeros(nz, np.int64), 1 + np.arange(ny)]
+        cols = [np.arange(nz), nz + np.arange(ny)]
+        vals = [np.ones(nz), np.ones(ny)]
+        coo = sub.tocoo()
+        rows.append(1 + coo.row.astype(np.int64))
+        cols.append(coo.col.astype(np.int64))
+        vals.append(-coo.data)
+        hi = [float(self.count)] + [0.0] * ny
+        r = 1 + ny
+        for p, const, ucols, coef in self._cuts:
+            rows += [np.array([r]), np.full(ucols.size, r)]
+            cols += [np.array([nz + ny + p]), nz + umap[ucols]]
+            vals += [np.ones(1), -coef]
+            hi.append(const)
+            r += 1
+        ncol = nz + ny + P
+        A = sp.csr_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r, ncol)
+        )
+        col_lo, col_hi = np.zeros(ncol), np.ones(ncol)
+        col_lo[-P:], col_hi[-P:] = self.theta_lo, self.theta_hi
+        c = np.zeros(ncol)
+        c[-P:] = -net.weight
+        integer = np.zeros(ncol, dtype=bool)
+        integer[:nz] = True
+        model = MipModel(c, A, np.full(r, -np.inf), np.array(hi), col_lo, col_hi, integer)
+
+        def expand(x):
+            full = np.zeros(self.ncol)
+            full[kact] = x[:nz]
+            full[K + au] = x[nz : nz + ny]
+            full[-P:] = x[-P:]
+            return full
+
+        start = kw.pop("start", None)
+        if start is not None:
+            start = np.concatenate([start[kact], start[K + au], start[-P:]])
+        res = clock.solve(model, start=start, **kw)
+        if res.x is not None:
+            res.x = expand(res.x)
+        res.pool = [expand(x) for x in res.pool]
+        return res
 
     def model(self) -> MipModel:
         A = sp.csr_matrix(
@@ -938,6 +1029,7 @@ def _add_layout_cuts(master: _Master, tracker: _Tracker, chosen, move: str) -> b
 
 def _run_benders(net, tracker, count, opts, deadline, start_set):
     master = _Master(net, count)
+    clock = _Clock(deadline, float(opts.time_limit))
     info = {"lp_rounds": 0, "mip_rounds": 0}
     for s in {(), tuple(start_set or ())}:
         _add_layout_cuts(master, tracker, s, "cut")
@@ -954,13 +1046,12 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
             # a work-limited run must not depend on the clock: max_lp_rounds bounds the phase
             lp_deadline = deadline
         for rnd in range(opts.max_lp_rounds):
-            if time.perf_counter() > lp_deadline:
+            if time.perf_counter() > lp_deadline or clock.left() <= 0:
                 break
-            res = solve_mip(
-                master.model(),
+            res = master.solve(
+                clock,
                 solver=opts.mip_solver,
                 lp=True,
-                time_limit=deadline - time.perf_counter(),
                 iteration_limit=opts.lp_iteration_limit,
             )
             if res.x is None:
@@ -969,7 +1060,9 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
             # every master is a relaxation (it has a subset of the paths): a valid bound
             if res.status == "optimal":
                 ub = min(ub, -res.objective)
-            yU = res.x[net.K : net.K + net.U.size]
+            # the subproblem of these cameras: each cell as covered as they allow (the
+            # master may leave y below that on cells no cut prices yet)
+            yU = np.minimum(1.0, net.AU @ res.x[: net.K])
             theta = res.x[-net.P :]
             dist, pred = net.dijkstra(starts, yU, predecessors=True)
             dist, pred = np.atleast_2d(dist), np.atleast_2d(pred)
@@ -996,9 +1089,12 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
     status = "time_limit"
     nodes_used = 0
     info["nodes"] = 0
+    last_master = 0.0
     while True:
-        remaining = deadline - time.perf_counter()
-        if remaining <= 0:
+        remaining = clock.left()
+        # a master re-solve that cannot get a quarter of the previous one's time would
+        # mostly be presolve, which HiGHS does not interrupt: keep the time instead
+        if remaining <= 0 or remaining < 0.25 * last_master:
             break
         if ub - tracker.best_value <= tol(tracker.best_value):
             status = "optimal"
@@ -1009,10 +1105,10 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
             if node_budget <= 0:
                 break
         start = master.start(tracker.best_set, tracker.evaluate(tracker.best_set)[2])
-        res = solve_mip(
-            master.model(),
+        t_master = time.perf_counter()
+        res = master.solve(
+            clock,
             solver=opts.mip_solver,
-            time_limit=remaining,
             rel_gap=opts.rel_gap / 10,
             start=start,
             save_pool=True,
@@ -1020,6 +1116,7 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
             iteration_limit=opts.lp_iteration_limit,
         )
         info["mip_rounds"] += 1
+        last_master = time.perf_counter() - t_master
         # a master that stops at once still costs a node of the budget
         nodes_used += max(1, res.nodes)
         info["nodes"] = nodes_used
@@ -1337,7 +1434,11 @@ def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
             start_set = tuple(sorted(set(idx)))[:count]
             tracker.evaluate(start_set, "incumbent")
         if opts.warm_start == "greedy":
-            tracker.evaluate(greedy(tracker, count, deadline=deadline), "greedy")
+            # the warm start may use half of what is left: the MIP needs the rest
+            now = time.perf_counter()
+            tracker.evaluate(
+                greedy(tracker, count, deadline=now + GREEDY_SHARE * (deadline - now)), "greedy"
+            )
         if start_set is None or tracker.best_set != start_set:
             start_set = tracker.best_set
         if time.perf_counter() > deadline or not cset.complete:
