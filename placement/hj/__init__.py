@@ -7,6 +7,7 @@ scikit-fmm until a solve asks for them.
 from __future__ import annotations
 
 from .field import ValueField
+from .fmm import solve_fmm
 from .stencils import GRAPH_BACKENDS
 
 __all__ = ["EXPOSURE_BACKENDS", "GRAPH_BACKENDS", "ValueField", "solve_exposure", "solve_headwind"]
@@ -43,12 +44,11 @@ def solve_exposure(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop
         ``values[s]`` is ``u(s -> target)``; ``inf`` where blocked or unreachable.
     """
     if backend in GRAPH_BACKENDS:
+        # lazy: numba kernels (`import placement.hj` stays numba-free)
         from .graph import solve_graph
 
         return solve_graph(free, v, eta, grid, target_cell, backend, stop_cells=stop_cells)
     if backend == "fmm":
-        from .fmm import solve_fmm
-
         return solve_fmm(free, v, eta, grid, target_cell)
     raise ValueError(
         f"unknown exposure backend {backend!r}; choose from {', '.join(EXPOSURE_BACKENDS)}"
@@ -80,11 +80,11 @@ def solve_headwind(free, drift, speed, grid, target_cell, backend="oum"):
     ValueField
     """
     if backend == "randers":
-        from .randers import solve_randers
+        from .randers import solve_randers  # lazy: numba kernels
 
         return solve_randers(free, drift, speed, grid, target_cell)
     if backend != "oum":
         raise ValueError(f"unknown headwind backend {backend!r}; choose from oum, randers")
-    from .oum import solve_oum
+    from .oum import solve_oum  # lazy: numba kernels
 
     return solve_oum(free, drift, speed, grid, target_cell)

@@ -8,6 +8,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import UnreachableError
+from .nearfront import oum_radius
 
 __all__ = ["characteristic_path", "time_gradient"]
 
@@ -479,8 +480,6 @@ def _integrate(
 def _disc_offsets(drift, ok, speed):
     # the OUM's near-front disc (radius Gamma h_max + one edge, in cells): from a cell centre
     # some cell of lower value is always in a free straight line within it
-    from .oum import oum_radius
-
     mag = np.hypot(drift[..., 0], drift[..., 1])
     wmax = float(mag[ok].max()) if ok.any() else 0.0
     wmax = min(wmax, 0.999 * speed)

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..errors import UnreachableError
 from ..grid import Grid
+from ..paths import polyline_cells
 
 __all__ = ["ValueField"]
 
@@ -140,8 +141,6 @@ class ValueField:
         """
         iy, ix = self._check_reachable(start_cell)
         if self.predecessors is None:
-            from ..paths import polyline_cells
-
             pts = self.path((iy, ix))
             ca, _, _ = polyline_cells(pts, self.grid)
             cells = np.vstack([[iy, ix], ca, list(self.source)]).astype(np.int64)

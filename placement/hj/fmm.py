@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from ..grid import Grid
+from ..paths import polyline_cells
 from .field import ValueField
 
 __all__ = ["R0_FRACTION", "STEP_FRACTION", "STOP_RADIUS", "descend", "solve_fmm"]
@@ -198,8 +199,6 @@ class _Descent:
 
     def admissible(self, p, q) -> bool:
         """Whether segment p-q stays in the region and enters no blocked cell's interior."""
-        from ..paths import polyline_cells
-
         g = self.g
         tol = 1e-9 * g.h
         if not (g.xmin - tol <= q[0] <= g.xmax + tol and g.ymin - tol <= q[1] <= g.ymax + tol):

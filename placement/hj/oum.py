@@ -7,7 +7,9 @@ import math
 import numpy as np
 from numba import njit
 
+from .characteristics import characteristic_path
 from .field import ValueField
+from .nearfront import oum_radius
 
 __all__ = ["oum_radius", "solve_drift", "solve_oum", "travel_time_constant"]
 
@@ -49,17 +51,6 @@ def travel_time_constant(d, wind, speed):
         raise ValueError("the drift must be slower than the own speed (|W| < V)")
     dd = np.sum(d * d, axis=-1)
     return (-dw + np.sqrt(dw * dw + alpha * dd)) / alpha
-
-
-def oum_radius(max_drift: float, speed: float) -> float:
-    """Near-front radius of the OUM in cells: ``Gamma * h_max / h`` with ``h_max = sqrt(2) h``.
-
-    ``Gamma = (V + max|W|) / (V - max|W|)`` is the anisotropy ratio of the wind metric: the
-    ratio of the fastest to the slowest front speed. The longest edge of the 8-neighbour
-    triangulation of cell centres is the diagonal, hence ``h_max = sqrt(2) h``.
-    """
-    gamma = (speed + max_drift) / (speed - max_drift)
-    return gamma * math.sqrt(2.0)
 
 
 # --------------------------------------------------------------------------- compiled kernel
@@ -320,8 +311,6 @@ def _oum_kernel(free, wx, wy, nl, src, nxp, h, speed, odx, ody, r2):
 # --------------------------------------------------------------------------- result type
 def _oum_tracer(field, start_cell):
     # module level (not a closure) so fields pickle across worker processes
-    from .characteristics import characteristic_path
-
     pts, _ = characteristic_path(
         field, field.data["drift"], field.data["speed"], field.grid.centre(*start_cell)
     )

@@ -8,6 +8,7 @@ import time as _time
 import numpy as np
 
 from ..grid import Grid
+from ..paths import exposed_length, polyline_length
 from .common import (
     Raster,
     RefinedPath,
@@ -50,8 +51,6 @@ def polyline_exposure_cost(points, grid: Grid, free, v, eta) -> tuple[float, flo
     -------
     cost, length, exposed_length : float
     """
-    from ..paths import exposed_length, polyline_length
-
     pts = np.asarray(points, dtype=float)
     length = polyline_length(pts)
     exposed = exposed_length(pts, grid, v, free=free) if len(pts) > 1 else 0.0

@@ -8,6 +8,7 @@ import time as _time
 import numpy as np
 
 from ..grid import Grid
+from ..hj.oum import travel_time_constant
 from .common import (
     Raster,
     RefinedPath,
@@ -27,8 +28,6 @@ def zermelo_constant_time(d, wind, speed) -> np.ndarray:
     ``t = (-<d,W> + sqrt(<d,W>^2 + (V^2-|W|^2)|d|^2)) / (V^2-|W|^2)``, ``|W| < V``;
     the one formula the OUM also uses (:func:`placement.hj.oum.travel_time_constant`).
     """
-    from ..hj.oum import travel_time_constant
-
     return travel_time_constant(d, wind, speed)
 
 

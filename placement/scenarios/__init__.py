@@ -11,6 +11,9 @@ from functools import cache
 from importlib import resources
 from pathlib import Path
 
+from ..errors import ScenarioError
+from ..grid import Grid
+
 __all__ = ["builtin_names", "builtin_path", "describe"]
 
 
@@ -33,8 +36,6 @@ def builtin_path(name: str) -> Path:
     placement.errors.ScenarioError
         ``name`` is not a built-in; the message lists the ones that are.
     """
-    from ..errors import ScenarioError
-
     if name not in builtin_names():
         raise ScenarioError(
             f"no built-in scenario named {name!r}; built-ins: {', '.join(builtin_names())}",
@@ -49,8 +50,6 @@ def describe() -> list[dict]:
     Read from the files' ``[region]`` and ``[[pairs]]`` without a full load (no rasterising,
     no validation), so listing is instant.
     """
-    from ..grid import Grid
-
     out = []
     for name in builtin_names():
         with open(builtin_path(name), "rb") as fh:
