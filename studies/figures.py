@@ -10,6 +10,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from placement.camera import Camera
+from placement.objective import Evaluator
+
+from .points import apply_sweep, base_scenario
 from .spec import RunSpec, StudySpec, canonical_json
 
 __all__ = [
@@ -164,8 +168,6 @@ def best_rows(rows: list[dict]) -> dict[str, dict]:
 
 
 def _cameras(layout: list[dict]):
-    from placement.camera import Camera
-
     cams = []
     for c in layout or []:
         rng = c.get("range")
@@ -184,8 +186,6 @@ def _cameras(layout: list[dict]):
 
 def _scenario_for(row: dict, spec: StudySpec):
     """The scenario of a row with its sweep point applied (the worker's own code path)."""
-    from .runner import _apply_sweep, _base_scenario
-
     sources = dict(zip(spec.scenarios, spec.scenario_sources, strict=True))
     run = RunSpec(
         scenario=row["scenario"],
@@ -198,13 +198,12 @@ def _scenario_for(row: dict, spec: StudySpec):
         budget=row.get("budget") or 0,
         backend=row.get("backend"),
     )
-    return _apply_sweep(_base_scenario(run.scenario_source), run)
+    return apply_sweep(base_scenario(run.scenario_source), run)
 
 
 def plot_best_layout(row: dict, spec: StudySpec, ax=None):
     """Draw one run's layout with the adversary's value map and paths (``placement.plot``)."""
-    from placement.objective import Evaluator
-    from placement.plot import plot_evaluation
+    from placement.plot import plot_evaluation  # lazy: placement.plot pulls matplotlib
 
     scenario = _scenario_for(row, spec)
     ev = Evaluator(scenario)
@@ -239,7 +238,7 @@ def _layout_figure(rows_point: list[dict], spec: StudySpec, title: str):
 
 # ---------------------------------------------------------------------- eta trade-off
 def _path_lengths(points, grid, v_mask) -> tuple[float, float]:
-    from placement.plot import split_path_by_exposure
+    from placement.plot import split_path_by_exposure  # lazy: pulls matplotlib
 
     total = exposed = 0.0
     for seg, is_exposed in split_path_by_exposure(points, grid, v_mask):
@@ -292,8 +291,6 @@ def eta_tradeoff_data(
         if not cand:
             continue
         best = max(cand, key=lambda r: r["objective"])
-        from placement.objective import Evaluator
-
         scen = _scenario_for(best, spec)
         ev = Evaluator(scen)
         evaluation = ev.evaluate(_cameras(best.get("layout")))
@@ -548,7 +545,7 @@ def write_figures(
     def save(fig, name: str, kind: str) -> None:
         counts[kind] = counts.get(kind, 0) + 1
         try:
-            from placement.plot import save_figure
+            from placement.plot import save_figure  # lazy: pulls matplotlib
         except ImportError:
             save_figure = None
         path = fig_dir / f"{name}.png"

@@ -6,7 +6,7 @@ PNG in the same folder referenced by a relative link, so the folder works offlin
 zipped and sent as it is. Tables carry raw numbers in ``data-value`` so sorting a column sorts
 by value, not by the rounded text shown.
 
-``write_study_report(dir)`` reads what ``studies.tables.write_report`` wrote (``study.json``,
+``write_study_report(dir)`` reads what ``studies.report.write_report`` wrote (``study.json``,
 ``runs.jsonl``, ``summary.csv``, ``ranks.csv``, ``figures/``), draws each point's best layout
 into ``best/`` and writes ``dir/index.html``. ``write_layout_report(dir, ...)`` writes the page
 of one ``placement optimise`` result with its figure and camera schedule.
@@ -200,7 +200,7 @@ def _best_rows(rows: list[dict]) -> list[dict]:
 
 
 class _Sweep:
-    """What ``studies.runner._apply_sweep`` reads from a run: its sweep and backend."""
+    """What ``studies.points.apply_sweep`` reads from a run: its sweep and backend."""
 
     def __init__(self, row: dict):
         self.sweep = dict(row.get("sweep") or {})
@@ -212,7 +212,7 @@ def _point_section(out: Path, row: dict, spec, index: int, figures: bool) -> dic
     from placement.objective import Evaluator
     from placement.schedule import camera_schedule
 
-    from .runner import _apply_sweep, _base_scenario
+    from .points import apply_sweep, base_scenario
     from .tables import point_label
 
     label = point_label(row["scenario"], row.get("sweep") or {})
@@ -230,7 +230,7 @@ def _point_section(out: Path, row: dict, spec, index: int, figures: bool) -> dic
     sources = dict(zip(spec.scenarios, spec.scenario_sources, strict=False)) if spec else {}
     source = sources.get(row["scenario"], row["scenario"])
     try:
-        scenario = _apply_sweep(_base_scenario(source), _Sweep(row))
+        scenario = apply_sweep(base_scenario(source), _Sweep(row))
         layout = tuple(
             Camera(
                 c["x"],

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from .points import apply_sweep, base_scenario
 from .spec import RunSpec, StudyError, StudySpec, load_study, solver_options
 from .store import RunLog, StoreError, json_ready, read_rows
 
@@ -50,27 +51,6 @@ class StudyInterrupted(KeyboardInterrupt):
 
 
 # ---------------------------------------------------------------------- one run (in a worker)
-@functools.lru_cache(maxsize=16)
-def _base_scenario(source: str):
-    # loading is deterministic and the Scenario is frozen: share it among a worker's runs
-    from placement.scenario import load
-
-    return load(source)
-
-
-def _apply_sweep(scenario, run: RunSpec):
-    from .spec import MODEL_AXES
-
-    model = {k: v for k, v in run.sweep.items() if k in MODEL_AXES}
-    if run.backend is not None and "backend" not in model:
-        model["backend"] = run.backend
-    if model:
-        scenario = scenario.with_model(**model)
-    if "count" in run.sweep:
-        scenario = scenario.with_placement(count=int(run.sweep["count"]))
-    return scenario
-
-
 # Problems (evaluator with its scope and field caches, the candidate set) kept per process for
 # the runs of one sweep point: a study runs several solvers and seeds on each point, and
 # rebuilding J0, J1 and the candidates' scopes for every run was most of a short run's time.
@@ -187,7 +167,7 @@ def execute_run(run: dict, imports: tuple[str, ...] = (), *, reuse: bool = True)
         _import_all(imports)
         from solvers import registry
 
-        scenario = _apply_sweep(_base_scenario(spec.scenario_source), spec)
+        scenario = apply_sweep(base_scenario(spec.scenario_source), spec)
         row["model"] = {
             "kind": scenario.model.kind,
             "eta": scenario.model.eta,
@@ -377,6 +357,7 @@ def run_study(
     """
     from . import tables
     from .executors import make_executor
+    from .report import write_report
 
     if not isinstance(spec, StudySpec):
         spec = load_study(spec)
@@ -429,7 +410,7 @@ def run_study(
             bar.close()
         log.close()
     if report:
-        tables.write_report(rows, spec, out, figures=figures)
+        write_report(rows, spec, out, figures=figures)
     return tables.runs_frame(rows, spec)
 
 
@@ -475,10 +456,10 @@ def rebuild_report(out_dir, *, figures: bool = True) -> list[Path]:
     list of pathlib.Path
         The files written.
     """
-    from . import tables
+    from .report import write_report
 
     out = Path(out_dir)
     spec, plan = _load_study_file(out)
     rows_by_key = {r["key"]: r for r in read_rows(out / LOG_FILE)}
     rows = [rows_by_key[k] for k in plan if k in rows_by_key]
-    return tables.write_report(rows, spec, out, figures=figures)
+    return write_report(rows, spec, out, figures=figures)

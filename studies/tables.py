@@ -1,4 +1,6 @@
-"""Derived views of a run log: ``runs.csv``, ``summary.{csv,md,tex}`` and ``ranks.csv``.
+"""Derived views of a run log: the tables of ``runs.csv``, ``summary.{csv,md,tex}``, ``ranks.csv``.
+
+:func:`studies.report.write_report` writes them (with the figures); this module only computes.
 
 Everything here is a pure function of the logged rows and the study (docs/architecture.md): a report
 can be rebuilt at any time. Aggregates never cross scenarios or sweep points.
@@ -47,7 +49,6 @@ __all__ = [
     "summarise",
     "to_latex",
     "to_markdown",
-    "write_report",
 ]
 
 TARGETS = (0.95, 0.99, 1.0)
@@ -668,13 +669,6 @@ def to_latex(summary: pd.DataFrame, spec: StudySpec | None = None) -> str:
 
 
 # ---------------------------------------------------------------------- writing
-def _atomic(path: Path, text: str) -> Path:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-    return path
-
-
 def atomic_csv(df: pd.DataFrame, path) -> Path:
     """Write ``df`` as CSV so a reader never sees half a file (temporary, then rename)."""
     path = Path(path)
@@ -683,49 +677,3 @@ def atomic_csv(df: pd.DataFrame, path) -> Path:
     df.to_csv(tmp, index=False)
     os.replace(tmp, path)
     return path
-
-
-def write_report(
-    rows: list[dict], spec: StudySpec | None, out_dir, *, figures: bool = True
-) -> list[Path]:
-    """Write ``runs.csv``, ``summary.{csv,md,tex}``, ``ranks.csv`` and ``figures/``.
-
-    Figures that cannot be drawn are skipped with a note in ``summary.md``; the tables are
-    always written.
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    written = [atomic_csv(runs_frame(rows, spec), out / "runs.csv")]
-    summary = summarise(rows, spec)
-    written.append(atomic_csv(summary, out / "summary.csv"))
-    written.append(atomic_csv(ranks_table(summary), out / "ranks.csv"))
-    extra = _errors_section(rows)
-    if figures and rows:
-        from .figures import write_figures
-
-        try:
-            paths, notes = write_figures(rows, spec, out / "figures", summary=summary)
-        except Exception as e:  # noqa: BLE001 - tables matter more than pictures
-            paths, notes = [], [f"figures failed: {type(e).__name__}: {e}"]
-        written += paths
-        lines = ["## Figures", ""]
-        lines += [f"* `{p.relative_to(out)}`" for p in paths]
-        lines += [f"* skipped: {n}" for n in notes]
-        extra += "\n" + "\n".join(lines) + "\n"
-    written.append(_atomic(out / "summary.md", to_markdown(summary, spec, extra=extra)))
-    written.append(_atomic(out / "summary.tex", to_latex(summary, spec)))
-    return written
-
-
-def _errors_section(rows: list[dict]) -> str:
-    errs = [r for r in rows if r.get("status") == "error"]
-    if not errs:
-        return ""
-    counts: dict[str, int] = {}
-    for r in errs:
-        msg = (r.get("error") or r.get("message") or "unknown error").splitlines()[0][:200]
-        counts[msg] = counts.get(msg, 0) + 1
-    lines = ["## Errors", "", f"{len(errs)} run(s) failed; they are rows with status `error`:", ""]
-    for msg, k in sorted(counts.items(), key=lambda kv: -kv[1])[:10]:
-        lines.append(f"* {k} x `{msg}`")
-    return "\n".join(lines) + "\n"

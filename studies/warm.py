@@ -23,6 +23,7 @@ def warm() -> float:
         return 0.0
     t0 = time.perf_counter()
     import numpy as np
+    import pandas  # noqa: F401 - studies.runner needs it
 
     from placement.camera import Camera
     from placement.grid import Grid
@@ -30,7 +31,10 @@ def warm() -> float:
     from placement.objective import Evaluator
     from placement.scenario import load
     from solvers import registry  # noqa: F401 - registers the solvers
-    from studies import runner  # noqa: F401 - what a worker executes
+    # what studies.runner (the code a worker executes) loads at import; not runner itself,
+    # which reaches the executors that call this: warm would close a loop runner ->
+    # executors -> warm -> runner (tests/test_cycles.py), for a module that imports in ms
+    from studies import points, spec, store  # noqa: F401
 
     sc = load("tiny-corridor")
     ev = Evaluator(sc)

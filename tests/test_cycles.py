@@ -1,0 +1,213 @@
+"""No import cycles among the project's modules: the layers stay one-way (docs/architecture.md).
+
+Every module under ``placement/``, ``solvers/`` and ``studies/`` is parsed with :mod:`ast`
+(nothing is imported), and every import of a project module is an edge: module-level ones and
+those inside functions alike, since a function-level import that closes a loop only hides the
+cycle until the function runs. A cycle is a strongly connected component of that graph with
+more than one module.
+"""
+
+from __future__ import annotations
+
+import ast
+import textwrap
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("placement", "solvers", "studies")
+
+# The one known cycle, named by its back edge: placement.scenario's load() and validation
+# delegate to placement.scenario_io (function-level imports), which itself builds
+# placement.scenario's types; placement.dxf, read by scenario_io, also builds a scenario
+# Obstacle, so it lies on the same loop. That pair of files is being reworked elsewhere; once
+# scenario stops importing scenario_io this entry can go. Only this edge is ignored: any other
+# loop, including a new one through scenario_io, still fails.
+KNOWN_BACK_EDGES = frozenset({("placement.scenario", "placement.scenario_io")})
+
+
+def module_name(path: Path, root: Path) -> str:
+    """Dotted name of a source file (``pkg/__init__.py`` is ``pkg``)."""
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def project_modules(root: Path, packages=PACKAGES) -> dict[str, Path]:
+    """Every module of the given top-level packages, by dotted name."""
+    out = {}
+    for pkg in packages:
+        for path in sorted((root / pkg).rglob("*.py")):
+            out[module_name(path, root)] = path
+    return out
+
+
+def _resolve(node: ast.ImportFrom, name: str, is_package: bool) -> str:
+    # the package a relative import counts from: the module's own for __init__, else its parent
+    if node.level == 0:
+        return node.module or ""
+    base = name.split(".") if is_package else name.split(".")[:-1]
+    base = base[: len(base) - (node.level - 1)]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
+def import_graph(root: Path, packages=PACKAGES) -> dict[str, set[str]]:
+    """``module -> modules of the project it imports``, anywhere in its body."""
+    modules = project_modules(root, packages)
+    graph: dict[str, set[str]] = {m: set() for m in modules}
+    for name, path in modules.items():
+        tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
+        is_package = path.name == "__init__.py"
+        for node in ast.walk(tree):
+            targets = []
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                src = _resolve(node, name, is_package)
+                for a in node.names:
+                    # `from pkg import mod` imports the module pkg.mod; `from mod import f`, mod
+                    sub = f"{src}.{a.name}"
+                    targets.append(sub if sub in modules else src)
+            for t in targets:
+                # `import a.b.c` binds the deepest project module named
+                while t and t not in modules:
+                    t = t.rpartition(".")[0]
+                if t and t != name:
+                    graph[name].add(t)
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[set[str]]:
+    """Strongly connected components with more than one module (Tarjan, iterative)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    on_stack: set[str] = set()
+    stack: list[str] = []
+    found = []
+    counter = 0
+    for start in sorted(graph):
+        if start in index:
+            continue
+        work = [(start, iter(sorted(graph[start])))]
+        index[start] = low[start] = counter
+        counter += 1
+        stack.append(start)
+        on_stack.add(start)
+        while work:
+            v, it = work[-1]
+            for w in it:
+                if w not in index:
+                    index[w] = low[w] = counter
+                    counter += 1
+                    stack.append(w)
+                    on_stack.add(w)
+                    work.append((w, iter(sorted(graph[w]))))
+                    break
+                if w in on_stack:
+                    low[v] = min(low[v], index[w])
+            else:
+                work.pop()
+                if work:
+                    low[work[-1][0]] = min(low[work[-1][0]], low[v])
+                if low[v] == index[v]:
+                    comp = set()
+                    while True:
+                        w = stack.pop()
+                        on_stack.discard(w)
+                        comp.add(w)
+                        if w == v:
+                            break
+                    if len(comp) > 1:
+                        found.append(comp)
+    return found
+
+
+def _describe(comp: set[str], graph: dict[str, set[str]]) -> str:
+    edges = sorted(f"{a} -> {b}" for a in comp for b in graph[a] if b in comp)
+    return "{" + ", ".join(sorted(comp)) + "}: " + "; ".join(edges)
+
+
+# ---------------------------------------------------------------------- the project
+def test_no_import_cycles_in_the_project():
+    graph = import_graph(ROOT)
+    for a, b in KNOWN_BACK_EDGES:
+        graph[a].discard(b)
+    found = cycles(graph)
+    assert not found, "import cycles:\n" + "\n".join(_describe(c, graph) for c in found)
+
+
+def test_the_known_cycle_is_only_the_known_one():
+    # with its back edge kept, the known cycle is exactly scenario, scenario_io and dxf: a
+    # module that joins it fails here; once the cycle is cut this holds trivially
+    graph = import_graph(ROOT)
+    known = {"placement.scenario", "placement.scenario_io", "placement.dxf"}
+    assert all(c <= known for c in cycles(graph)), [_describe(c, graph) for c in cycles(graph)]
+
+
+def test_the_graph_sees_the_project():
+    # guards against a walker that silently finds no edges (and so no cycles)
+    graph = import_graph(ROOT)
+    assert "placement.hj.oum" in graph["placement.hj.randers"]
+    assert "placement.hj.characteristics" in graph["placement.hj.oum"]
+    assert "placement.hj.nearfront" in graph["placement.hj.characteristics"]
+    assert "studies.report" in graph["studies.runner"]  # a function-level import
+    assert "placement.hj.graph" in graph["placement.hj"]  # a lazy one inside a function
+    assert "studies.figures" not in graph["studies.tables"]
+    assert "studies.runner" not in graph["studies.figures"]
+
+
+# ---------------------------------------------------------------------- the walker itself
+def _write(root: Path, files: dict[str, str]) -> None:
+    for rel, text in files.items():
+        p = root / rel
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(textwrap.dedent(text), encoding="utf-8")
+
+
+def test_walker_finds_a_cycle_hidden_in_a_function(tmp_path):
+    _write(
+        tmp_path,
+        {
+            "pkg/__init__.py": "",
+            "pkg/a.py": "from .b import g\n",
+            "pkg/b.py": """
+                def g():
+                    from pkg.a import f  # closes the loop only when g runs
+                    return f
+            """,
+            "pkg/c.py": "import pkg.a\n",
+        },
+    )
+    graph = import_graph(tmp_path, ("pkg",))
+    assert graph == {"pkg": set(), "pkg.a": {"pkg.b"}, "pkg.b": {"pkg.a"}, "pkg.c": {"pkg.a"}}
+    assert cycles(graph) == [{"pkg.a", "pkg.b"}]
+
+
+def test_walker_resolves_relative_imports(tmp_path):
+    _write(
+        tmp_path,
+        {
+            "pkg/__init__.py": "from . import sub\nfrom .sub import leaf\n",
+            "pkg/top.py": "x = 1\n",
+            "pkg/sub/__init__.py": "from .leaf import y\n",
+            "pkg/sub/leaf.py": "from ..top import x\nfrom .. import top\ny = x\n",
+            "pkg/sub/other.py": "import pkg.top\nfrom . import leaf as lf\n",
+        },
+    )
+    graph = import_graph(tmp_path, ("pkg",))
+    assert graph["pkg"] == {"pkg.sub", "pkg.sub.leaf"}
+    assert graph["pkg.sub"] == {"pkg.sub.leaf"}
+    assert graph["pkg.sub.leaf"] == {"pkg.top"}
+    assert graph["pkg.sub.other"] == {"pkg.top", "pkg.sub.leaf"}
+    assert cycles(graph) == []
+
+
+@pytest.mark.parametrize("n", [2, 3, 5])
+def test_cycles_of_a_ring_and_a_tail(n):
+    # a ring of n modules with a tail hanging off it: exactly the ring is a cycle
+    ring = {f"m{i}": {f"m{(i + 1) % n}"} for i in range(n)}
+    graph = {**ring, "tail": {"m0"}, "leaf": set()}
+    graph["m0"] = graph["m0"] | {"leaf"}
+    assert cycles(graph) == [{f"m{i}" for i in range(n)}]
