@@ -8,6 +8,7 @@ import time as _time
 import numpy as np
 
 from ..grid import Grid
+from ..paths import exposed_length, polyline_length
 from .common import (
     Raster,
     RefinedPath,
@@ -50,8 +51,6 @@ def polyline_exposure_cost(points, grid: Grid, free, v, eta) -> tuple[float, flo
     -------
     cost, length, exposed_length : float
     """
-    from ..paths import exposed_length, polyline_length
-
     pts = np.asarray(points, dtype=float)
     length = polyline_length(pts)
     exposed = exposed_length(pts, grid, v, free=free) if len(pts) > 1 else 0.0
@@ -144,9 +143,8 @@ def _boundary_vertices(r: Raster, pts, eta):
     out, lines = [pts[0]], [None]
     for k in range(len(pts) - 1):
         p, q = pts[k], pts[k + 1]
-        iya, ixa, iyb, ixb, ln, _ = r.pieces(p, q)
+        ln, w = r.piece_weights(p, q)
         if ln.size > 1:
-            w = np.minimum(r.v_eff[iya, ixa], r.v_eff[iyb, ixb])
             tb = np.cumsum(ln) / np.sum(ln)
             for i in np.nonzero(w[1:] != w[:-1])[0]:
                 x = p + tb[i] * (q - p)

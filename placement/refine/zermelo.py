@@ -8,6 +8,7 @@ import time as _time
 import numpy as np
 
 from ..grid import Grid
+from ..hj.oum import travel_time_constant
 from .common import (
     Raster,
     RefinedPath,
@@ -27,8 +28,6 @@ def zermelo_constant_time(d, wind, speed) -> np.ndarray:
     ``t = (-<d,W> + sqrt(<d,W>^2 + (V^2-|W|^2)|d|^2)) / (V^2-|W|^2)``, ``|W| < V``;
     the one formula the OUM also uses (:func:`placement.hj.oum.travel_time_constant`).
     """
-    from ..hj.oum import travel_time_constant
-
     return travel_time_constant(d, wind, speed)
 
 
@@ -61,7 +60,8 @@ def polyline_raster_time(points, grid: Grid, free, drift, speed) -> float:
     pts = np.asarray(points, dtype=float)
     total = 0.0
     for k in range(len(pts) - 1):
-        iya, ixa, iyb, ixb, ln, _ = r.pieces(pts[k], pts[k + 1])
+        pc = r.pieces(pts[k], pts[k + 1])
+        (iya, ixa), (iyb, ixb), ln = pc.cell_a.T, pc.cell_b.T, pc.length
         if ln.size == 0:
             continue
         seg = pts[k + 1] - pts[k]
