@@ -946,7 +946,13 @@ class _Master:
         au = np.flatnonzero(self._active)
         sub = net.AU[au]
         kact = np.unique(sub.indices).astype(np.int64)
-        sub = sp.csr_matrix(sub[:, kact])
+        sub = sp.csc_matrix(sub[:, kact])
+        # dominance on the priced cells only: a candidate that sees a subset of what another
+        # sees there can be left out of this master (exact, as the pruning of §7)
+        from .candidates import prune_fast
+
+        keep = prune_fast(sub).keep
+        kact, sub = kact[keep], sp.csr_matrix(sub[:, keep])
         nz, ny = kact.size, au.size
         umap = np.full(self.nU, -1, dtype=np.int64)
         umap[au] = np.arange(ny)
