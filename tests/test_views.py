@@ -177,7 +177,7 @@ def test_headwind_min_views_two_with_one_camera_gives_j0():
     assert Evaluator(sc).evaluate((cam,)).objective > ev2.J0  # the camera did slow it down
 
 
-@pytest.mark.parametrize("name", ["milp", "pathbb", "coverage"])
+@pytest.mark.parametrize("name", ["milp", "pathbb", "coverage", "exactpolish"])
 def test_formulation_solvers_refuse_min_views_rather_than_prove_another_model(name):
     from placement.errors import PlacementInputError
     from solvers import Problem, registry
