@@ -711,7 +711,7 @@ class Solver(ABC):
         ('feasible', 50, 2.9327)
         """
         budget = check_budget(budget)
-        self.check_model(problem.evaluator.model)
+        self.check_model(getattr(problem.evaluator, "model", None))
         if self.is_stochastic and not isinstance(rng, np.random.Generator):
             raise PlacementInputError(
                 f"solver {self.name!r} is stochastic: pass rng=numpy.random.Generator"
