@@ -276,6 +276,10 @@ def summarise(rows: list[dict], spec: StudySpec | None = None) -> pd.DataFrame:
         fair = [r for r in ok if _within_count(r)]
         best_found = max((r["objective"] for r in fair), default=math.nan)
         optimal = [r["objective"] for r in fair if r.get("status") == "optimal"]
+        # the certificate: the best value an exact solver proved optimal over its own
+        # candidate set, and the configuration (label) whose set it is
+        proven = [r for r in fair if r.get("status") == "optimal"]
+        certified = max(proven, key=lambda r: r["objective"], default=None)
         if optimal and max(optimal) >= best_found - TOL * max(1.0, abs(best_found)):
             J_star, source = max(optimal), "optimal"
         elif optimal:
@@ -350,6 +354,8 @@ def summarise(rows: list[dict], spec: StudySpec | None = None) -> pd.DataFrame:
             rec["J0"] = J0
             rec["best_known"] = J_star
             rec["best_known_source"] = source
+            rec["certified"] = certified["objective"] if certified else math.nan
+            rec["certified_by"] = certified.get("label") if certified else None
             if n and math.isfinite(J_star):
                 if span > tol:
                     regret = (J_star - J) / span
@@ -511,6 +517,21 @@ def _md_escape(s: str) -> str:
     return s.replace("|", "\\|")
 
 
+def _source_text(rec) -> str:
+    """Where J* comes from, in words: which configuration's candidate set is proven."""
+    source, by = rec["best_known_source"], rec.get("certified_by")
+    if not isinstance(by, str) or not by:
+        return str(source)
+    if source == "optimal":
+        return f"proven optimal on the candidate set of \u201c{by}\u201d"
+    cert = rec.get("certified")
+    above = 100.0 * (rec["best_known"] - cert) / max(abs(cert), TOL)
+    return (
+        f"best found, {above:.2f} % above {_fmt(cert, 'J')}, the proven optimum on the "
+        f"candidate set of \u201c{by}\u201d"
+    )
+
+
 def _md_table(header: list[str], body: list[list[str]], right: list[bool]) -> str:
     lines = ["| " + " | ".join(header) + " |"]
     lines.append("| " + " | ".join("---:" if r else ":---" for r in right) + " |")
@@ -577,7 +598,7 @@ def to_markdown(summary: pd.DataFrame, spec: StudySpec | None = None, *, extra: 
         out += [
             f"### {head}",
             "",
-            f"J\\* = {jstar} ({first['best_known_source']}); J0 = {_fmt(first['J0'], 'J')}.",
+            f"J\\* = {jstar} ({_source_text(first)}); J0 = {_fmt(first['J0'], 'J')}.",
             "",
         ]
         cols = list(_MD_COLUMNS)

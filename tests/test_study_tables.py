@@ -195,6 +195,24 @@ def test_an_optimal_exact_run_defines_the_best_known_value():
     assert math.isnan(s.loc["sa", "p_holm"]) and math.isnan(s.loc["milp", "p_holm"])
 
 
+def test_the_certificate_names_the_candidate_set_that_is_proven():
+    exact = row("MILP dense", 2.5, status="optimal", seed=None, solver="milp")
+    rows = [exact, row("milp lattice", 2.2, status="optimal", seed=None), row("sa", 2.4)]
+    s = tables.summarise(rows).set_index("label")
+    # the best proven value, not the first or the weaker lattice one
+    assert s.loc["sa", "certified"] == 2.5 and s.loc["sa", "certified_by"] == "MILP dense"
+    md = tables.to_markdown(s.reset_index())
+    assert "proven optimal on the candidate set of \u201cMILP dense\u201d" in md
+    # a continuous search above the certificate: J* is the search's, and the text says by how much
+    above = tables.summarise(rows + [row("sa", 2.6, seed=1)])
+    md = tables.to_markdown(above)
+    assert "best found, 4.00 % above 2.5" in md and "\u201cMILP dense\u201d" in md
+    # nothing proven: no certificate, the plain source
+    plain = tables.summarise([row("sa", 2.4), row("sa", 2.6, seed=1)]).set_index("label")
+    assert math.isnan(plain.loc["sa", "certified"]) and plain.loc["sa", "certified_by"] is None
+    assert "(best found)" in tables.to_markdown(plain.reset_index())
+
+
 def test_runs_with_more_cameras_than_the_point_do_not_set_the_best_known_value():
     rows = [
         dict(row("tdsa", 3.0, n=3), model={"count": 2}),
