@@ -224,6 +224,39 @@ def _layout_figure(rows_point: list[dict], spec: StudySpec, title: str):
     return fig
 
 
+def _views_figure(rows_point: list[dict], spec: StudySpec, title: str):
+    """The point's best layout coloured by views (and DORI class), for a view or quality model.
+
+    ``None`` when the point has the default model (``min_views = 1``, no quality): its
+    layouts figure already says everything.
+    """
+    best = best_rows(rows_point)
+    if not best:
+        return None
+    row = max(best.values(), key=lambda r: r["objective"])
+    m = row.get("model") or {}
+    if int(m.get("min_views") or 1) < 2 and m.get("quality") is None:
+        return None
+    from placement.plot import plot_views  # lazy: placement.plot pulls matplotlib
+
+    plt = _pyplot()
+    scenario = _scenario_for(row, spec)
+    cams = tuple(scenario.cameras) + _cameras(row.get("layout"))
+    dori = any(c.pixels is not None for c in cams)
+    fig, axes = plt.subplots(
+        1, 2 if dori else 1, figsize=(7.0 * (2 if dori else 1), 5.0), layout="constrained",
+        squeeze=False,
+    )  # fmt: skip
+    ev = Evaluator(scenario)
+    plot_views(scenario, cams, ax=axes[0, 0], evaluator=ev)
+    axes[0, 0].set_title(f"{row['label']}: views (J = {row['objective']:.4f})", fontsize="small")
+    if dori:
+        plot_views(scenario, cams, ax=axes[0, 1], by="dori")
+        axes[0, 1].set_title("best DORI class", fontsize="small")
+    fig.suptitle(f"views of the best layout: {title}")
+    return fig
+
+
 # ---------------------------------------------------------------------- eta trade-off
 def _path_lengths(points, grid, v_mask) -> tuple[float, float]:
     from placement.plot import split_path_by_exposure  # lazy: pulls matplotlib
@@ -519,6 +552,8 @@ def write_figures(
 
     * ``convergence_<point>.png`` for each scenario x sweep point with a history;
     * ``layouts_<point>.png``: the best layout of each solver configuration;
+    * ``views_<point>.png``: for a point with ``min_views >= 2`` or a ``quality``, the best
+      layout's cells coloured by number of views (and by DORI class when cameras have pixels);
     * ``eta_<scenario>...png`` when ``eta`` is a sweep axis with two or more values;
     * ``heatmap_<point>_<solver>.png`` for a solver entry with two or more parameter axes;
     * ``cost_<scenario>...png`` when ``count`` is swept or a solver varies the count.
@@ -588,10 +623,17 @@ def write_figures(
             if fig is not None:
                 save(fig, f"layouts_{slug}", "layouts")
 
+        def views(prow=prow, slug=slug, title=title):
+            fig = _views_figure(prow, spec, title)
+            if fig is not None:
+                save(fig, f"views_{slug}", "views")
+
         if room("convergence"):
             guarded("convergence", title, conv)
         if room("layouts"):
             guarded("layouts", title, layouts)
+        if room("views"):
+            guarded("views", title, views)
 
         for entry in spec.solvers:
             axes = list(entry.axes)
