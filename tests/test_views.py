@@ -242,3 +242,26 @@ def test_tables_show_each_points_view_model():
     runs = tables.runs_frame(rows)
     assert list(runs["model.min_views"]) == [1, 2]
     assert tables.model_settings({}) == "min_views = 1"  # rows older than the settings
+
+
+def test_triangulation_study_tables_and_views_figure(tmp_path):
+    # the shipped study, cut to one seed and a small budget: the k = 2 point gets a views
+    # figure and a model line, the k = 1 point neither; SA scores through the view model
+    from pathlib import Path
+
+    from studies.runner import run_study
+    from studies.spec import load_study, parse_study
+
+    root = Path(__file__).resolve().parents[1]
+    spec = load_study(root / "studies" / "triangulation.toml")
+    assert list(spec.sweep_axes) == ["min_views"]  # the shipped study parses, one axis
+    doc = {
+        "name": "tri-small", "scenarios": ["doorway-views"], "seeds": 1, "budget": 60,
+        "sweep": {"min_views": [1, 2]}, "solvers": [{"name": "sa"}],
+    }  # fmt: skip
+    small = parse_study(doc)
+    run_study(small, tmp_path, workers=1, executor="serial", progress=False)
+    figs = sorted(p.name for p in (tmp_path / "figures").glob("*.png"))
+    assert [n for n in figs if n.startswith("views_")] == ["views_doorway-views_min_views=2.png"]
+    md = (tmp_path / "summary.md").read_text()
+    assert md.count("Model: min_views = 2, min_angle = 30.") == 1
