@@ -50,7 +50,9 @@ def test_quality_classes_order_the_radii():
     assert radii[0] / radii[3] == pytest.approx(10.0)
 
 
-@pytest.mark.parametrize("height,tilt,va", [(4.0, 30.0, 40.0), (6.0, 45.0, 30.0), (3.0, 10.0, 60.0)])
+@pytest.mark.parametrize(
+    "height,tilt,va", [(4.0, 30.0, 40.0), (6.0, 45.0, 30.0), (3.0, 10.0, 60.0)]
+)
 def test_blind_zone_and_far_edge_from_height_tilt_and_vertical_aperture(height, tilt, va):
     cam = Camera(20.0, 20.0, 0.0, 360.0, height=height, tilt=tilt, vertical_aperture=va)
     drop = height - 1.7
@@ -116,15 +118,12 @@ pixels = 1920
 
 
 def test_loader_resolves_optics_and_quality(tmp_path):
-    from tests.bad_scenarios import BASE
-
     path = tmp_path / "optics.toml"
     path.write_text(
         document(model=None, camera_defaults=None, camera_types=None, cameras=None)
         + SCENARIO
         + '[[cameras]]\nx = 2.0\ny = 8.0\nheading = 0.0\ntype = "tele"\nheight = 2.5\n'
     )
-    assert BASE  # the base document is the valid one the bad cases share
     sc = load(path)
     assert sc.model.quality == 125.0 and sc.model.target_height == 1.5
     cam = sc.cameras[0]
