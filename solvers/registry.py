@@ -21,6 +21,7 @@ _REGISTRY: dict[str, type[Solver]] = {}
 _BUILTIN_MODULES = (
     "solvers.annealing",
     "solvers.baselines",
+    "solvers.blackbox",
     "solvers.transdimensional",
 )
 _OPTIONAL_MODULES = ("solvers.interdiction", "solvers.pathbb", "solvers.coverage_ip")

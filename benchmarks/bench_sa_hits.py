@@ -1,0 +1,126 @@
+"""Benchmark: how often ``sa`` reaches the best known value at 2,000 evaluations, old vs new.
+
+Usage::
+
+    python benchmarks/bench_sa_hits.py            # quick: 10 seeds
+    python benchmarks/bench_sa_hits.py --seeds 15 --workers 2
+
+For each built-in scenario of ``studies/compare.toml`` (tiny-corridor, paper-20, gallery,
+office; each at its own eta and camera count, continuous space, as the study runs it) and
+each configuration (``old``: the defaults before the change, reconstructed by their options;
+``new``: today's defaults), ``K`` seeds are run at the same budget and the script prints:
+
+* ``hit J*`` - share of seeds with ``J >= 0.99 J*`` (within 1 % of the best known value);
+* ``hit 99`` - share with regret at most 1 %, regret ``(J* - J) / (J* - J0)`` (the study's
+  "hit 99", stricter);
+* the median regret (%), and evaluations per second (the whole ``solve`` call).
+
+``J*`` is the best known value (from ``reports/compare``), raised when a run here beats it
+(that is printed). Both configurations run in the same invocation, interleaved over at most
+``--workers`` processes, so load on the shared cores hits both alike.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+__all__ = ["BEST_KNOWN", "CONFIGS", "main", "run_one"]
+
+BEST_KNOWN = {"tiny-corridor": 3.4012, "paper-20": 2.5413, "gallery": 2.5762, "office": 3.3916}
+
+# The defaults of ``sa`` before the change, spelled out so that the comparison survives the
+# new defaults (``new`` passes no option at all).
+OLD_DEFAULTS = {
+    "schedule": "geometric",
+    "move": "mixed",
+    "p_resample": 0.2,
+    "p_perturb": 0.4,
+    "p_rotate": 0.3,
+    "p_path": 0.7,
+    "p_aim": 0.3,
+    "p_cover": 0.4,
+    "p_snap": 0.5,
+    "polish": 0.3,
+    "restarts": 3,
+    "restart_from": "best",
+    "accept0": 0.8,
+    "sigma_heading": 30.0,
+    "n_calibration": 30,
+}
+
+CONFIGS = {"old": OLD_DEFAULTS, "new": {}}
+
+
+def run_one(task):
+    """One run: ``(scenario, config, seed, budget) -> (scenario, config, seed, J, J0, ev/s)``."""
+    name, config, seed, budget, options = task
+    from placement.scenario import load
+    from solvers import Problem, registry
+
+    sc = load(name)
+    problem = Problem.from_scenario(sc, count=sc.placement.count, space="continuous")
+    j0 = problem.evaluator.J0
+    problem.evaluator.J1  # noqa: B018 - bounds outside the timed solve, as the runner does
+    solver = registry.create("sa", **options)
+    t = time.perf_counter()
+    r = solver.solve(problem, budget=budget, rng=np.random.default_rng(seed))
+    dt = time.perf_counter() - t
+    return name, config, seed, float(r.objective), float(j0), r.n_evaluations / dt
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--budget", type=int, default=2000)
+    ap.add_argument("--workers", type=int, default=2, help="processes (at most 2)")
+    ap.add_argument("--scenarios", nargs="+", default=list(BEST_KNOWN))
+    ap.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
+    a = ap.parse_args(argv)
+    tasks = [
+        (name, cfg, seed, a.budget, CONFIGS[cfg])
+        for name in a.scenarios
+        for seed in range(a.seeds)
+        for cfg in a.configs
+    ]
+    # the long scenarios first, so the two workers finish together
+    order = {"office": 0, "gallery": 1, "tiny-corridor": 2, "paper-20": 3}
+    tasks.sort(key=lambda t: order.get(t[0], -1))
+    t = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=max(1, min(2, a.workers))) as pool:
+        rows = list(pool.map(run_one, tasks))
+    wall = time.perf_counter() - t
+    print(f"sa, budget {a.budget}, {a.seeds} seeds, continuous space; wall {wall:.0f} s")
+    print(
+        f"{'scenario':<14}{'config':<7}{'J*':>8}{'hit J*':>8}{'hit 99':>8}"
+        f"{'regret med %':>14}{'J med':>8}{'J best':>8}{'ev/s':>8}"
+    )
+    for name in a.scenarios:
+        mine = [r for r in rows if r[0] == name]
+        star = max([BEST_KNOWN.get(name, -np.inf)] + [r[3] for r in mine])
+        if star > BEST_KNOWN.get(name, -np.inf) + 1e-9:
+            print(f"  {name}: new best value {star:.6f} (was {BEST_KNOWN.get(name)})")
+        speeds = {}
+        for cfg in a.configs:
+            rs = [r for r in mine if r[1] == cfg]
+            J = np.array([r[3] for r in rs])
+            j0 = rs[0][4]
+            regret = (star - J) / (star - j0)
+            hit_rel = np.mean(J >= 0.99 * star - 1e-12)
+            hit_99 = np.mean(regret <= 0.01 + 1e-12)
+            speeds[cfg] = float(np.median([r[5] for r in rs]))
+            print(
+                f"{name:<14}{cfg:<7}{star:>8.4f}{100 * hit_rel:>7.0f}%{100 * hit_99:>7.0f}%"
+                f"{100 * np.median(regret):>14.2f}{np.median(J):>8.4f}{J.max():>8.4f}"
+                f"{speeds[cfg]:>8.0f}"
+            )
+        if "old" in speeds and "new" in speeds:
+            print(f"{'':<14}speed new/old {speeds['new'] / speeds['old']:.2f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
