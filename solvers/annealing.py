@@ -100,7 +100,7 @@ def objective_quantum(problem: Problem) -> float:
 
 def make_context(problem: Problem, space, opts) -> MoveContext:
     """Move context from options with ``sigma_xy``, ``sigma_heading``, ``p_*`` and ``hastings``."""
-    from .space import CandidateSpace
+    from .space import CandidateSpace, ContinuousSpace
 
     h = problem.scenario.grid.h
     if opts.sigma_xy is not None:
@@ -124,6 +124,16 @@ def make_context(problem: Problem, space, opts) -> MoveContext:
         "path_guided": opts.p_path * (1.0 - cover),
         "path_cover": opts.p_path * cover,
     }
+    # p_exact: the heading-exact kernels (continuous space), a third each
+    exact = float(getattr(opts, "p_exact", 0.0))
+    for name in ("exact_aim", "exact_slide", "exact_cover"):
+        weights[name] = exact / 3.0
+    pool = None
+    uses_exact = exact > 0 or float(getattr(opts, "polish_exact", 0.0)) > 0
+    if uses_exact and isinstance(space, ContinuousSpace) and _graph_exposure(problem):
+        from .moves import PathPool
+
+        pool = PathPool(problem.scenario)
     return MoveContext(
         space=space,
         evaluator=problem.evaluator,
@@ -131,6 +141,17 @@ def make_context(problem: Problem, space, opts) -> MoveContext:
         sigma_heading=float(opts.sigma_heading),
         weights={k: float(v) for k, v in weights.items() if v > 0},
         hastings=bool(opts.hastings),
+        pool=pool,
+    )
+
+
+def _graph_exposure(problem) -> bool:
+    """Whether pooled path costs are exact upper bounds: exposure model, graph backend."""
+    from placement.hj.stencils import GRAPH_BACKENDS
+
+    ev = problem.evaluator
+    return problem.scenario.model.kind == "exposure" and getattr(ev, "backend", None) in (
+        GRAPH_BACKENDS
     )
 
 
@@ -253,15 +274,21 @@ class SAOptions:
     p_aim: float = 0.3
     p_cover: float = 0.4
     p_snap: float = 0.5
+    p_exact: float = 1.5
     polish: float | None = None
+    polish_exact: float = 0.5
+    chain_polish: float | None = None
     restarts: int | None = None
-    restart_from: str = "best"
+    restart_from: str = "random"
     space: str | None = None
     n_calibration: int = 30
     hastings: bool = True
 
     def validate(self) -> None:
         validate_annealing_options("sa", self)
+        check_number("sa", "p_exact", self.p_exact, low=0.0)
+        check_number("sa", "polish_exact", self.polish_exact, low=0.0, high=1.0)
+        check_number("sa", "chain_polish", self.chain_polish, low=0.0, high=0.9, allow_none=True)
         check_choice("sa", "move", self.move, MOVES)
         check_number("sa", "restarts", self.restarts, low=1, integer=True, allow_none=True)
         check_choice("sa", "restart_from", self.restart_from, ("random", "best"))
@@ -297,9 +324,10 @@ def calibrate(
 PAPER_SCHEDULE, PAPER_MOVE = "linear", "resample"
 T_FINAL_QUANTA = 0.05
 DEFAULT_POLISH = 0.3
+SA_POLISH = 0.2  # sa polishes each chain's best too (chain_polish), so less at the end
 
 
-def polish_fraction(o) -> float:
+def polish_fraction(o, default: float = DEFAULT_POLISH) -> float:
     """Share of the budget kept for the final greedy phase (``polish`` option resolved).
 
     ``None`` (auto) gives ``DEFAULT_POLISH`` except for the paper's algorithm (``schedule =
@@ -310,10 +338,22 @@ def polish_fraction(o) -> float:
         return float(o.polish)
     if o.schedule == "constant" or is_paper(o):
         return 0.0
-    return DEFAULT_POLISH
+    return default
 
 
-DEFAULT_RESTARTS = 3
+DEFAULT_RESTARTS = 4
+DEFAULT_CHAIN_POLISH = 0.4
+
+
+def chain_polish_fraction(o) -> float:
+    """Share of each chain's budget spent polishing that chain's best (``chain_polish``
+    resolved): ``None`` gives ``DEFAULT_CHAIN_POLISH``, but 0 for the paper's algorithm and
+    the ``constant`` schedule (as ``polish_fraction``)."""
+    if o.chain_polish is not None:
+        return float(o.chain_polish)
+    if o.schedule == "constant" or is_paper(o):
+        return 0.0
+    return DEFAULT_CHAIN_POLISH
 
 
 def is_paper(o) -> bool:
@@ -329,7 +369,39 @@ def restart_count(o) -> int:
     return 1 if (is_paper(o) or o.schedule == "constant") else DEFAULT_RESTARTS
 
 
-def _polish_kernels(ctx):
+EXACT_SWEEP_LIMIT = 4
+
+
+def _exact_polish_kernels(ctx):
+    """The heading-exact kernels of the greedy phase (continuous space only).
+
+    ``exact_sweep`` returns several proposals for one camera at one position (its own, or a
+    step of 0.5 to 4 cells away), each a maximal heading-exact scope that could raise ``J``;
+    the phase evaluates them all and keeps the best. ``exact_aim`` and ``exact_slide`` are
+    single draws of the same kind. Why: the built-ins' best layouts have cell centres exactly
+    on sector edges, and which maximal scope is best is decided by the adversary's rerouting,
+    which only the objective knows.
+    """
+    from .moves import _c_exact_aim, _c_exact_slide, exact_sweep
+    from .space import CandidateSpace
+
+    if isinstance(ctx.space, CandidateSpace):
+        return []
+    h = ctx.space.grid.h
+    scales = np.array([0.5, 1.0, 2.0, 4.0]) * h
+
+    def sweep(lay, ev, rng):
+        sigma = float(scales[int(rng.integers(scales.size))])
+        return exact_sweep(lay, ev, ctx, rng, sigma_xy=sigma, limit=EXACT_SWEEP_LIMIT)
+
+    return [
+        (0.6, sweep),
+        (0.2, lambda lay, ev, rng: _c_exact_aim(lay, ev, ctx, rng)),
+        (0.2, lambda lay, ev, rng: _c_exact_slide(lay, ev, ctx, rng)),
+    ]
+
+
+def _polish_kernels(ctx, exact_share: float = 0.0):
     """``[(weight, propose(layout, evaluation, rng) -> Proposal | None)]`` of the greedy phase.
 
     Small steps around the incumbent: pose jitter at two scales (sub-cell and a couple of
@@ -342,7 +414,15 @@ def _polish_kernels(ctx):
     def fixed_size(f):  # the fixed-size kernels need a camera to move
         return lambda lay, ev, rng: f(lay, ev, rng) if lay else None
 
-    return [(w, fixed_size(f)) for w, f in _fixed_size_polish_kernels(ctx, sp)]
+    kernels = [(w, fixed_size(f)) for w, f in _fixed_size_polish_kernels(ctx, sp)]
+    exact = _exact_polish_kernels(ctx) if exact_share > 0 else []
+    if not exact:
+        return kernels
+    a = sum(w for w, _ in kernels)
+    b = sum(w for w, _ in exact)
+    return [(w * (1.0 - exact_share) / a, f) for w, f in kernels] + [
+        (w * exact_share / b, fixed_size(f)) for w, f in exact
+    ]
 
 
 def _fixed_size_polish_kernels(ctx, sp):
@@ -399,7 +479,16 @@ def _fixed_size_polish_kernels(ctx, sp):
 
 
 def polish_phase(
-    recorder, layout, evaluation, ctx, rng, stop_at, *, extra_kernels=(), observe=None
+    recorder,
+    layout,
+    evaluation,
+    ctx,
+    rng,
+    stop_at,
+    *,
+    extra_kernels=(),
+    observe=None,
+    exact_share: float = 0.0,
 ):
     """First-improvement local search until ``stop_at`` counted evaluations.
 
@@ -407,29 +496,45 @@ def polish_phase(
     least the current one: ties are accepted because ``J`` is piecewise constant in the
     poses, so a plateau is crossed by a random walk rather than mistaken for a summit.
     ``extra_kernels`` adds ``(weight, kernel)`` pairs (``tdsa``'s births and deaths);
-    ``observe(layout, evaluation)`` is called after each evaluation. Returns the final
+    ``observe(layout, evaluation)`` is called after each evaluation. ``exact_share`` is the
+    share of the kernel weight given to the heading-exact kernels (``_exact_polish_kernels``;
+    0: none). A kernel may return a list of proposals: they are evaluated in turn, each
+    accepted when it is at least as good as the current state. Returns the final
     ``(layout, evaluation)``.
     """
-    kernels = _polish_kernels(ctx) + list(extra_kernels)
+    kernels = _polish_kernels(ctx, exact_share) + list(extra_kernels)
     w = np.array([k[0] for k in kernels], dtype=float)
     w /= w.sum()
     cur_score = recorder.score_of(layout, evaluation.objective)
     tries = 0
     limit = 20 * max(1, stop_at - recorder.n_evaluations) + 20
+    # layouts this phase evaluated: J is deterministic and the phase never moves to a worse
+    # state, so evaluating one again cannot help (the heading-exact kernels often propose
+    # the same maximal scopes again); skipping them saves budget, not only time
+    seen = {layout}
     while recorder.n_evaluations < stop_at and tries < limit:
         tries += 1
         kernel = kernels[int(rng.choice(len(kernels), p=w))][1]
-        prop = kernel(layout, evaluation, rng)
-        if prop is None:
+        got = kernel(layout, evaluation, rng)
+        if got is None:
             continue
-        new = recorder.evaluate(prop.layout, move=f"polish:{prop.move}")
-        if observe is not None:
-            observe(prop.layout, new)
-        new_score = recorder.score_of(prop.layout, new.objective)
-        ok = new_score >= cur_score
-        if ok:
-            layout, evaluation, cur_score = prop.layout, new, new_score
-        recorder.decide(accepted=ok, current=cur_score, temperature=0.0, layout=layout)
+        for prop in got if isinstance(got, list) else [got]:
+            if recorder.n_evaluations >= stop_at:
+                break
+            if exact_share > 0:
+                if prop.layout in seen:
+                    continue
+                seen.add(prop.layout)
+            new = recorder.evaluate(prop.layout, move=f"polish:{prop.move}")
+            if ctx.pool is not None:
+                ctx.pool.add(new)
+            if observe is not None:
+                observe(prop.layout, new)
+            new_score = recorder.score_of(prop.layout, new.objective)
+            ok = new_score >= cur_score
+            if ok:
+                layout, evaluation, cur_score = prop.layout, new, new_score
+            recorder.decide(accepted=ok, current=cur_score, temperature=0.0, layout=layout)
     return layout, evaluation
 
 
@@ -465,7 +570,7 @@ class SimulatedAnnealing(Solver):
             if budget > 0:
                 recorder.evaluate(layout, move="init")
             return Outcome(layout=layout if budget == 0 else None, message="nothing to anneal")
-        reserve = int(round(polish_fraction(o) * budget))
+        reserve = int(round(polish_fraction(o, SA_POLISH) * budget))
         anneal = budget - reserve
         restarts = restart_count(o)
         shares = [anneal // restarts] * restarts
@@ -478,6 +583,8 @@ class SimulatedAnnealing(Solver):
             if share <= 0:
                 continue
             stop_at = recorder.n_evaluations + share
+            # the chain anneals until anneal_at, then polishes its own best until stop_at
+            anneal_at = stop_at - int(round(chain_polish_fraction(o) * share))
             if o.restart_from == "best" and recorder.best_layout is not None:
                 # reheat from the incumbent with one camera redrawn (an iterated-local-search
                 # kick): cameras that already block a route are kept
@@ -493,7 +600,9 @@ class SimulatedAnnealing(Solver):
                     # sized on the whole budget (per explicit restart, as before), so neither
                     # the polish reserve nor the default restarts shrink it
                     n_cal = min(
-                        o.n_calibration, max(0, (budget // (o.restarts or 1)) // 5), share - 1
+                        o.n_calibration,
+                        max(0, (budget // (o.restarts or 1)) // 5),
+                        anneal_at - recorder.n_evaluations - 1,
                     )
                     deltas, layout, cur = calibrate(
                         recorder,
@@ -505,21 +614,37 @@ class SimulatedAnnealing(Solver):
                     t0 = calibrate_t0(deltas, o.accept0, fallback=quantum)
                 t_final = o.t_final if o.t_final is not None else T_FINAL_QUANTA * quantum
                 t_final = min(t_final, t0)
-                steps = stop_at - recorder.n_evaluations
+                steps = max(1, anneal_at - recorder.n_evaluations)
                 sched = make_schedule(
                     o.schedule, t0=t0, t_final=t_final, n_steps=steps, accept0=o.accept0
                 )
                 temps.append((t0, t_final))
-                layout, cur = self._chain(
-                    recorder, layout, cur, sched, steps, stop_at, ctx, o.move, rng
+                layout, cur, best_lay, best_ev = self._chain(
+                    recorder, layout, cur, sched, steps, anneal_at, ctx, o.move, rng
                 )
+                if recorder.n_evaluations < stop_at:
+                    layout, cur = polish_phase(
+                        recorder,
+                        best_lay,
+                        best_ev,
+                        ctx,
+                        rng,
+                        stop_at,
+                        exact_share=float(o.polish_exact),
+                    )
             except BudgetExhausted:
                 pass
             final = layout
         if reserve > 0 and recorder.best_layout is not None:
             try:
                 final, _ = polish_phase(
-                    recorder, recorder.best_layout, recorder.best_evaluation, ctx, rng, budget
+                    recorder,
+                    recorder.best_layout,
+                    recorder.best_evaluation,
+                    ctx,
+                    rng,
+                    budget,
+                    exact_share=float(o.polish_exact),
                 )
             except BudgetExhausted:
                 pass
@@ -534,8 +659,13 @@ class SimulatedAnnealing(Solver):
 
     @staticmethod
     def _chain(recorder, layout, cur, sched, steps, stop_at, ctx, move, rng):
-        """Metropolis steps until ``stop_at`` evaluations; return the final state."""
+        """Metropolis steps until ``stop_at`` evaluations.
+
+        Returns ``(layout, evaluation, best_layout, best_evaluation)``: the final state and
+        the best state the chain visited (its starting state included).
+        """
         cur_score = cur.objective
+        best = (layout, cur, cur_score)
         k = 0
         # `tries` bounds the proposals that yield nothing to evaluate, so the loop ends
         tries = 0
@@ -547,12 +677,16 @@ class SimulatedAnnealing(Solver):
                 sched.observe(False)
                 continue
             new = recorder.evaluate(prop.layout, move=prop.move)
+            if ctx.pool is not None:
+                ctx.pool.add(new)
             delta = new.objective - cur_score
             log_ratio = prop.total_log_ratio(new) if ctx.hastings else 0.0
             accepted = metropolis(delta, T, rng, log_ratio)
             if accepted:
                 layout, cur, cur_score = prop.layout, new, new.objective
+                if cur_score > best[2]:
+                    best = (layout, cur, cur_score)
             recorder.decide(accepted=accepted, current=cur_score, temperature=T, layout=layout)
             sched.observe(accepted)
             k += 1
-        return layout, cur
+        return layout, cur, best[0], best[1]

@@ -28,6 +28,9 @@ FIXED_SIZE_MOVES = (
     "aim",
     "path_cover",
     "snap",
+    "exact_aim",
+    "exact_slide",
+    "exact_cover",
 )
 MOVES = (*FIXED_SIZE_MOVES, "mixed")
 
@@ -71,6 +74,9 @@ class MoveContext:
         ``{move: weight}`` of the ``mixed`` kernel.
     hastings
         Apply the exact Hastings ratio where it is computable (candidate sets).
+    pool
+        A ``PathPool`` of the adversary's paths seen so far (exposure model), used by the
+        heading-exact kernels to bound and rank poses; ``None``: rank by the current path.
     """
 
     space: object
@@ -79,6 +85,7 @@ class MoveContext:
     sigma_heading: float
     weights: dict
     hastings: bool = True
+    pool: object = None
 
 
 def _replace(layout: Layout, slot: int, camera) -> Layout:
@@ -294,7 +301,7 @@ def _along_path(space, path: np.ndarray, f: int, rng):
     return cam.moved(heading=float(heading % 360.0))
 
 
-def _c_path_cover(layout, evaluation, ctx, rng, draws: int = PATH_COVER_DRAWS):
+def _c_path_cover(layout, evaluation, ctx, rng, draws: int = PATH_COVER_DRAWS, exact=False):
     """Replace one camera by the best of ``draws`` path-guided cameras (best-of-m proposal).
 
     The cells each draw aims at are the current path cells that the *other* cameras leave
@@ -348,7 +355,349 @@ def _c_path_cover(layout, evaluation, ctx, rng, draws: int = PATH_COVER_DRAWS):
             best, best_n = cam, n
     if best is None:
         return None
+    if exact:  # the winning position, turned to a heading-exact scope that could raise J
+        cams, scores = heading_choices(ctx, layout, i, evaluation, best)
+        if cams:
+            best = cams[_pick(scores, rng)]
     return Proposal(_replace(layout, i, best), "path_cover")
+
+
+# ------------------------------------------------------------------ heading-exact kernels
+EXACT_TOP = 4
+HEADING_NUDGE = 1e-9  # degrees: inside the scope test's 1e-9 rad tolerance of a sector edge
+AREA_WEIGHT = 1e-5  # per cell: breaks ties towards larger scopes, never outweighs a path cell
+
+
+def critical_headings(space, evaluator, cam, weight_of=None):
+    """Headings of ``cam``'s maximal scopes at its position, and the weight of each scope.
+
+    ``J`` is piecewise constant in a camera's heading; the scope changes only where an edge
+    of the closed sector passes through the centre of a cell in range and in sight. Every
+    scope any heading gives is contained in one whose clockwise edge passes through such a
+    centre, so the headings ``theta_k + aperture / 2`` (nudged inwards by ``HEADING_NUDGE``)
+    over the centres ``theta_k`` give every maximal scope at that point (docs/model.md §3);
+    windows contained in the previous one are dropped. The cells in range and sight come
+    from the camera's 360-degree scope (cached, not an evaluation).
+
+    Parameters
+    ----------
+    weight_of
+        Array of weights over flat cells (default 1 each).
+
+    Returns
+    -------
+    ``(headings, weights)`` of the maximal scopes (each weight summed over the scope, the
+    camera's own cell included), or ``None`` when the camera sees all around or nothing
+    besides its own cell.
+    """
+    a = float(cam.aperture)
+    if a >= 360.0:
+        return None
+    g = space.grid
+    nx = g.nx
+    full = np.asarray(evaluator.scope(cam.moved(aperture=360.0))).ravel()
+    flat = np.flatnonzero(full)
+    own_iy, own_ix = g.cell_of(cam.x, cam.y)
+    own = own_iy * nx + own_ix
+    flat = flat[flat != own]  # the own cell is in every scope (docs/model.md §3)
+    if flat.size == 0:
+        return None
+    cx = g.xmin + (flat % nx + 0.5) * g.h
+    cy = g.ymin + (flat // nx + 0.5) * g.h
+    theta = np.degrees(np.arctan2(cy - cam.y, cx - cam.x)) % 360.0
+    w = np.ones(flat.size) if weight_of is None else np.asarray(weight_of[flat], dtype=float)
+    base = 0.0 if weight_of is None else float(weight_of[own]) * bool(full[own])
+    order = np.argsort(theta, kind="stable")
+    theta, w = theta[order], w[order]
+    n = theta.size
+    # windows [theta_k, theta_k + a] on the circle: prefix sums over the doubled list
+    t2 = np.concatenate([theta, theta + 360.0])
+    c2 = np.concatenate([[0.0], np.cumsum(np.concatenate([w, w]))])
+    end = np.searchsorted(t2, theta + a + 4e-8, side="right")  # the test's tolerance
+    end = np.minimum(end, np.arange(n) + n)
+    score = c2[end] - c2[np.arange(n)] + base
+    # window k lies inside window k-1 when both end at the same cell
+    prev_end = np.concatenate([[end[-1] - n], end[:-1]])
+    maximal = end > prev_end
+    if not maximal.any() or (end - np.arange(n) >= n).any():
+        maximal = np.zeros(n, dtype=bool)
+        maximal[int(np.argmax(end - np.arange(n)))] = True
+    headings = (theta + 0.5 * a - HEADING_NUDGE) % 360.0
+    return headings[maximal], score[maximal]
+
+
+def path_weights(layout, i, evaluation, ctx) -> np.ndarray:
+    """Weight per flat cell for re-posing camera ``i``: 1 on each current path cell the other
+    cameras leave uncovered, ``AREA_WEIGHT`` on every other cell.
+
+    The adversary's current paths bound the new value from above (each keeps its cost plus
+    what the moved camera adds on it), so a pose whose scope sees fewer of those cells than
+    the camera's present pose cannot raise ``J``; the small area term prefers larger scopes.
+    """
+    g = ctx.space.grid
+    w = np.full(g.ny * g.nx, AREA_WEIGHT)
+    path = _path_cells_flat(evaluation, g.nx)
+    if path.size:
+        others = layout[:i] + layout[i + 1 :]
+        cov = getattr(ctx.evaluator, "coverage_mask", None)
+        seen = (
+            np.asarray(cov(others)).ravel()[path] if cov is not None else np.zeros(path.size, bool)
+        )
+        w[path[~seen]] = 1.0
+    return w
+
+
+class PathPool:
+    """The adversary's optimal paths from the evaluations seen so far, per pair (exposure model).
+
+    Every such path is a route the adversary may still take, so for any layout ``J`` is at
+    most the mean over pairs of the cheapest pooled path's cost under that layout's coverage,
+    divided by the pair's normalisation (docs/model.md §4, §6); with a graph backend the
+    cost is the backend's own edge cost ``length (1 + eta (v_u + v_w) / 2)``, written per
+    cell as ``eta`` times the cell's half-sum of adjacent edge lengths. This is the path
+    relaxation the interdiction solver iterates on; here it ranks and prunes heading-exact
+    poses before any objective evaluation. Paths are kept first-seen-first-dropped, at most
+    ``size`` per pair.
+    """
+
+    def __init__(self, scenario, size: int = 24):
+        self.grid = scenario.grid
+        self.eta = float(scenario.model.eta)
+        self.exposure = scenario.model.kind == "exposure"
+        self.size = int(size)
+        self.paths: list[list[tuple[np.ndarray, np.ndarray, float]]] = []
+        self.keys: list[dict] = []
+        self.norm: np.ndarray | None = None
+
+    def add(self, evaluation) -> None:
+        """Pool the paths of an evaluation (no objective evaluation is made)."""
+        if not self.exposure:
+            return
+        vals = np.asarray(evaluation.values, dtype=float)
+        nrm = np.asarray(evaluation.normalised, dtype=float)
+        if self.norm is None:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                self.norm = np.where(nrm > 0, vals / nrm, 1.0)
+            self.paths = [[] for _ in vals]
+            self.keys = [{} for _ in vals]
+        g = self.grid
+        for p, cells in enumerate(evaluation.path_cells()):
+            c = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+            if len(c) < 2:
+                continue
+            flat = c[:, 0] * g.nx + c[:, 1]
+            key = flat.tobytes()
+            if key in self.keys[p]:
+                continue
+            step = g.h * np.hypot(np.diff(c[:, 0]), np.diff(c[:, 1]))
+            half = np.zeros(len(c))
+            half[:-1] += 0.5 * step
+            half[1:] += 0.5 * step
+            self.keys[p][key] = True
+            self.paths[p].append((flat, half, float(step.sum())))
+            if len(self.paths[p]) > self.size:
+                old = self.paths[p].pop(0)
+                self.keys[p].pop(old[0].tobytes(), None)
+
+    @property
+    def ready(self) -> bool:
+        return self.norm is not None and all(self.paths)
+
+    def bounds(self, covered: np.ndarray, windows) -> np.ndarray:
+        """Upper bounds on ``J`` for the poses of one camera given by ``windows``.
+
+        ``covered`` is the flat coverage of the other cameras (fixed ones included) and
+        ``windows`` a ``Windows`` of the camera's maximal scopes. Returns one bound per
+        window: the mean over pairs of the cheapest pooled path's normalised cost when that
+        window is added to ``covered``.
+        """
+        w = windows
+        pos = np.full(covered.size, -1, dtype=np.int64)
+        pos[w.flat] = np.arange(w.flat.size)
+        total = np.zeros(w.start.size)
+        for p, paths in enumerate(self.paths):
+            best = np.full(w.start.size, np.inf)
+            for cells, half, length in paths:
+                cov = covered[cells]
+                base = length + self.eta * float(np.sum(half[cov]))
+                k = pos[cells[~cov]]
+                hit = k >= 0
+                if not hit.any():
+                    best = np.minimum(best, base)
+                    continue
+                # the path's visible uncovered cells by angular rank, twice round the circle
+                order = np.argsort(k[hit], kind="stable")
+                kk = k[hit][order]
+                ww = half[~cov][hit][order]
+                k2 = np.concatenate([kk, kk + w.n])
+                c2 = np.concatenate([[0.0], np.cumsum(np.concatenate([ww, ww]))])
+                added = c2[np.searchsorted(k2, w.stop)] - c2[np.searchsorted(k2, w.start)]
+                best = np.minimum(best, base + self.eta * added)
+            total += best / self.norm[p]
+        return total / len(self.paths)
+
+
+class Windows:
+    """The maximal heading-exact scopes of a camera at one position (``_windows``).
+
+    ``flat`` are the visible cells (in range and sight, the own cell excepted) sorted by
+    angle, ``n`` their number; window ``j`` holds ``flat[start[j]:stop[j]]`` taken
+    cyclically (indices ``>= n`` wrap), at heading ``headings[j]``; ``own`` is the flat
+    index of the camera's own cell.
+    """
+
+    def __init__(self, headings, flat, start, stop, own):
+        self.headings, self.flat, self.start, self.stop, self.own = (
+            headings,
+            flat,
+            start,
+            stop,
+            own,
+        )
+        self.n = flat.size
+
+    def sums(self, weights: np.ndarray) -> np.ndarray:
+        """Per window, the sum of ``weights`` (one per visible cell, in ``flat`` order)."""
+        w = np.asarray(weights, dtype=float)
+        c = np.concatenate([[0.0], np.cumsum(np.concatenate([w, w]))])
+        return c[self.stop] - c[self.start]
+
+
+def _windows(space, evaluator, cam):
+    """The maximal heading-exact scopes of ``cam`` at its position (see ``critical_headings``)
+    as a ``Windows``; ``None`` when the camera sees all around or nothing but its own cell."""
+    a = float(cam.aperture)
+    if a >= 360.0:
+        return None
+    g = space.grid
+    nx = g.nx
+    full = np.asarray(evaluator.scope(cam.moved(aperture=360.0))).ravel()
+    flat = np.flatnonzero(full)
+    own_iy, own_ix = g.cell_of(cam.x, cam.y)
+    own = own_iy * nx + own_ix
+    flat = flat[flat != own]
+    if flat.size == 0:
+        return None
+    cx = g.xmin + (flat % nx + 0.5) * g.h
+    cy = g.ymin + (flat // nx + 0.5) * g.h
+    theta = np.degrees(np.arctan2(cy - cam.y, cx - cam.x)) % 360.0
+    order = np.argsort(theta, kind="stable")
+    theta, flat = theta[order], flat[order]
+    n = theta.size
+    t2 = np.concatenate([theta, theta + 360.0])
+    end = np.searchsorted(t2, theta + a + 4e-8, side="right")
+    end = np.minimum(end, np.arange(n) + n)
+    prev_end = np.concatenate([[end[-1] - n], end[:-1]])
+    keep = np.flatnonzero(end > prev_end)
+    if keep.size == 0 or (end - np.arange(n) >= n).any():
+        keep = np.array([int(np.argmax(end - np.arange(n)))])
+    headings = (theta[keep] + 0.5 * a - HEADING_NUDGE) % 360.0
+    return Windows(headings, flat, keep, end[keep], own)
+
+
+def heading_choices(ctx, layout, i, evaluation, cam):
+    """Cameras at ``cam``'s position turned to maximal heading-exact scopes that could raise
+    ``J``, best first, and a rank weight of each.
+
+    With a ready ``ctx.pool`` (exposure model): the weight is the pooled-path upper bound on
+    ``J`` and poses whose bound is below the current ``J`` are dropped (they cannot improve
+    it, as no pooled path gets dearer than the current value). Otherwise: the weight counts
+    the uncovered current-path cells seen, and poses seeing fewer than camera ``i`` does now
+    are dropped.
+    """
+    pool = ctx.pool
+    if pool is None or not pool.ready:
+        return _count_choices(ctx, layout, i, evaluation, cam)
+    win = _windows(ctx.space, ctx.evaluator, cam)
+    if win is None:
+        return [], np.zeros(0)
+    headings = win.headings
+    others = layout[:i] + layout[i + 1 :]
+    covered = np.asarray(ctx.evaluator.coverage_mask(others)).ravel().copy()
+    covered[win.own] = True  # the own cell is in every scope of this position
+    ub = pool.bounds(covered, win)
+    ok = np.flatnonzero(ub >= float(evaluation.objective) - 1e-12)
+    ok = ok[np.lexsort((headings[ok], -ub[ok]))]
+    return [cam.moved(heading=float(headings[k])) for k in ok], ub[ok]
+
+
+def _count_choices(ctx, layout, i, evaluation, cam):
+    """Cameras at ``cam``'s position turned to maximal heading-exact scopes that could raise
+    ``J`` (they see at least as many uncovered current-path cells as camera ``i`` does now),
+    sorted by weight, heaviest first (ties: by heading). Returns ``(cameras, weights)``."""
+    w = path_weights(layout, i, evaluation, ctx)
+    got = critical_headings(ctx.space, ctx.evaluator, cam, w)
+    if got is None:
+        return [], np.zeros(0)
+    headings, score = got
+    now = float(np.sum(w[np.asarray(ctx.evaluator.scope(layout[i])).ravel()]))
+    ok = np.flatnonzero(np.floor(score) >= np.floor(now))
+    ok = ok[np.lexsort((headings[ok], -score[ok]))]
+    return [cam.moved(heading=float(headings[k])) for k in ok], score[ok]
+
+
+def _pick(scores: np.ndarray, rng, top: int = EXACT_TOP) -> int:
+    """Index of a heavy choice: half the time among the heaviest, else one of the ``top``
+    heaviest distinct weights (so repeated proposals explore)."""
+    levels = np.unique(scores)[::-1][:top]
+    level = levels[0] if rng.random() < 0.5 else levels[int(rng.integers(levels.size))]
+    pick = np.flatnonzero(np.abs(scores - level) <= 1e-12)
+    return int(pick[int(rng.integers(pick.size))])
+
+
+def _c_exact_aim(layout, evaluation, ctx, rng):
+    """Keep one camera's position and turn it to a heading-exact maximal scope that could
+    raise ``J`` (``heading_choices``). The optima of the built-ins have a cell centre exactly
+    on a sector edge, a needle in heading that a continuous draw never hits; this kernel
+    lands on such headings by construction."""
+    i = int(rng.integers(len(layout)))
+    cams, scores = heading_choices(ctx, layout, i, evaluation, layout[i])
+    if not cams:
+        return None
+    return Proposal(_replace(layout, i, cams[_pick(scores, rng)]), "exact_aim")
+
+
+def _c_exact_slide(layout, evaluation, ctx, rng):
+    """Move one camera a small step (along its wall for ``mount = "walls"``), then turn it to
+    a heading-exact maximal scope (as ``exact_aim``)."""
+    i = int(rng.integers(len(layout)))
+    step = ctx.space.perturb(layout[i], rng, sigma_xy=ctx.sigma_xy, sigma_heading=0.0)
+    if step is None:
+        return None
+    cams, scores = heading_choices(ctx, layout, i, evaluation, step)
+    if not cams:
+        return None
+    return Proposal(_replace(layout, i, cams[_pick(scores, rng)]), "exact_slide")
+
+
+def _c_exact_cover(layout, evaluation, ctx, rng):
+    """``path_cover`` with every draw turned to a heavy heading-exact scope before the draws
+    are compared (by the uncovered path cells each sees)."""
+    prop = _c_path_cover(layout, evaluation, ctx, rng, exact=True)
+    return None if prop is None else Proposal(prop.layout, "exact_cover")
+
+
+def exact_sweep(layout, evaluation, ctx, rng, *, sigma_xy: float, limit: int, positions: int = 4):
+    """Several proposals for one camera: its heading-exact maximal scopes that could raise
+    ``J`` (``heading_choices``) at its own position and at ``positions`` small steps away
+    (Gaussian, ``sigma_xy`` m; along the walls for ``mount = "walls"``), the ``limit`` best
+    ranked over all those positions. A greedy phase evaluates them all and keeps the best:
+    the ranking is only a bound (the adversary reroutes), so the objective decides."""
+    i = int(rng.integers(len(layout)))
+    spots = [layout[i]]
+    for _ in range(positions):
+        cam = ctx.space.perturb(layout[i], rng, sigma_xy=sigma_xy, sigma_heading=0.0)
+        if cam is not None:
+            spots.append(cam)
+    cams, ranks = [], []
+    for spot in spots:
+        c, r = heading_choices(ctx, layout, i, evaluation, spot)
+        cams.extend(c)
+        ranks.extend(np.asarray(r, dtype=float).tolist())
+    if not cams:
+        return []
+    order = np.argsort(-np.asarray(ranks), kind="stable")[:limit]
+    return [Proposal(_replace(layout, i, cams[int(k)]), "exact_sweep") for k in order]
 
 
 def _c_path_guided(layout, evaluation, ctx, rng):
@@ -468,6 +817,9 @@ _CONTINUOUS = {
     "aim": _c_aim,
     "path_cover": _c_path_cover,
     "snap": _c_snap,
+    "exact_aim": _c_exact_aim,
+    "exact_slide": _c_exact_slide,
+    "exact_cover": _c_exact_cover,
 }
 _DISCRETE = {
     "resample": _d_resample,
@@ -480,6 +832,10 @@ _DISCRETE = {
     # and "path_cover" the exact path-guided kernel (its Hastings ratio is computable)
     "path_cover": _d_path_guided,
     "snap": _d_rotate,
+    # a candidate set has its headings already: the exact kernels are its local kernels
+    "exact_aim": _d_rotate,
+    "exact_slide": _d_perturb,
+    "exact_cover": _d_path_guided,
 }
 
 

@@ -242,7 +242,8 @@ def test_restarts_split_the_budget(room):
 
 def test_t0_is_calibrated_when_not_given(room):
     p, _ = room
-    r = registry.create("sa").solve(p, budget=100, rng=np.random.default_rng(5))
+    # one chain: with the default four, the first chain's share (16) would cap the walk
+    r = registry.create("sa", restarts=1).solve(p, budget=100, rng=np.random.default_rng(5))
     assert r.extra["t0"] > 0
     assert r.history["move"].str.startswith("calibrate").sum() == 20  # a fifth of 100
 
@@ -294,15 +295,39 @@ def test_default_sa_reaches_the_brute_force_optimum(room):
     assert hits >= 18
 
 
-def test_default_sa_reserves_a_polish_phase_and_keeps_the_budget(room):
+def test_sa_with_one_final_polish_reserves_it_and_keeps_the_budget(room):
+    # the previous defaults, spelled out: three chains from the best, polish at the end only
     p, _ = room
-    r = registry.create("sa").solve(p, budget=100, rng=np.random.default_rng(8))
+    sa = registry.create(
+        "sa", restarts=3, restart_from="best", polish=0.3, chain_polish=0.0, p_exact=0.0
+    )
+    r = sa.solve(p, budget=100, rng=np.random.default_rng(8))
     moves = r.history["move"]
     assert r.n_evaluations == 100 and r.extra["polish"] == 30
     assert moves.iloc[-30:].str.startswith("polish:").all()
     assert not moves.iloc[:-30].str.startswith("polish:").any()
     assert (moves == "init").sum() == 3  # three chains, the later ones from the best
     assert (r.history["temperature"].iloc[-30:] == 0.0).all()
+
+
+def test_default_sa_polishes_each_chain_and_the_best_within_the_budget(room):
+    p, _ = room
+    r = registry.create("sa").solve(p, budget=200, rng=np.random.default_rng(8))
+    h = r.history
+    moves = h["move"]
+    assert r.extra["polish"] == 40  # a fifth at the end
+    # the greedy phases skip layouts they evaluated already, so on this small plan the last
+    # one may run out of new proposals before its reserve is spent
+    assert 160 < r.n_evaluations <= 200
+    assert moves.iloc[160:].str.startswith("polish:").all()
+    starts = np.flatnonzero((moves == "init").to_numpy())
+    assert len(starts) == 4  # four chains, each from a random layout
+    # each chain (160 / 4 = 40 evaluations) anneals for 24, then polishes its own best (up
+    # to 16 evaluations: it stops early when it has no new layout left to try)
+    for a, b in zip(starts, [*starts[1:], 160], strict=True):
+        chain = moves.iloc[a:b].str.startswith("polish:").to_numpy()
+        assert 24 < b - a <= 40 and not chain[:24].any() and chain[24:].all()
+        assert (h["temperature"].iloc[a + 24 : b] == 0.0).all()
 
 
 def test_explicit_paper_options_are_the_papers_algorithm(room):

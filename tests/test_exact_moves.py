@@ -1,0 +1,113 @@
+"""Heading-exact proposals of ``sa``: maximal scopes by critical headings, and the path-pool bound."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from solvers import Problem
+from solvers.annealing import SAOptions, make_context
+from solvers.moves import PathPool, _windows, critical_headings, heading_choices
+from tests import cases
+
+
+def _scope_set(ev, cam):
+    return frozenset(np.flatnonzero(np.asarray(ev.scope(cam)).ravel()).tolist())
+
+
+@pytest.fixture(scope="module")
+def walls():
+    return Problem.from_scenario(cases.scenario("walls"), space="continuous")
+
+
+@pytest.fixture(scope="module")
+def room():
+    return Problem.from_scenario(cases.scenario("room"), space="continuous")
+
+
+@pytest.mark.parametrize("which", ["walls", "room"])
+def test_critical_headings_give_every_maximal_scope(which, walls, room):
+    problem = walls if which == "walls" else room
+    ev, space = problem.evaluator, problem.space
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+        cam = space.sample(rng)
+        if cam.aperture >= 360.0:
+            cam = cam.moved(aperture=90.0)
+        got = critical_headings(space, ev, cam)
+        assert got is not None
+        exact = [_scope_set(ev, cam.moved(heading=float(h))) for h in got[0]]
+        # a 0.05-degree sweep: every scope it meets lies inside some heading-exact scope
+        for h in np.arange(0.0, 360.0, 0.05):
+            s = _scope_set(ev, cam.moved(heading=float(h)))
+            assert any(s <= e for e in exact), h
+        # and no heading-exact scope is a strict subset of another (they are maximal)
+        for a in exact:
+            assert not any(a < b for b in exact)
+
+
+def test_window_sizes_match_the_real_scopes(walls):
+    ev, space = walls.evaluator, walls.space
+    rng = np.random.default_rng(1)
+    for _ in range(10):
+        cam = space.sample(rng).moved(aperture=90.0)
+        win = _windows(space, ev, cam)
+        # plus the camera's own cell, in every scope when it is free (walls: maybe blocked)
+        own_in = bool(np.asarray(ev.scope(cam.moved(aperture=360.0))).ravel()[win.own])
+        sizes = win.sums(np.ones(win.n)) + own_in
+        real = [len(_scope_set(ev, cam.moved(heading=float(h)))) for h in win.headings]
+        assert sizes.tolist() == real
+
+
+def test_pooled_path_bound_is_an_upper_bound_and_tight_on_its_own_path(walls):
+    ev, space = walls.evaluator, walls.space
+    ctx = make_context(walls, space, SAOptions())
+    assert ctx.pool is not None
+    pool = PathPool(walls.scenario)
+    rng = np.random.default_rng(2)
+    for _ in range(15):
+        pool.add(ev.evaluate(space.sample_layout(2, rng)))
+    pool_ctx = ctx.__class__(**{**ctx.__dict__, "pool": pool})
+    checked = 0
+    for _ in range(8):
+        layout = space.sample_layout(2, rng)
+        evaluation = ev.evaluate(layout)
+        pool.add(evaluation)
+        cams, ub = heading_choices(pool_ctx, layout, 0, evaluation, layout[0])
+        for cam, bound in zip(cams, ub, strict=True):
+            new = ev.evaluate((cam, layout[1]))
+            assert new.objective <= bound + 1e-9  # every pooled path is a route
+            checked += 1
+    assert checked > 0
+    # with the layout's own optimal path pooled, the bound is its value (same edge costs)
+    for _ in range(5):
+        layout = space.sample_layout(2, rng)
+        win = _windows(space, ev, layout[0])
+        j = int(rng.integers(win.headings.size))
+        layout = (layout[0].moved(heading=float(win.headings[j])), layout[1])
+        evaluation = ev.evaluate(layout)
+        pool.add(evaluation)
+        covered = np.asarray(ev.coverage_mask(layout[1:])).ravel().copy()
+        covered[win.own] = True
+        bound = pool.bounds(covered, win)[j]
+        assert bound == pytest.approx(evaluation.objective, rel=1e-9, abs=1e-9)
+
+
+def test_choices_never_drop_an_improving_heading(walls):
+    """Pruning by the bound is safe: the best heading-exact pose is always among the choices."""
+    ev, space = walls.evaluator, walls.space
+    ctx = make_context(walls, space, SAOptions())
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        ctx.pool.add(ev.evaluate(space.sample_layout(2, rng)))
+    for _ in range(6):
+        layout = space.sample_layout(2, rng)
+        evaluation = ev.evaluate(layout)
+        ctx.pool.add(evaluation)
+        headings = _windows(space, ev, layout[0]).headings
+        values = [ev.evaluate((layout[0].moved(heading=float(h)), layout[1])).objective for h in headings]
+        cams, _ = heading_choices(ctx, layout, 0, evaluation, layout[0])
+        kept = {c.heading for c in cams}
+        for h, J in zip(headings, values, strict=True):
+            if J > evaluation.objective + 1e-12:
+                assert float(h) in kept
