@@ -196,6 +196,13 @@ class SAOptions:
     single-draw proposals reach rarely. Hence: path-cover proposals, snapping, three chains
     reheated from the best, and a greedy polish phase reserved at the end.
 
+    The next step (measured the same way, ``benchmarks/bench_sa_hits.py``): those needles
+    have a cell centre exactly on a sector edge, and which of a camera's maximal scopes is
+    best depends on how the adversary reroutes. Hence heading-exact kernels (``p_exact``,
+    ``polish_exact``) whose poses are pruned and ranked by a pool of the adversary's earlier
+    paths (``solvers.moves.PathPool``), four chains from random layouts (distinct basins)
+    that each polish their own best (``chain_polish``), then the final polish of the best.
+
     Attributes
     ----------
     t0
@@ -224,7 +231,8 @@ class SAOptions:
         ``path_cover`` (continuous: the best of 12 path-guided draws by how many uncovered
         path cells they see, some drawn behind a start or target looking along the path;
         candidates: ``path_guided``), ``snap`` (continuous: heading to the next breakpoint,
-        or pose to the candidate lattice; candidates: ``rotate``).
+        or pose to the candidate lattice; candidates: ``rotate``), ``exact_aim``,
+        ``exact_slide``, ``exact_cover`` (see ``p_exact``).
     sigma_xy
         Perturbation step (m); for candidates the neighbour radius. ``None``: ``2 h``
         (continuous) or ``1.5 stride h`` (candidates).
@@ -237,19 +245,36 @@ class SAOptions:
         and ``path_cover`` (defaults 0.5, 0.3, 0.4; 0 gives the plain kernels). On a
         candidate set all of them are exact kernels, so ``mixed`` with ``hastings`` still
         samples ``exp(J/T)`` at a constant ``T``.
+    p_exact
+        Weight in ``mixed`` of the heading-exact kernels (default 1.5, a third each):
+        ``exact_aim`` (turn a camera to one of its maximal heading-exact scopes that could
+        raise ``J``), ``exact_slide`` (a small step, then the same) and ``exact_cover`` (a
+        ``path_cover`` draw, then the same). Continuous space; on a candidate set they are
+        ``rotate``, ``perturb`` and ``path_guided``. 0 disables them.
     polish
         Share of the budget reserved for the final greedy phase (``polish_phase``: from the
-        best layout seen, small pose steps, breakpoint turns, snapping, path-guided swaps
-        and two-camera steps, accepting ties). ``None``: 0.3 (measured against 0.15: 6/10
-        instead of 3/10 seeds within 1 % on tiny-corridor, no worse elsewhere; the needle
-        optima are reached by local refinement more than by annealing), but 0 for the paper's
-        algorithm and for the ``constant`` schedule (a sampler).
+        best layout seen, small pose steps, breakpoint turns, snapping, path-guided swaps,
+        two-camera steps and the heading-exact kernels, accepting ties). ``None``: 0.2
+        (0.3 before ``chain_polish`` existed), but 0 for the paper's algorithm and for the
+        ``constant`` schedule (a sampler).
+    polish_exact
+        Share in [0, 1] of the greedy phases' kernel weight given to the heading-exact
+        kernels (default 0.5): mostly ``exact_sweep``, which evaluates the best-ranked
+        heading-exact poses of one camera at its position and at four small steps away
+        (at most 4 evaluations). 0 gives the previous greedy phase. When positive, the
+        greedy phases skip layouts they evaluated already (``J`` is deterministic), so on a
+        small plan they may end before their share is spent.
+    chain_polish
+        Share of each chain's budget spent on a greedy phase from that chain's best layout
+        at its end. ``None``: 0.4, but 0 for the paper's algorithm and for the ``constant``
+        schedule.
     restarts
-        Chains; the annealing budget is split evenly between them. ``None``: 3, but 1 for
+        Chains; the annealing budget is split evenly between them. ``None``: 4, but 1 for
         the paper's algorithm and for the ``constant`` schedule.
     restart_from
-        Where chains after the first start: ``best`` (default; the best layout seen with
-        one camera redrawn, i.e. reheating from the incumbent) or ``random``.
+        Where chains after the first start: ``random`` (default; a uniform layout, so the
+        chains explore distinct basins) or ``best`` (the best layout seen with one camera
+        redrawn, i.e. reheating from the incumbent; the default before ``chain_polish``).
     space
         ``None`` (the problem's), ``continuous`` or ``candidates``.
     n_calibration
