@@ -3,6 +3,17 @@
 Usage::
 
     python benchmarks/bench_evaluate.py [--sizes 100 300 1000] [--moves 9] [--backends dijkstra8 fmm]
+    python benchmarks/bench_evaluate.py --sa [--scenarios paper-20 office concourse] [--budget 300]
+
+``--sa``: SA-step evaluations per second on built-in scenarios. One SA run (default options,
+seed 0) is recorded, and the layouts it evaluated are replayed, in order, through two
+evaluators in the same process, alternating repeats: *today* (``goal_directed=False`` and the
+general layout update, i.e. early-exit Dijkstra of every target on every call and Counter
+arithmetic for the scopes: the evaluator as it was before goal-directed solves), *A**
+(``incremental=False``) and *new* (the default evaluator: A* and kept searches). The scope
+kernel is the same in all three (its faster call is not counted as a gain). Only ``Evaluator.evaluate`` is timed (the replay makes the same
+calls an annealing run makes, without the proposal work); both must give the same
+objectives, bit for bit. A ``site`` scenario is included when the built-ins have one.
 
 Plan per size ``n``: an ``n x n`` grid (h = 0.1 m) with random rectangular obstacles
 covering about 10 % of the cells (all opaque), one pair from the lower-left to the
@@ -16,7 +27,7 @@ scope is a cache miss), and times:
   ``fmm`` always solves the whole plan.
 * ``baseline``: everything from scratch, as a plain scipy implementation would: every
   camera's scope by :func:`placement.visibility.scope` (no cache), ``v`` as their union,
-  the SPEC 4 graph rebuilt (``stencils.arcs``, edge costs, ``scipy.sparse.csr_matrix``)
+  the docs/model.md §4 graph rebuilt (``stencils.arcs``, edge costs, ``scipy.sparse.csr_matrix``)
   and ``scipy.sparse.csgraph.dijkstra`` from the target (dijkstra8).
 
 ``solve-only`` times the solver alone (``placement.hj.solve_exposure``, whole plan) on
@@ -35,7 +46,7 @@ import time
 
 import numpy as np
 
-__all__ = ["baseline_evaluate", "main", "make_scenario"]
+__all__ = ["baseline_evaluate", "main", "make_scenario", "run_sa"]
 
 H = 0.1
 ETA = 2.0
@@ -183,6 +194,92 @@ def run_size(n: int, moves: int, backends, seed: int = 0):
     return rows
 
 
+def _today_evaluator(sc):
+    """The evaluator as it was: early-exit Dijkstra per target, Counter layout updates."""
+    from placement.objective import Evaluator
+
+    class Today(Evaluator):
+        def _set_layout(self, layout):
+            self._set_layout_general(layout)
+
+    return Today(sc, goal_directed=False)
+
+
+def run_sa(name: str, budget: int, repeats: int, seed: int = 0):
+    """``(grid, n_evals, {column: s per evaluation}, kept fraction, same)`` for one SA replay."""
+    from placement.objective import Evaluator
+    from placement.scenario import load
+    from solvers import Problem, registry
+
+    sc = load(name)
+    log = []
+
+    class Recorder(Evaluator):
+        def evaluate(self, layout=(), **kw):
+            log.append(tuple(layout))
+            return super().evaluate(layout, **kw)
+
+    ev = Recorder(sc)
+    registry.create("sa").solve(
+        Problem(ev, count=sc.placement.count), budget=budget, rng=np.random.default_rng(seed)
+    )
+    makers = {
+        "today": _today_evaluator,
+        "goal": lambda sc: Evaluator(sc, incremental=False),
+        "new": Evaluator,
+    }
+    evs = {k: f(sc) for k, f in makers.items()}
+    for e in evs.values():
+        e.J0, e.J1  # noqa: B018 - bounds and compilation outside the timings
+        for lay in log[:3]:
+            e.evaluate(lay)
+    times = {k: [] for k in evs}
+    objectives = {}
+    for r in range(repeats):
+        for k in list(evs) if r % 2 == 0 else list(evs)[::-1]:
+            e = evs[k]
+            e.evaluate(())  # the same starting state for every repeat
+            out = []
+            t0 = _CLOCK()
+            for lay in log:
+                out.append(e.evaluate(lay).objective)
+            times[k].append((_CLOCK() - t0) / len(log))
+            objectives[k] = out
+    same = objectives["today"] == objectives["new"] == objectives["goal"]
+    ny, nx = sc.grid.shape
+    g = evs["new"].goal_solver
+    kept = g.reuses / max(1, g.reuses + g.searches)
+    best = {k: min(v) for k, v in times.items()}
+    return f"{nx}x{ny}", len(log), best, kept, same
+
+
+def main_sa(a) -> int:
+    from placement.scenarios import builtin_names
+
+    names = list(a.scenarios)
+    if "site" in builtin_names() and "site" not in names and a.site:
+        names.append("site")
+    print(
+        f"SA-step replay, {a.clock} time, best of {a.repeats}; "
+        f"load average {os.getloadavg()[0]:.2f}"
+    )
+    print()
+    print(
+        "| scenario | grid | evaluations | today ev/s | A* ev/s | A* + incremental ev/s "
+        "| speed-up A* | speed-up new | searches kept | same J |"
+    )
+    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
+    for name in names:
+        grid, n, t, kept, same = run_sa(name, a.budget, a.repeats, a.seed)
+        print(
+            f"| {name} | {grid} | {n} | {1 / t['today']:.0f} | {1 / t['goal']:.0f} "
+            f"| {1 / t['new']:.0f} | {t['today'] / t['goal']:.2f} | {t['today'] / t['new']:.2f} "
+            f"| {kept:.0%} | {'yes' if same else 'NO'} |",
+            flush=True,
+        )
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[100, 300, 1000])
@@ -195,9 +292,18 @@ def main(argv=None) -> int:
         default="cpu",
         help="process CPU time (default: robust on shared cores) or wall-clock time",
     )
+    ap.add_argument("--sa", action="store_true", help="SA-step replay on built-in scenarios")
+    ap.add_argument("--scenarios", nargs="+", default=["paper-20", "office", "concourse"])
+    ap.add_argument("--budget", type=int, default=300, help="--sa: SA evaluations recorded")
+    ap.add_argument("--repeats", type=int, default=3, help="--sa: alternating replays")
+    ap.add_argument(
+        "--no-site", dest="site", action="store_false", help="--sa: skip a built-in 'site'"
+    )
     a = ap.parse_args(argv)
     global _CLOCK
     _CLOCK = time.process_time if a.clock == "cpu" else time.perf_counter
+    if a.sa:
+        return main_sa(a)
     print(
         f"{a.clock} time, median of moves; ns/node = time / (n*n); "
         f"load average {os.getloadavg()[0]:.2f}"

@@ -39,10 +39,25 @@ def _remove(counts, union, mask):
             union[i] = c > 0
 
 
+@njit(cache=True)
+def _replace(counts, union, old, new):
+    # remove(old) then add(new) in one pass over each mask
+    for i in range(old.size):
+        if old[i]:
+            c = counts[i] - 1
+            counts[i] = c
+            union[i] = c > 0
+    for i in range(new.size):
+        if new[i]:
+            c = counts[i] + 1
+            counts[i] = c
+            union[i] = c > 0
+
+
 class Coverage:
     """Per-cell counts of the cameras that see each cell.
 
-    The visibility indicator ``v`` of SPEC 3 is ``union`` (count > 0). Keeping counts rather
+    The visibility indicator ``v`` of docs/model.md §3 is ``union`` (count > 0). Counts rather
     than the union is what lets one camera move cheaply: ``remove`` its old scope and ``add``
     its new one, without recomputing the union of all the others.
 
@@ -122,6 +137,20 @@ class Coverage:
         union = self._union.reshape(-1)
         _remove(counts, union, old_arr)
         _add(counts, union, new_arr)
+
+    def replace_trusted(self, old: np.ndarray, new: np.ndarray) -> None:
+        """``move(old, new)`` without the checks, for a caller that knows ``old`` was added.
+
+        Both masks must be C-contiguous bool arrays of the grid's shape (scope-cache masks
+        are); the evaluator's hot path uses it once per moved camera.
+        """
+        counts, union = self._counts.reshape(-1), self._union.reshape(-1)
+        _replace(counts, union, old.reshape(-1), new.reshape(-1))
+
+    def union_into(self, out: np.ndarray) -> np.ndarray:
+        """Write the union into ``out`` (bool, the grid's shape) and return it."""
+        np.copyto(out, self._union)
+        return out
 
     # ------------------------------------------------------------------ views
     @property

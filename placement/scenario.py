@@ -1,4 +1,4 @@
-"""Scenarios (SPEC section 8): the frozen description of a floor plan, its model and its pairs.
+"""Scenarios (docs/scenario-format.md): the frozen description of a floor plan, model and pairs.
 
 The dataclasses here are the in-memory form every other module reads. ``load`` turns a TOML
 file (or a built-in name) into a validated ``Scenario``; nothing is half-loaded: any problem
@@ -25,7 +25,7 @@ __all__ = [
     "Scenario",
 ]
 
-BACKENDS = ("dijkstra4", "dijkstra8", "dijkstra16", "fmm", "oum")
+BACKENDS = ("dijkstra4", "dijkstra8", "dijkstra16", "fmm", "oum", "randers")
 MODEL_KINDS = ("exposure", "headwind")
 WIND_LAWS = ("inverse_square", "constant")
 MOUNTS = ("free", "walls")
@@ -170,7 +170,34 @@ def validate(scenario: Scenario) -> Scenario:
 
 
 def load(source) -> Scenario:
-    """Load a scenario from a TOML path or a built-in name (see ``placement.scenarios``)."""
+    """Load a scenario from a TOML path or a built-in name (see ``placement.scenarios``).
+
+    Parameters
+    ----------
+    source
+        A path (``str`` or ``pathlib.Path``) of a scenario TOML file, or the name of a
+        built-in scenario (``placement.scenarios.builtin_names()``).
+
+    Returns
+    -------
+    Scenario
+        Validated and frozen.
+
+    Raises
+    ------
+    placement.errors.ScenarioError
+        The file is missing or breaks a rule of ``docs/scenario-format.md``; the message
+        names the file and the key.
+
+    Examples
+    --------
+    >>> from placement.scenario import load
+    >>> sc = load("tiny-corridor")
+    >>> sc.grid.shape, sc.model.kind, sc.model.backend, sc.placement.count
+    ((8, 12), 'exposure', 'dijkstra8', 2)
+    >>> int(sc.free.sum())
+    90
+    """
     from .scenario_io import load_scenario
 
     return load_scenario(source)

@@ -1,4 +1,4 @@
-"""Compiled implicit-grid Dijkstra for the graph backends ``dijkstra4|8|16`` (SPEC section 4)."""
+"""Compiled implicit-grid Dijkstra for the graph backends ``dijkstra4|8|16`` (docs/model.md §4)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,18 @@ from numba import njit
 
 from .stencils import GRAPH_BACKENDS, MOVES
 
-__all__ = ["MAX_BUCKET_SPAN", "PAD", "dijkstra_grid", "move_tables", "solve_graph"]
+__all__ = [
+    "GoalSolver",
+    "GraphPlan",
+    "HEURISTIC_SLACK",
+    "MAX_BUCKET_SPAN",
+    "PAD",
+    "canonical_path",
+    "canonical_predecessors",
+    "dijkstra_grid",
+    "move_tables",
+    "solve_graph",
+]
 
 PAD = 2
 """Width of the ring of blocked cells around the padded grid: the longest move (a knight
@@ -162,7 +173,7 @@ def _dijkstra_kernel(
                 continue
             if free[u + guard1[k]] == 0 or free[u + guard2[k]] == 0:
                 continue
-            # SPEC 4 edge cost, written in exactly this order so that an independent
+            # docs/model.md §4 edge cost, written in exactly this order so that an independent
             # implementation gets the same bits
             cost = lengths[k] * (1.0 + eta * (vu + vp[w]) / 2.0)
             nd = du + cost
@@ -344,7 +355,7 @@ def _bucket_kernel(
             if binary:
                 cost = table[3 * k + su + ((cellp[w] >> 2) & 1)]
             else:
-                # SPEC 4 edge cost, written in exactly this order so that an independent
+                # docs/model.md §4 edge cost, written in exactly this order so that an independent
                 # implementation gets the same bits
                 cost = lengths[k] * (1.0 + eta * (vu + vp[w]) / 2.0)
             nd = du + cost
@@ -422,7 +433,7 @@ def _buffers(n: int, ring: int):
 
 
 def dijkstra_grid(free, v, eta, h, target_cell, backend="dijkstra8", *, stop_cells=None):
-    """Cheapest-path values to one target cell on the implicit grid graph of SPEC 4.
+    """Cheapest-path values to one target cell on the implicit grid graph of docs/model.md §4.
 
     The graph is undirected, so the value at a cell ``s`` is both the cost from ``s`` to the
     target and the distance of ``s`` from the target; the solve starts at the target.
@@ -571,3 +582,496 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
     return ValueField(
         values, tuple(target_cell), backend, grid, predecessors=pred, data=data, copy=False
     )
+
+
+# ---------------------------------------------------------------------- goal-directed solves
+# The evaluator needs u only at each pair's start, so it runs A* from the target toward the
+# starts instead of growing a Dijkstra disc until the farthest start is settled.
+#
+# Exactness. The value of a cell is the fixpoint of d(w) = min over neighbours p of
+# fl(d(p) + c(p, w)), which is unique because fl(a + c) is monotone in a and exceeds a for
+# every arc; any label-setting or label-correcting method that stops only when no label can
+# fall any more computes the same bits, whatever the order or the ties. A* pops cells in order
+# of f = g + H, H the exact distance to the nearest start under a coverage ``base`` that every
+# solved v contains (the fixed cameras'; nothing seen by default). An arc costs no less under
+# v than under base, so H is admissible and consistent, and it knows the walls, which the
+# move-set distance (octile and its kin) does not. On annealing layouts A* pops about 0.37 of
+# the free cells per target on concourse where the early-exit Dijkstra settles 0.84, and 0.8
+# against 0.98 on office (eta = 2, whose paths detour round the cameras). H is scaled by
+# (1 - HEURISTIC_SLACK) so that consistency holds with a margin of ``HEURISTIC_SLACK`` times
+# each arc's cost, many orders of magnitude above the round-off of the keys; a popped cell's
+# label is then its exact value, and a cell improved after its pop (never, in practice) is
+# simply queued again. Cells from which no start can be reached (H = inf) are never queued.
+#
+# Paths. The path of a pair is *canonical*: from the start, repeatedly step to the neighbour
+# whose value plus the arc cost (same expression, same bits) is the current cell's value,
+# the one that advances furthest toward the target among several (see _canonical_next).
+# That depends only on the exact values, never on the order a solver settled cells in, so
+# A*, the early-exit Dijkstra and the full solve give the same path. Every neighbour that can
+# pass the test is settled before the last start is popped (its f is below the start's value
+# by at least the margin), so the walk reads exact values.
+#
+# Incremental calls. A search reads v only at the cells it pops and their neighbours. When no
+# cell whose v changed since the previous call is among them, the search would repeat itself
+# step for step, and its result is kept (see _astar_kernel). A full dynamic repair of the
+# shortest-path tree (invalidate the subtrees behind costlier arcs, propagate the cheaper
+# ones) was measured first and not built: on concourse annealing steps 59 % of the cells A*
+# pops change their value (and 59 % of the whole field), so a repair would touch as many
+# cells as the search, at a higher cost per cell.
+
+HEURISTIC_SLACK = 1e-6
+"""Relative amount by which the A* heuristic is shrunk (see the notes above)."""
+
+class GraphPlan:
+    """Move tables of one grid and graph backend, built once and reused by every solve.
+
+    Parameters
+    ----------
+    free
+        ``(ny, nx)`` bool mask of walkable cells.
+    backend
+        ``"dijkstra4"``, ``"dijkstra8"`` or ``"dijkstra16"``.
+    h
+        Cell side (m).
+
+    Attributes
+    ----------
+    legal : uint16 array (ny * nx,)
+        Bit ``k`` set when move ``k`` of ``MOVES[backend]`` is allowed from the cell (both
+        ends and every guard cell free, inside the grid). Blocked cells have no bits.
+    offsets : int64 array (k,)
+        Unpadded row-major flat offset of each move.
+    lengths : float64 array (k,)
+        Move lengths in metres, bit-identical to :func:`move_tables`.
+    """
+
+    def __init__(self, free, backend: str, h: float):
+        if backend not in MOVES:
+            raise ValueError(f"unknown graph backend {backend!r}; choose from {GRAPH_BACKENDS}")
+        free = np.ascontiguousarray(free, dtype=bool)
+        if len(MOVES[backend]) > 16:  # pragma: no cover - the move sets have 4, 8, 16 moves
+            raise ValueError("at most 16 moves fit the legality mask")
+        ny, nx = free.shape
+        self.shape = (ny, nx)
+        self.backend = backend
+        self.h = float(h)
+        _, _, _, self.lengths = move_tables(backend, self.h, nx + 2 * PAD)
+        self.offsets = np.array([dy * nx + dx for dx, dy, _, _ in MOVES[backend]], np.int64)
+        # (dx, dy) per move, for the canonical tie-break (see _canonical_next)
+        self.align = np.array([(dx, dy) for dx, dy, _, _ in MOVES[backend]], np.float64).ravel()
+        iy, ix = np.mgrid[0:ny, 0:nx]
+        legal = np.zeros((ny, nx), np.uint16)
+
+        def ok(dx, dy):
+            jx, jy = ix + dx, iy + dy
+            inside = (jx >= 0) & (jx < nx) & (jy >= 0) & (jy < ny)
+            out = np.zeros((ny, nx), bool)
+            out[inside] = free[jy[inside], jx[inside]]
+            return out
+
+        for k, (dx, dy, _, guard) in enumerate(MOVES[backend]):
+            m = free & ok(dx, dy)
+            for gx, gy in guard:
+                m &= ok(gx, gy)
+            legal[m] |= np.uint16(1 << k)
+        self.legal = legal.ravel()
+        self.free = free
+
+
+@njit(cache=True, inline="always")
+def _canonical_next(g, vb, legal, offsets, table, align, nx, src, u):
+    """The canonical predecessor of ``u``: -1 when no neighbour attains its value.
+
+    Among the neighbours ``w`` with ``g[w] + cost(w, u) == g[u]`` (the cost written as the
+    solves write it), the one whose move ``m`` advances furthest toward the target (largest
+    ``m . r``, ``r`` from ``u`` to the target, in cells; the first in move order on a tie).
+    A function of the exact values alone, so every exact solve gives the same path.
+    """
+    gu = g[u]
+    lm = legal[u]
+    vu = vb[u]
+    uy = u // nx
+    ry = src // nx - uy
+    rx = (src - (src // nx) * nx) - (u - uy * nx)
+    best = -1
+    score = -np.inf
+    for k in range(offsets.size):
+        if (lm >> k) & 1:
+            w = u + offsets[k]
+            gw = g[w]
+            if gw < gu and gw + table[3 * k + vu + vb[w]] == gu:
+                sc = align[2 * k] * rx + align[2 * k + 1] * ry
+                if sc > score:
+                    score = sc
+                    best = w
+    return best
+
+
+@njit(cache=True)
+def _walk(g, vb, legal, offsets, table, align, nx, src, s, out, at):
+    """Canonical path from ``s`` to ``src`` into ``out[at:]``; returns its length (0: none)."""
+    if not g[s] < np.inf:
+        return 0
+    u = s
+    out[at] = u
+    n = 1
+    limit = g.size
+    while u != src:
+        nxt = _canonical_next(g, vb, legal, offsets, table, align, nx, src, u)
+        if nxt < 0 or n >= limit:
+            return -1
+        u = nxt
+        out[at + n] = u
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def _astar_kernel(legal, vb, u8, ints, i32, flt):
+    """A* from each target toward its starts; canonical paths; see the notes above.
+
+    The arguments are packed (one array per dtype) because the call itself, on a small
+    plan, would otherwise cost more than the search.
+
+    * ``u8`` (uint8): ``isstart`` (n, 0), the coverage of the previous call ``vlast`` (n),
+      then one ``popped`` flag array (n) per target.
+    * ``ints`` (int64): ``nmove, n, T, m, nx, reuse``; the move offsets; the ``T`` targets;
+      the ``T + 1`` start pointers; the ``m`` starts; the ``m`` path lengths (output); per
+      target, whether its previous search is on record and how many cells it popped;
+      ``searched`` per target (output: 1 searched, 0 reused).
+    * ``i32``: ``pos`` (n, -1), ``touched`` (n), ``hnode`` (n + 1), ``changed`` (n), the
+      path buffer (``m * n``: start ``j``'s path at ``j * n``), one popped list (n) per target.
+    * ``flt``: ``g`` (n, inf), ``hkey`` (n + 1), the ``3 nmove`` arc-cost table, ``2 nmove``
+      move directions, the ``m`` values (output), the ``T`` heuristic fields (already shrunk;
+      inf where no start can be reached).
+
+    Reuse (``reuse`` = 1): a search reads ``v`` only at the cells it pops and at their
+    neighbours (the walk too: its cells are popped ones). If no cell whose ``v`` changed
+    since the previous call is popped or a neighbour of a popped cell, the search would
+    repeat itself step for step, so its values and paths are kept as they are. Returns -1 if
+    a walk failed (a label was not exact), else 0.
+    """
+    nmove = ints[0]
+    n = ints[1]
+    T = ints[2]
+    m = ints[3]
+    nx = ints[4]
+    reuse = ints[5]
+    o = 6
+    offsets = ints[o : o + nmove]
+    o += nmove
+    targets = ints[o : o + T]
+    o += T
+    start_ptr = ints[o : o + T + 1]
+    o += T + 1
+    starts = ints[o : o + m]
+    o += m
+    path_len = ints[o : o + m]
+    o += m
+    have = ints[o : o + T]
+    o += T
+    npopped = ints[o : o + T]
+    o += T
+    searched = ints[o : o + T]
+    isstart = u8[0:n]
+    vlast = u8[n : 2 * n]
+    pos = i32[0:n]
+    touched = i32[n : 2 * n]
+    hnode = i32[2 * n : 3 * n + 1]
+    changed = i32[3 * n + 1 : 4 * n + 1]
+    paths = i32[4 * n + 1 : 4 * n + 1 + m * n]
+    plist0 = 4 * n + 1 + m * n
+    g = flt[0:n]
+    hkey = flt[n : 2 * n + 1]
+    f = 2 * n + 1
+    table = flt[f : f + 3 * nmove]
+    f += 3 * nmove
+    align = flt[f : f + 2 * nmove]
+    f += 2 * nmove
+    values = flt[f : f + m]
+    f += m
+    status = 0
+    nchanged = 0
+    for q in range(n):
+        if vb[q] != vlast[q]:
+            changed[nchanged] = q
+            nchanged += 1
+            vlast[q] = vb[q]
+    for ti in range(T):
+        src = targets[ti]
+        hh = flt[f + ti * n : f + (ti + 1) * n]
+        popped = u8[(2 + ti) * n : (3 + ti) * n]
+        plist = i32[plist0 + ti * n : plist0 + (ti + 1) * n]
+        j0 = start_ptr[ti]
+        j1 = start_ptr[ti + 1]
+        if reuse and have[ti]:
+            clean = True
+            for i in range(nchanged):
+                c = changed[i]
+                if popped[c]:
+                    clean = False
+                    break
+                lm = legal[c]
+                for k in range(nmove):
+                    if (lm >> k) & 1 and popped[c + offsets[k]]:
+                        clean = False
+                        break
+                if not clean:
+                    break
+            if clean:
+                searched[ti] = 0
+                continue
+        searched[ti] = 1
+        for i in range(npopped[ti]):
+            popped[plist[i]] = 0
+        npop = 0
+        remaining = 0
+        for j in range(j0, j1):
+            s = starts[j]
+            if isstart[s] == 0 and legal[s] != 0:
+                isstart[s] = 1
+                remaining += 1
+        g[src] = 0.0
+        touched[0] = src
+        ntouch = 1
+        size = 0
+        if remaining > 0 and hh[src] < np.inf:
+            hnode[0] = src
+            hkey[0] = hh[src]
+            pos[src] = 0
+            size = 1
+        while size > 0:
+            u = hnode[0]
+            size -= 1
+            if size > 0:
+                _sift_down(hnode, hkey, pos, size, hnode[size], hkey[size])
+            pos[u] = -1
+            if popped[u] == 0:
+                popped[u] = 1
+                plist[npop] = u
+                npop += 1
+            if isstart[u] == 1:
+                isstart[u] = 2
+                remaining -= 1
+                if remaining == 0:
+                    break
+            gu = g[u]
+            lm = legal[u]
+            vu = vb[u]
+            for k in range(nmove):
+                if (lm >> k) & 1:
+                    w = u + offsets[k]
+                    nd = gu + table[3 * k + vu + vb[w]]
+                    gw = g[w]
+                    if nd < gw:
+                        hw = hh[w]
+                        if hw == np.inf:  # no start beyond w: never worth queueing
+                            continue
+                        if gw == np.inf:
+                            touched[ntouch] = w
+                            ntouch += 1
+                        g[w] = nd
+                        key = nd + hw
+                        pw = pos[w]
+                        if pw >= 0:
+                            _sift_up(hnode, hkey, pos, pw, w, key)
+                        else:
+                            # new, or (round-off only) improved after its pop: queue it
+                            _sift_up(hnode, hkey, pos, size, w, key)
+                            size += 1
+        for i in range(size):
+            pos[hnode[i]] = -1
+        if popped[src] == 0:  # the walk reads v at the target too
+            popped[src] = 1
+            plist[npop] = src
+            npop += 1
+        npopped[ti] = npop
+        have[ti] = 1
+        for j in range(j0, j1):
+            s = starts[j]
+            values[j] = g[s]
+            k = _walk(g, vb, legal, offsets, table, align, nx, src, s, paths, j * n)
+            if k < 0:
+                status = -1
+                k = 0
+            path_len[j] = k
+        for j in range(j0, j1):
+            isstart[starts[j]] = 0
+        for i in range(ntouch):
+            g[touched[i]] = np.inf
+    return status
+
+
+def _table(lengths, eta):
+    # the three possible costs of each move on a 0/1 coverage, as every kernel computes them
+    t = np.arange(3, dtype=np.float64)
+    return (lengths[:, None] * (1.0 + eta * t[None, :] / 2.0)).ravel()
+
+
+@njit(cache=True)
+def _walk_field(values, vb, legal, offsets, table, align, nx, src, s, out):
+    return _walk(values, vb, legal, offsets, table, align, nx, src, s, out, 0)
+
+
+@njit(cache=True)
+def _canonical_pred(values, vb, legal, offsets, table, align, nx, src, fallback, out):
+    for u in range(values.size):
+        out[u] = fallback[u]
+        if values[u] < np.inf and u != src:
+            w = _canonical_next(values, vb, legal, offsets, table, align, nx, src, u)
+            if w >= 0:
+                out[u] = w
+
+
+class GoalSolver:
+    """Values at given start cells and their canonical paths, by A* (see the notes above).
+
+    Built once per evaluator: the move tables, the per-target start lists and the workspace
+    are reused by every :meth:`solve`, which allocates nothing but its outputs.
+
+    Parameters
+    ----------
+    plan
+        The :class:`GraphPlan` of the grid.
+    groups
+        ``[(target_cell, [start_cell, ...]), ...]``: one entry per distinct target.
+    eta
+        Exposure weight, finite and ``>= 0``.
+    base
+        Optional ``(ny, nx)`` bool coverage that every solved ``v`` contains (the fixed
+        cameras'). The heuristic of a target is the exact distance to its nearest start
+        under ``base``: arcs cost no less under any ``v >= base``, so it is admissible and
+        consistent, and unlike the move-set distance it knows the walls. Default: nothing
+        seen. One full solve per distinct start, once.
+
+    Notes
+    -----
+    Memory: one float64 plan-sized array per distinct target besides the workspace.
+    """
+
+    def __init__(self, plan: GraphPlan, groups, eta: float, base=None):
+        self.plan = plan
+        ny, nx = plan.shape
+        self.nx = nx
+        eta = float(eta)
+        if not (math.isfinite(eta) and eta >= 0.0):
+            raise ValueError(f"eta must be finite and >= 0, got {eta!r}")
+        self.eta = eta
+        n = ny * nx
+        self.targets = np.array([t[0] * nx + t[1] for t, _ in groups], np.int64)
+        ptr = [0]
+        flat = []
+        for _, starts in groups:
+            flat += [s[0] * nx + s[1] for s in starts]
+            ptr.append(len(flat))
+        self.start_ptr = np.array(ptr, np.int64)
+        self.starts = np.array(flat, np.int64)
+        base = np.zeros(plan.shape, bool) if base is None else np.asarray(base, dtype=bool)
+        hfield = np.empty((len(groups), n))
+        for ti, (_, starts) in enumerate(groups):
+            best = np.full(n, np.inf)
+            for st in starts:
+                if plan.free[st]:
+                    d, _ = dijkstra_grid(plan.free, base, eta, plan.h, st, plan.backend)
+                    np.minimum(best, d.reshape(-1), out=best)
+            hfield[ti] = best * (1.0 - HEURISTIC_SLACK)
+        m, T, k = self.starts.size, len(groups), plan.offsets.size
+        self._m, self._T, self._n = m, T, n
+        self._ints = np.concatenate(
+            [[k, n, T, m, nx, 1], plan.offsets, self.targets, self.start_ptr, self.starts,
+             np.zeros(m + 3 * T, np.int64)]  # fmt: skip
+        ).astype(np.int64)
+        self._len_at = 6 + k + T + T + 1 + m
+        self._searched_at = self._len_at + m + 2 * T
+        self._i32 = np.empty(4 * n + 1 + m * n + T * n, np.int32)
+        self._i32[:n] = -1
+        self._path0 = 4 * n + 1
+        self._flt = np.concatenate(
+            [np.full(n, np.inf), np.empty(n + 1), _table(plan.lengths, eta), plan.align,
+             np.empty(m), hfield.ravel()]  # fmt: skip
+        )
+        self._val_at = 2 * n + 1 + 3 * k + 2 * k
+        self._u8 = np.zeros((2 + T) * n, np.uint8)
+        self.searches = 0
+        self.reuses = 0
+
+    def solve(self, v, *, reuse: bool = True):
+        """Run every target's search on the bool coverage ``v`` (``(ny, nx)``, C-contiguous).
+
+        Parameters
+        ----------
+        v
+            The coverage.
+        reuse
+            Keep a target's previous result when no cell whose coverage changed since the
+            previous call can have been read by its search (exact; see the kernel's notes).
+            ``False`` searches every target again.
+
+        Returns
+        -------
+        values : float64 array (m,)
+            The value of each start, in the order of ``groups`` (``inf``: unreachable).
+        paths : int32 array
+            The starts' canonical paths one after another, as flat cell indices, each start
+            first and target last (none for an unreachable start).
+        ptr : int64 array (m + 1,)
+            Start ``j``'s path is ``paths[ptr[j]:ptr[j + 1]]``.
+
+        Attributes ``searches`` and ``reuses`` count the targets searched and kept.
+        """
+        self._ints[5] = 1 if reuse else 0
+        status = _astar_kernel(
+            self.plan.legal, v.reshape(-1).view(np.uint8), self._u8, self._ints, self._i32,
+            self._flt,
+        )  # fmt: skip
+        if status < 0:  # pragma: no cover - would mean a label was not exact
+            raise RuntimeError("canonical path walk failed: a value is not exact")
+        m, n, T = self._m, self._n, self._T
+        searched = int(self._ints[self._searched_at : self._searched_at + T].sum())
+        self.searches += searched
+        self.reuses += T - searched
+        lens = self._ints[self._len_at : self._len_at + m]
+        ptr = np.zeros(m + 1, np.int64)
+        np.cumsum(lens, out=ptr[1:])
+        p0 = self._path0
+        buf = self._i32
+        if m == 1:
+            flat = buf[p0 : p0 + lens[0]].copy()
+        else:
+            flat = np.concatenate([buf[p0 + j * n : p0 + j * n + lens[j]] for j in range(m)])
+        return self._flt[self._val_at : self._val_at + m].copy(), flat, ptr
+
+
+def canonical_path(values, v, plan: GraphPlan, eta: float, target_cell, start_cell):
+    """The canonical path (flat cells, start first) of a field's exact values; see notes above.
+
+    ``values`` must be exact at every cell the walk reads: a full solve, an early-exit solve
+    stopped at ``start_cell``, or an A* solve toward it all qualify. Empty if unreachable.
+    """
+    nx = plan.shape[1]
+    vals = np.ascontiguousarray(values, dtype=np.float64).reshape(-1)
+    vb = np.ascontiguousarray(v, dtype=bool).reshape(-1).view(np.uint8)
+    out = np.empty(vals.size, np.int32)
+    src = int(target_cell[0]) * nx + int(target_cell[1])
+    s = int(start_cell[0]) * nx + int(start_cell[1])
+    k = _walk_field(
+        vals, vb, plan.legal, plan.offsets, _table(plan.lengths, float(eta)), plan.align, nx,
+        src, s, out,
+    )  # fmt: skip
+    if k < 0:
+        raise RuntimeError("canonical path walk failed: the values are not exact along it")
+    return out[:k].copy()
+
+
+def canonical_predecessors(values, v, plan: GraphPlan, eta: float, target_cell, fallback):
+    """Canonical predecessors where a neighbour attains the value, ``fallback`` elsewhere."""
+    src = int(target_cell[0]) * plan.shape[1] + int(target_cell[1])
+    vals = np.ascontiguousarray(values, dtype=np.float64).reshape(-1)
+    vb = np.ascontiguousarray(v, dtype=bool).reshape(-1).view(np.uint8)
+    fb = np.ascontiguousarray(fallback, dtype=np.int64).reshape(-1)
+    out = np.empty(vals.size, np.int64)
+    _canonical_pred(
+        vals, vb, plan.legal, plan.offsets, _table(plan.lengths, float(eta)), plan.align,
+        plan.shape[1], src, fb, out,
+    )  # fmt: skip
+    return out.reshape(plan.shape)
