@@ -30,6 +30,7 @@ through cvxpy instead; the HiGHS dual bound is read from ``solver_stats.extra_st
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import os
 import sys
@@ -45,7 +46,7 @@ from placement.errors import PlacementInputError
 from placement.hj.stencils import GRAPH_BACKENDS, arcs
 
 from .base import BudgetExhausted, Outcome, Solver, Status
-from .candidates import CandidateSet, free_cells, prepare
+from .candidates import CandidateSet, candidate_scopes, free_cells, prepare
 from .registry import register
 
 __all__ = [
@@ -70,6 +71,42 @@ AUTO_MONOLITHIC_ROWS = 40_000
 
 # Benders: share of the time limit the LP (row generation) phase may use
 LP_PHASE_SHARE = 0.4
+
+# heading-exact sets above this many scope entries are refused (solvers.headings)
+MAX_SCOPE_ENTRIES = 30_000_000
+
+# Shares of the time limit by which the candidates' scopes must be done, and their pruning.
+# What follows the scopes (matrix, pruning, network) costs about as much again, linear in
+# the scope entries, and cannot be interrupted; stopping the scopes at this share leaves
+# it the time (measured on concourse: scopes 7 s, then matrix + prune + network 7 s).
+PREP_SCOPES_SHARE = 0.45
+PREP_PRUNE_SHARE = 0.7
+# milp: share of the time left after preparation that the greedy warm start may use
+GREEDY_SHARE = 0.5
+
+
+class _Clock:
+    """The deadline as HiGHS sees it: less the worst overrun of a solve past its own limit.
+
+    HiGHS checks its time limit only between some phases (presolve of a master with
+    millions of nonzeros ran 3.8 s past a 1.7 s limit on gallery's dense set), so each
+    solve is given the time left minus the largest overrun seen so far, and none is
+    started without at least that much time.
+    """
+
+    def __init__(self, deadline: float, limit: float):
+        self.deadline = deadline
+        self.slack = 0.02 * limit  # before any measurement
+
+    def left(self) -> float:
+        return self.deadline - time.perf_counter() - self.slack
+
+    def solve(self, model, **kw):
+        given = max(self.left(), 1e-3)
+        t = time.perf_counter()
+        res = solve_mip(model, time_limit=given, **kw)
+        self.slack = max(self.slack, time.perf_counter() - t - given)
+        return res
 
 
 # ====================================================================== the graph
@@ -120,16 +157,27 @@ class Network:
         f = self.fixed.astype(np.float64)
         self.base = length * (1.0 + self.eta * (f[self.tail] + f[self.head]) / 2.0)
         self.half = length * self.eta / 2.0
-        A = sp.csr_matrix(matrix, dtype=np.float64)
-        if A.shape[0] != n:
-            raise ValueError(f"coverage matrix has {A.shape[0]} rows, expected {n} free cells")
-        self.K = A.shape[1]
-        coverable = (A.getnnz(axis=1) > 0) & ~self.fixed
+        C = sp.csc_matrix(matrix, dtype=np.float64)
+        if C.shape[0] != n:
+            raise ValueError(f"coverage matrix has {C.shape[0]} rows, expected {n} free cells")
+        self.K = C.shape[1]
+        # the inverted index cell -> candidates that see it (rows of A, sorted), built by
+        # one linear pass rather than a general sparse conversion
+        from .exact_kernels import transpose_pattern
+
+        C.sum_duplicates()
+        rptr, rind = transpose_pattern(
+            C.indptr.astype(np.int64), C.indices.astype(np.int64), n
+        )
+        A = sp.csr_matrix((np.ones(rind.size), rind, rptr), shape=C.shape)
+        A.has_sorted_indices = True
+        coverable = (np.diff(rptr) > 0) & ~self.fixed
         self.U = np.flatnonzero(coverable)
         self.uindex = np.full(n, -1, dtype=np.int64)
         self.uindex[self.U] = np.arange(self.U.size)
         self.AU = sp.csr_matrix(A[self.U])
-        self.A = sp.csc_matrix(A)
+        self.A = C
+        self.Ar = A
         # pairs
         g = self.grid
         self.starts = np.array([self.index[g.flat(*g.cell_of(*p.start))] for p in sc.pairs])
@@ -310,11 +358,18 @@ def _solve_highs(
     rel_gap: float,
     start: np.ndarray | None,
     save_pool: bool,
+    node_limit: int | None = None,
+    iteration_limit: int | None = None,
 ) -> MipResult:
     h, hp = _highs_instance()
     h.setOptionValue("threads", 1)
     h.setOptionValue("random_seed", 0)
     h.setOptionValue("time_limit", float(max(time_limit, 1e-3)))
+    # work limits: deterministic, unlike the clock
+    if node_limit is not None:
+        h.setOptionValue("mip_max_nodes", int(max(node_limit, 1)))
+    if iteration_limit is not None:
+        h.setOptionValue("simplex_iteration_limit", int(max(iteration_limit, 1)))
     h.setOptionValue("mip_rel_gap", float(rel_gap))
     h.setOptionValue("mip_abs_gap", 1e-12)
     if save_pool and not lp:
@@ -490,6 +545,8 @@ def solve_mip(
     rel_gap: float = 1e-7,
     start: np.ndarray | None = None,
     save_pool: bool = False,
+    node_limit: int | None = None,
+    iteration_limit: int | None = None,
 ) -> MipResult:
     """Solve a :class:`MipModel` (or its LP relaxation with ``lp=True``).
 
@@ -506,11 +563,20 @@ def solve_mip(
         A feasible point to start from (HiGHS only).
     save_pool
         Also return the improving solutions found on the way (HiGHS only).
+    node_limit, iteration_limit
+        HiGHS ``mip_max_nodes`` and ``simplex_iteration_limit`` (HiGHS only; ``None``: none).
     """
     name = solver.upper()
     if name == "HIGHS":
         return _solve_highs(
-            model, lp=lp, time_limit=time_limit, rel_gap=rel_gap, start=start, save_pool=save_pool
+            model,
+            lp=lp,
+            time_limit=time_limit,
+            rel_gap=rel_gap,
+            start=start,
+            save_pool=save_pool,
+            node_limit=node_limit,
+            iteration_limit=iteration_limit,
         )
     if name.startswith("CVXPY:"):
         name = name.split(":", 1)[1]
@@ -581,12 +647,79 @@ class _Tracker:
         """Per-candidate upper bounds on what it adds to each pair's current path.
 
         Returns ``G`` (K,) (weighted sum over pairs), ``g`` (K, P) and ``cap`` (P,) (the
-        most any cameras can add to each path).
+        most any cameras can add to each path). Only the candidates that see a cell of a
+        current path are touched (through the inverted index ``Network.Ar``); the rest get
+        0, so the cost grows with the candidates near the paths, not with ``K``.
         """
+        net = self.net
         cov = self.covered(chosen)
-        W = np.stack([self.net.path_gains(a, cov) for a in paths], axis=1)  # (n, P)
-        g = np.asarray(self.net.A.T @ W)  # over-counts overlaps: a valid upper bound
-        return g @ self.net.weight, g, W.sum(axis=0)
+        W = np.stack([net.path_gains(a, cov) for a in paths], axis=1)  # (n, P)
+        rows = np.flatnonzero(W.any(axis=1))
+        sub = net.Ar[rows]  # the path cells' seers, CSR
+        # one pass over those entries for every pair; over-counts overlaps: a valid bound
+        g = np.asarray(sub.T @ W[rows])
+        return g @ net.weight, g, W.sum(axis=0)
+
+
+def coverage_bound(tracker: _Tracker, chosen, paths, cand: np.ndarray, r: int) -> float:
+    """An upper bound on what any ``r`` of ``cand`` add to the current paths' weighted cost.
+
+    The added cost ``F(T)`` (each uncovered path cell's weight, summed over the pairs that
+    use it, counted once if any camera of ``T`` sees it) is a weighted coverage, so it is
+    submodular: for the greedy set ``S`` of ``r`` candidates,
+    ``F(OPT) <= F(S) + sum of the r largest marginal gains over S``. Much tighter than the
+    sum of the ``r`` largest single gains when the candidates overlap (dense sets).
+    """
+    net = tracker.net
+    if r <= 0 or cand.size == 0:
+        return 0.0
+    cov = tracker.covered(chosen)
+    w = np.zeros(net.n)
+    for p, a in enumerate(paths):
+        w += net.weight[p] * net.path_gains(a, cov)
+    rows = np.flatnonzero(w > 0)
+    if rows.size == 0:
+        return 0.0
+    sub = sp.csc_matrix(net.Ar[rows][:, cand])
+    wr = w[rows]
+    total = 0.0
+    for _ in range(r):
+        gains = sub.T @ wr
+        j = int(np.argmax(gains))
+        if gains[j] <= 0:
+            return total
+        total += float(gains[j])
+        wr[sub.indices[sub.indptr[j] : sub.indptr[j + 1]]] = 0.0
+    gains = sub.T @ wr
+    gains = gains[gains > 0]
+    if gains.size > r:
+        gains = np.partition(gains, gains.size - r)[-r:]
+    return total + float(gains.sum())
+
+
+def root_bound(tracker: _Tracker, count: int) -> float:
+    """An upper bound on ``J`` over every ``count``-subset of the tracker's candidates.
+
+    The no-camera paths' costs plus the best ``count`` per-candidate gains on them (each
+    capped per pair by the path's uncovered part): what ``pathbb`` bounds its root with.
+    Costs one (cached) evaluation and one gain pass, so a solver stopped by its limit before
+    any search can still report a bound.
+    """
+    J, paths, _ = tracker.evaluate((), "init")
+    if count <= 0:
+        return J
+    G, g, cap = tracker.candidate_gains((), paths)
+    net = tracker.net
+
+    def topsum(v):
+        v = v[v > 0]
+        if v.size <= count:
+            return float(v.sum())
+        return float(np.partition(v, v.size - count)[-count:].sum())
+
+    per_pair = sum(net.weight[p] * min(cap[p], topsum(g[:, p])) for p in range(net.P))
+    cover = coverage_bound(tracker, (), paths, np.flatnonzero(G > 0), count)
+    return J + min(topsum(G), per_pair, cover)
 
 
 def greedy(
@@ -598,10 +731,12 @@ def greedy(
     """Path-guided greedy: add the candidate with the best evaluated gain, ``count`` times.
 
     Only candidates that see an uncovered cell of a current best-response path can change
-    the value, so only they are evaluated. When none improves, the one with the largest
-    path gain bound is added (it may pay off with later cameras). Past ``deadline``
-    (a ``time.perf_counter`` value) a round after the first takes the best candidate
-    evaluated so far.
+    the value, so only they are evaluated, in decreasing order of their path-gain bound
+    ``G_k`` (``J(S + k) <= J(S) + G_k``); a round stops as soon as no remaining bound can
+    beat the best evaluated gain, so each round still finds the best single addition. When
+    none improves, the one with the largest bound is added (it may pay off with later
+    cameras). Past ``deadline`` (a ``time.perf_counter`` value) a round takes the best
+    candidate evaluated so far, or the one with the largest bound if none was.
     """
     chosen: list[int] = []
     K = tracker.net.K
@@ -611,21 +746,22 @@ def greedy(
         G, _, _ = tracker.candidate_gains(chosen, paths)
         G[~ok] = 0.0
         G[chosen] = 0.0
-        order = [int(k) for k in np.argsort(-G, kind="stable") if G[k] > 0]
+        pos = np.flatnonzero(G > 0)
+        order = [int(k) for k in pos[np.argsort(-G[pos], kind="stable")]]
         if not order:
-            rest = [k for k in range(K) if ok[k] and k not in chosen]
-            if not rest:
+            taken = set(chosen)
+            rest = next((k for k in np.flatnonzero(ok) if int(k) not in taken), None)
+            if rest is None:
                 break
-            chosen.append(rest[0])
+            chosen.append(int(rest))
             J, paths, _ = tracker.evaluate(chosen, "greedy")
             continue
         best_k, best = order[0], -math.inf
         for k in order:
-            # out of time: the best of this round so far; the first round always runs to
-            # the end, so the incumbent is at least the best single camera
-            if deadline is not None and chosen and math.isfinite(best):
-                if time.perf_counter() > deadline:
-                    break
+            if math.isfinite(best) and J + G[k] <= best + 1e-12 * max(1.0, abs(best)):
+                break  # later bounds are smaller: none can beat the best of this round
+            if deadline is not None and time.perf_counter() > deadline:
+                break
             Jk, _, _ = tracker.evaluate((*chosen, k), "greedy")
             if Jk > best + 1e-12 * abs(best if math.isfinite(best) else 1.0):
                 best_k, best = k, Jk
@@ -728,12 +864,13 @@ def _run_monolithic(net, tracker, count, opts, deadline, start_set):
     start = None
     if start_set is not None:
         start = _monolithic_start(net, start_set, roots, dcols, comps, model.c.size)
-    res = solve_mip(
+    res = _Clock(deadline, float(opts.time_limit)).solve(
         model,
         solver=opts.mip_solver,
-        time_limit=deadline - time.perf_counter(),
         rel_gap=opts.rel_gap / 10,
         start=start,
+        node_limit=opts.node_limit,
+        iteration_limit=opts.lp_iteration_limit,
     )
     info = {
         "rows": int(model.A.shape[0]),
@@ -773,6 +910,9 @@ class _Master:
         self.nrow = 1 + nU
         self.seen: set = set()
         self.n_cuts = 0
+        self.count = count
+        self._cuts: list[tuple[int, float, np.ndarray, np.ndarray]] = []
+        self._active = np.zeros(nU, dtype=bool)  # cells of U that some cut prices
 
     def add_path(self, p: int, arc_ids: np.ndarray) -> bool:
         """Add ``theta_p <= cost of the path`` unless it is already there."""
@@ -788,7 +928,76 @@ class _Master:
         self._hi.append(const)
         self.nrow += 1
         self.n_cuts += 1
+        self._cuts.append((p, const, ucols, coef))
+        self._active[ucols] = True
         return True
+
+    def solve(self, clock, **kw) -> MipResult:
+        """Solve the master restricted to what the cuts can see; solutions in full form.
+
+        Only the cells some cut prices carry a ``y`` (the others appear in no cut and no
+        objective term), and only the candidates that see one of them carry a ``z`` (the
+        others could only cover unpriced cells, so ``z = 0`` is as good): an exact
+        restriction, which on dense candidate sets shrinks the master from millions of
+        nonzeros to thousands (HiGHS's presolve otherwise spends seconds, uninterruptibly,
+        finding the same). Columns enter as new cuts price new cells.
+        """
+        net, K, P = self.net, self.K, self.P
+        au = np.flatnonzero(self._active)
+        sub = net.AU[au]
+        kact = np.unique(sub.indices).astype(np.int64)
+        sub = sp.csc_matrix(sub[:, kact])
+        # dominance on the priced cells only: a candidate that sees a subset of what another
+        # sees there can be left out of this master (exact, as the pruning of §7)
+        from .candidates import prune_fast
+
+        keep = prune_fast(sub).keep
+        kact, sub = kact[keep], sp.csr_matrix(sub[:, keep])
+        nz, ny = kact.size, au.size
+        umap = np.full(self.nU, -1, dtype=np.int64)
+        umap[au] = np.arange(ny)
+        rows = [np.zeros(nz, np.int64), 1 + np.arange(ny)]
+        cols = [np.arange(nz), nz + np.arange(ny)]
+        vals = [np.ones(nz), np.ones(ny)]
+        coo = sub.tocoo()
+        rows.append(1 + coo.row.astype(np.int64))
+        cols.append(coo.col.astype(np.int64))
+        vals.append(-coo.data)
+        hi = [float(self.count)] + [0.0] * ny
+        r = 1 + ny
+        for p, const, ucols, coef in self._cuts:
+            rows += [np.array([r]), np.full(ucols.size, r)]
+            cols += [np.array([nz + ny + p]), nz + umap[ucols]]
+            vals += [np.ones(1), -coef]
+            hi.append(const)
+            r += 1
+        ncol = nz + ny + P
+        A = sp.csr_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r, ncol)
+        )
+        col_lo, col_hi = np.zeros(ncol), np.ones(ncol)
+        col_lo[-P:], col_hi[-P:] = self.theta_lo, self.theta_hi
+        c = np.zeros(ncol)
+        c[-P:] = -net.weight
+        integer = np.zeros(ncol, dtype=bool)
+        integer[:nz] = True
+        model = MipModel(c, A, np.full(r, -np.inf), np.array(hi), col_lo, col_hi, integer)
+
+        def expand(x):
+            full = np.zeros(self.ncol)
+            full[kact] = x[:nz]
+            full[K + au] = x[nz : nz + ny]
+            full[-P:] = x[-P:]
+            return full
+
+        start = kw.pop("start", None)
+        if start is not None:
+            start = np.concatenate([start[kact], start[K + au], start[-P:]])
+        res = clock.solve(model, start=start, **kw)
+        if res.x is not None:
+            res.x = expand(res.x)
+        res.pool = [expand(x) for x in res.pool]
+        return res
 
     def model(self) -> MipModel:
         A = sp.csr_matrix(
@@ -826,6 +1035,7 @@ def _add_layout_cuts(master: _Master, tracker: _Tracker, chosen, move: str) -> b
 
 def _run_benders(net, tracker, count, opts, deadline, start_set):
     master = _Master(net, count)
+    clock = _Clock(deadline, float(opts.time_limit))
     info = {"lp_rounds": 0, "mip_rounds": 0}
     for s in {(), tuple(start_set or ())}:
         _add_layout_cuts(master, tracker, s, "cut")
@@ -838,14 +1048,17 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
         # the LP phase may take at most this share of the time: the integer master needs
         # the rest, and late LP rounds tighten the bound only slowly
         lp_deadline = time.perf_counter() + LP_PHASE_SHARE * (deadline - time.perf_counter())
+        if opts.node_limit is not None or opts.lp_iteration_limit is not None:
+            # a work-limited run must not depend on the clock: max_lp_rounds bounds the phase
+            lp_deadline = deadline
         for rnd in range(opts.max_lp_rounds):
-            if time.perf_counter() > lp_deadline:
+            if time.perf_counter() > lp_deadline or clock.left() <= 0:
                 break
-            res = solve_mip(
-                master.model(),
+            res = master.solve(
+                clock,
                 solver=opts.mip_solver,
                 lp=True,
-                time_limit=deadline - time.perf_counter(),
+                iteration_limit=opts.lp_iteration_limit,
             )
             if res.x is None:
                 break
@@ -853,7 +1066,9 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
             # every master is a relaxation (it has a subset of the paths): a valid bound
             if res.status == "optimal":
                 ub = min(ub, -res.objective)
-            yU = res.x[net.K : net.K + net.U.size]
+            # the subproblem of these cameras: each cell as covered as they allow (the
+            # master may leave y below that on cells no cut prices yet)
+            yU = np.minimum(1.0, net.AU @ res.x[: net.K])
             theta = res.x[-net.P :]
             dist, pred = net.dijkstra(starts, yU, predecessors=True)
             dist, pred = np.atleast_2d(dist), np.atleast_2d(pred)
@@ -878,23 +1093,39 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
         info["lp_cuts"] = master.n_cuts
     # ---- MIP phase: re-solve the master with the incumbent until the bound meets it
     status = "time_limit"
+    nodes_used = 0
+    info["nodes"] = 0
+    last_master = 0.0
     while True:
-        remaining = deadline - time.perf_counter()
-        if remaining <= 0:
+        remaining = clock.left()
+        # a master re-solve that cannot get a quarter of the previous one's time would
+        # mostly be presolve, which HiGHS does not interrupt: keep the time instead
+        if remaining <= 0 or remaining < 0.25 * last_master:
             break
         if ub - tracker.best_value <= tol(tracker.best_value):
             status = "optimal"
             break
+        node_budget = None
+        if opts.node_limit is not None:
+            node_budget = opts.node_limit - nodes_used
+            if node_budget <= 0:
+                break
         start = master.start(tracker.best_set, tracker.evaluate(tracker.best_set)[2])
-        res = solve_mip(
-            master.model(),
+        t_master = time.perf_counter()
+        res = master.solve(
+            clock,
             solver=opts.mip_solver,
-            time_limit=remaining,
             rel_gap=opts.rel_gap / 10,
             start=start,
             save_pool=True,
+            node_limit=node_budget,
+            iteration_limit=opts.lp_iteration_limit,
         )
         info["mip_rounds"] += 1
+        last_master = time.perf_counter() - t_master
+        # a master that stops at once still costs a node of the budget
+        nodes_used += max(1, res.nodes)
+        info["nodes"] = nodes_used
         if math.isfinite(res.bound):
             ub = min(ub, -res.bound)
         if res.status in ("infeasible", "error"):
@@ -943,6 +1174,20 @@ class MilpOptions:
         Benders: solve the LP relaxation by row generation before the integer master.
     max_lp_rounds
         Benders: cap on LP-phase rounds.
+    node_limit
+        Deterministic work limit: branch-and-bound nodes of HiGHS in total (Benders: over
+        all master solves); ``None`` for none. With it (and ``lp_iteration_limit``) binding
+        before ``time_limit``, the result does not depend on the machine's speed; Benders'
+        LP phase is then bounded by ``max_lp_rounds`` instead of a share of the time limit.
+    lp_iteration_limit
+        Deterministic work limit: simplex iterations per HiGHS solve (HiGHS
+        ``simplex_iteration_limit``); ``None`` for none.
+    headings, stride, wall_spacing
+        Override the scenario's ``[placement]`` keys of the same names when generating the
+        candidates (``headings = "exact"``: heading-exact); ``None`` keeps the scenario's.
+    max_scope_entries
+        Ceiling on a heading-exact set's scope entries (candidate x cell pairs, about 60-80
+        bytes each at the preparation's peak); above it the run is refused as bad input.
     """
 
     method: str = "auto"
@@ -954,6 +1199,12 @@ class MilpOptions:
     incumbent: tuple | None = None
     lp_phase: bool = True
     max_lp_rounds: int = 500
+    node_limit: int | None = None
+    lp_iteration_limit: int | None = None
+    headings: int | str | None = None
+    stride: int | None = None
+    wall_spacing: float | None = None
+    max_scope_entries: int = MAX_SCOPE_ENTRIES
 
     def validate(self) -> None:
         if self.method not in METHODS:
@@ -970,6 +1221,11 @@ class MilpOptions:
             )
         if not isinstance(self.max_lp_rounds, int) or self.max_lp_rounds < 0:
             raise PlacementInputError("milp: max_lp_rounds must be a whole number >= 0")
+        for name in ("node_limit", "lp_iteration_limit"):
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+                raise PlacementInputError(f"milp: {name} must be a whole number >= 1, got {v!r}")
+        check_candidate_options(self, "milp")
         check_mip_solver(self.mip_solver)
 
 
@@ -1010,40 +1266,144 @@ def _pad(cset: CandidateSet, layout: tuple[Camera, ...], count: int, net: Networ
     return tuple(out)
 
 
+CANDIDATE_OPTIONS = ("headings", "stride", "wall_spacing")
+
+
+def check_candidate_options(opts, solver: str) -> None:
+    """Validate the candidate-set overrides ``headings``, ``stride``, ``wall_spacing``."""
+    h = getattr(opts, "headings", None)
+    if h is not None and h != "exact" and (isinstance(h, bool) or not isinstance(h, int) or h < 1):
+        raise PlacementInputError(
+            f'{solver}: headings must be "exact" or a whole number >= 1, got {h!r}'
+        )
+    v = getattr(opts, "stride", None)
+    if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+        raise PlacementInputError(f"{solver}: stride must be a whole number >= 1, got {v!r}")
+    v = getattr(opts, "wall_spacing", None)
+    if v is not None and not (
+        isinstance(v, int | float) and not isinstance(v, bool) and 0 < v < math.inf
+    ):
+        raise PlacementInputError(f"{solver}: wall_spacing must be > 0 m, got {v!r}")
+    v = getattr(opts, "max_scope_entries", MAX_SCOPE_ENTRIES)
+    if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+        raise PlacementInputError(
+            f"{solver}: max_scope_entries must be a whole number >= 1, got {v!r}"
+        )
+
+
+def exact_candidates(problem, *, deadline: float | None = None, opts=None):
+    """The problem's candidates and, when generated heading-exact, their scopes.
+
+    ``opts`` may override the scenario's ``[placement]`` ``headings``, ``stride`` and
+    ``wall_spacing`` for generating the candidates (options of the same names; ``None``
+    keeps the scenario's; ignored when the problem or the scenario lists candidates). With
+    ``headings = "exact"`` the heading-exact generator
+    (:func:`solvers.headings.heading_exact_candidates`) runs here under the deadline and
+    hands its scopes on, so they are not computed twice. Returns
+    ``(cameras, scopes or None, complete)``.
+    """
+    sc = problem.scenario
+    over = {k: getattr(opts, k, None) for k in CANDIDATE_OPTIONS}
+    over = {k: v for k, v in over.items() if v is not None}
+    if getattr(problem, "candidates_given", False) or sc.placement.candidates is not None:
+        return problem.candidates, None, True
+    if over:
+        sc = sc.with_placement(**over)
+    if sc.placement.headings == "exact":
+        from .headings import forget, heading_exact_candidates
+
+        cap = getattr(opts, "max_scope_entries", MAX_SCOPE_ENTRIES)
+        hc = heading_exact_candidates(sc, deadline=deadline, max_entries=cap)
+        forget()
+        if len(hc) == 0:  # out of time before the first point: do one anyway
+            hc = heading_exact_candidates(sc, points=_first_point(sc), max_entries=cap)
+            return hc.cameras, hc.cells, False
+        return hc.cameras, hc.cells, hc.complete
+    if over:
+        from .space import generate_candidates
+
+        return generate_candidates(sc), None, True
+    return problem.candidates, None, True
+
+
+def _first_point(scenario):
+    from .headings import dense_points
+
+    rules = scenario.placement
+    pts = dense_points(
+        scenario, stride=int(rules.stride), mount=rules.mount, wall_spacing=rules.wall_spacing
+    )
+    return pts[:1]
+
+
 def exact_setup(problem, recorder, opts):
     """What every exact solver starts from: the clock, the pruned candidates, the network.
 
     Returns ``(t0, deadline, count, cset, net, tracker, notes)``; ``opts`` needs
-    ``time_limit`` and ``prune``.
+    ``time_limit`` and ``prune``. The deadline is honoured while the candidates are
+    generated, their scopes computed and pruned: what is ready by then is used, and
+    ``cset.complete`` says whether that is the whole candidate set.
     """
     t0 = time.perf_counter()
-    deadline = t0 + float(opts.time_limit)
+    limit = float(opts.time_limit)
+    deadline = t0 + limit
     ev = problem.evaluator
     check_supported(ev)
     count = problem.count
-    cset = prepare(ev, problem.candidates, do_prune=opts.prune)
+    scopes_by = t0 + PREP_SCOPES_SHARE * limit
+    cands, scopes, complete = exact_candidates(problem, deadline=scopes_by, opts=opts)
+    if scopes is None:
+        scopes, complete_scopes = candidate_scopes(ev, cands, deadline=scopes_by)
+        if not complete_scopes:
+            complete = False
+            done = [k for k, c in enumerate(scopes) if c is not None] or [0]
+            if scopes[0] is None:
+                scopes[0] = candidate_scopes(ev, cands[:1])[0][0]
+            cands = tuple(cands[k] for k in done)
+            scopes = [scopes[k] for k in done]
+    t_scopes = time.perf_counter() - t0
+    cset = prepare(
+        ev, cands, do_prune=opts.prune, scopes=scopes, deadline=t0 + PREP_PRUNE_SHARE * limit
+    )
+    cset.timings["scopes"] = t_scopes  # generation and scopes, before prepare
+    if not complete:
+        cset = dataclasses.replace(cset, complete=False)
+    cset.timings["total"] = time.perf_counter() - t0
     net = Network(ev, cset.matrix)
     tracker = _Tracker(recorder, cset.cameras, net)
     notes = []
+    if not cset.complete:
+        notes.append(
+            f"time limit reached while preparing candidates: only {len(cset.original)} "
+            "prepared, no bound over the full set"
+        )
     if count > len(cset.original):
         notes.append(f"count {count} exceeds the {len(cset.original)} candidates: all placed")
     return t0, deadline, count, cset, net, tracker, notes
 
 
-def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
-    """The body of ``milp``: prepare candidates, warm start, run the chosen method."""
-    t0, deadline, count, cset, net, tracker, notes = exact_setup(problem, recorder, opts)
-    extra = {
+def prep_extra(cset) -> dict:
+    """What the exact solvers report about their candidates in ``extra``."""
+    out = {
         "n_candidates": len(cset.original),
         "n_kept": len(cset.cameras),
-        "pruned": None
-        if cset.pruning is None
-        else {
+        "candidates_complete": bool(cset.complete),
+        "prep_s": {k: round(float(v), 4) for k, v in cset.timings.items()},
+    }
+    if cset.pruning is not None:
+        out["pruned"] = {
             "empty": cset.pruning.n_empty,
             "duplicate": cset.pruning.n_duplicate,
             "dominated": cset.pruning.n_dominated,
-        },
-    }
+            "complete": bool(cset.pruning.complete),
+        }
+    return out
+
+
+def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
+    """The body of ``milp``: prepare candidates, warm start, run the chosen method."""
+    t0, deadline, count, cset, net, tracker, notes = exact_setup(problem, recorder, opts)
+    extra = prep_extra(cset)
 
     def finish(status, ub, msg=""):
         chosen = tracker.best_set
@@ -1080,17 +1440,23 @@ def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
             start_set = tuple(sorted(set(idx)))[:count]
             tracker.evaluate(start_set, "incumbent")
         if opts.warm_start == "greedy":
-            tracker.evaluate(greedy(tracker, count, deadline=deadline), "greedy")
+            # the warm start may use half of what is left: the MIP needs the rest
+            now = time.perf_counter()
+            tracker.evaluate(
+                greedy(tracker, count, deadline=now + GREEDY_SHARE * (deadline - now)), "greedy"
+            )
         if start_set is None or tracker.best_set != start_set:
             start_set = tracker.best_set
-        if time.perf_counter() > deadline:
+        if time.perf_counter() > deadline or not cset.complete:
             # preparing the candidates and the warm start used the whole limit: keep the
-            # incumbent rather than start a model that cannot be solved in no time
+            # incumbent rather than start a model that cannot be solved in no time; the
+            # root bound holds when every candidate was prepared
+            ub = root_bound(tracker, count) if cset.complete else math.inf
             return finish(
                 Status.TIME_LIMIT,
-                math.inf,
+                ub,
                 f"time limit {opts.time_limit:g} s reached before the MIP (candidates and "
-                "warm start); no bound",
+                "warm start)" + ("" if math.isfinite(ub) else "; no bound"),
             )
         method = opts.method
         if method == "auto":
@@ -1107,6 +1473,8 @@ def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
         return finish(Status.INFEASIBLE, ub, "the MIP reported infeasibility")
     if st == "error":
         return finish(Status.ERROR, ub, "the MIP solver failed")
+    if time.perf_counter() < deadline and (opts.node_limit or opts.lp_iteration_limit):
+        return finish(Status.TIME_LIMIT, ub, "work limit (node_limit / lp_iteration_limit) reached")
     return finish(Status.TIME_LIMIT, ub, f"time limit {opts.time_limit:g} s reached")
 
 

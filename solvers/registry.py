@@ -24,7 +24,12 @@ _BUILTIN_MODULES = (
     "solvers.blackbox",
     "solvers.transdimensional",
 )
-_OPTIONAL_MODULES = ("solvers.interdiction", "solvers.pathbb", "solvers.coverage_ip")
+_OPTIONAL_MODULES = (
+    "solvers.interdiction",
+    "solvers.pathbb",
+    "solvers.coverage_ip",
+    "solvers.exact_polish",
+)
 _loaded = False
 
 
