@@ -111,3 +111,22 @@ def test_choices_never_drop_an_improving_heading(walls):
         for h, J in zip(headings, values, strict=True):
             if J > evaluation.objective + 1e-12:
                 assert float(h) in kept
+
+
+def test_critical_headings_agree_with_the_exact_candidate_generator(walls):
+    """The kernels' own windows and solvers.headings.exact_headings give the same maximal
+    scopes (two independent constructions of the same set)."""
+    from solvers.headings import exact_headings
+
+    ev, space = walls.evaluator, walls.space
+    rng = np.random.default_rng(4)
+    for _ in range(8):
+        cam = space.sample(rng).moved(aperture=90.0)
+        mine = {_scope_set(ev, cam.moved(heading=float(h))) for h in _windows(space, ev, cam).headings}
+        theirs = {
+            frozenset(np.flatnonzero(m.ravel()).tolist())
+            for _, m in exact_headings(
+                ev.grid, ev.opaque, ev.free, cam.x, cam.y, cam.aperture, cam.range
+            )
+        }
+        assert mine == theirs
