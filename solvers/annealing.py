@@ -179,7 +179,34 @@ def validate_annealing_options(name: str, o) -> None:
 
 
 @dataclass(frozen=True, kw_only=True)
-class SAOptions:
+class AnnealingOptions:
+    """Options that ``sa`` and ``tdsa`` share: the schedule, the fixed-size moves and polish.
+
+    Each is described under `SAOptions`; ``tdsa`` reads them the same way (its ``move`` and
+    its own options are its own, `TDSAOptions`).
+    """
+
+    t0: float | None = None
+    accept0: float = 0.8
+    schedule: str = "geometric"
+    t_final: float | None = None
+    sigma_xy: float | None = None
+    sigma_heading: float = 30.0
+    p_resample: float = 0.2
+    p_perturb: float = 0.4
+    p_rotate: float = 0.3
+    p_path: float = 0.7
+    p_aim: float = 0.3
+    p_cover: float = 0.4
+    p_snap: float = 0.5
+    polish: float | None = None
+    space: str | None = None
+    n_calibration: int = 30
+    hastings: bool = True
+
+
+@dataclass(frozen=True, kw_only=True)
+class SAOptions(AnnealingOptions):
     """Options of ``sa``.
 
     The defaults are the tuned search; ``schedule="linear", move="resample"`` is exactly the
@@ -285,29 +312,12 @@ class SAOptions:
         ``resample_all``). The continuous path-guided kernels are heuristics.
     """
 
-    t0: float | None = None
-    accept0: float = 0.8
-    schedule: str = "geometric"
-    t_final: float | None = None
     move: str = "mixed"
-    sigma_xy: float | None = None
-    sigma_heading: float = 30.0
-    p_resample: float = 0.2
-    p_perturb: float = 0.4
-    p_rotate: float = 0.3
-    p_path: float = 0.7
-    p_aim: float = 0.3
-    p_cover: float = 0.4
-    p_snap: float = 0.5
     p_exact: float = 1.5
-    polish: float | None = None
     polish_exact: float = 0.5
     chain_polish: float | None = None
     restarts: int | None = None
     restart_from: str = "random"
-    space: str | None = None
-    n_calibration: int = 30
-    hastings: bool = True
 
     def validate(self) -> None:
         validate_annealing_options("sa", self)

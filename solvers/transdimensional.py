@@ -10,6 +10,7 @@ import numpy as np
 from placement.errors import PlacementInputError
 
 from .annealing import (
+    AnnealingOptions,
     T_FINAL_QUANTA,
     calibrate,
     check_choice,
@@ -61,7 +62,7 @@ def jump_probabilities(
 
 
 @dataclass(frozen=True, kw_only=True)
-class TDSAOptions:
+class TDSAOptions(AnnealingOptions):
     """Options of ``tdsa``.
 
     Attributes
@@ -96,23 +97,6 @@ class TDSAOptions:
     p_death: float = 1.0 / 3.0
     p_move: float = 1.0 / 3.0
     move: str | None = None
-    t0: float | None = None
-    accept0: float = 0.8
-    schedule: str = "geometric"
-    t_final: float | None = None
-    sigma_xy: float | None = None
-    sigma_heading: float = 30.0
-    p_resample: float = 0.2
-    p_perturb: float = 0.4
-    p_rotate: float = 0.3
-    p_path: float = 0.7
-    p_aim: float = 0.3
-    p_cover: float = 0.4
-    p_snap: float = 0.5
-    polish: float | None = None
-    space: str | None = None
-    n_calibration: int = 30
-    hastings: bool = True
 
     def validate(self) -> None:
         validate_annealing_options("tdsa", self)
