@@ -18,8 +18,8 @@ from placement.grid import Grid
 from placement.objective import Evaluator
 from placement.scenario import CameraSpec, Model, Pair, PlacementRules, Scenario
 from solvers.base import Problem
-from solvers.interdiction import MILP
-from solvers.pathbb import PathBB
+from solvers.exact.milp import MILP
+from solvers.exact.pathbb import PathBB
 from solvers.space import generate_candidates
 
 # (size, stride, headings): about 400-600 candidates each

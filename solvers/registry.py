@@ -16,18 +16,19 @@ __all__ = ["create", "describe", "get", "names", "register"]
 _REGISTRY: dict[str, type[Solver]] = {}
 
 # Modules whose import registers built-in solvers. Loaded on first lookup so that importing
-# ``solvers.registry`` stays cheap; ``solvers.interdiction`` (cvxpy) is optional and only
-# loaded when present, keeping heavy back ends lazy (docs/architecture.md).
+# ``solvers.registry`` stays cheap; the exact solvers of ``solvers.exact`` are optional and only
+# loaded when present; they load highspy and cvxpy only when they solve, keeping heavy back
+# ends lazy (docs/architecture.md).
 _BUILTIN_MODULES = (
     "solvers.annealing",
     "solvers.baselines",
     "solvers.transdimensional",
 )
 _OPTIONAL_MODULES = (
-    "solvers.interdiction",
-    "solvers.pathbb",
-    "solvers.coverage_ip",
-    "solvers.exact_polish",
+    "solvers.exact.milp",
+    "solvers.exact.pathbb",
+    "solvers.exact.coverage",
+    "solvers.exact.polish",
 )
 _loaded = False
 

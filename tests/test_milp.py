@@ -17,9 +17,9 @@ from placement.scenario import CameraSpec, Model, Pair, PlacementRules, Scenario
 from solvers import registry
 from solvers.base import Problem, Status
 from solvers.candidates import coverage_matrix, free_cells, prepare, prune
-from solvers.coverage_ip import CoverageIP
-from solvers.interdiction import MILP
-from solvers.pathbb import PathBB
+from solvers.exact.coverage import CoverageIP
+from solvers.exact.milp import MILP
+from solvers.exact.pathbb import PathBB
 from solvers.space import generate_candidates
 
 CORNERS = ((0.5, 0.5), (-0.5, -0.5), (-0.5, 0.5), (0.5, -0.5))  # offsets from the edges
@@ -113,10 +113,11 @@ HARD = CASES[-4:]
 
 def greedy_value(ev, cands, count):
     from solvers.base import Recorder
-    from solvers.interdiction import Network, _Tracker, greedy
+    from solvers.exact.common import Tracker, greedy
+    from solvers.exact.network import Network
 
     cset = prepare(ev, cands)
-    tr = _Tracker(
+    tr = Tracker(
         Recorder(Problem(ev, count=count, candidates=cands), None),
         cset.cameras,
         Network(ev, cset.matrix),

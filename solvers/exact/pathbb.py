@@ -20,20 +20,19 @@ import numpy as np
 
 from placement.errors import PlacementInputError
 
-from .base import Outcome, Solver, Status
-from .interdiction import (
+from ..base import BudgetExhausted, Outcome, Solver, Status, TimeLimitReached
+from ..registry import register
+from .common import (
     MAX_SCOPE_ENTRIES,
-    _Budget,
-    _pad,
-    _Tracker,
+    Tracker,
     check_candidate_options,
     coverage_bound,
     exact_setup,
     greedy,
+    pad_layout,
     prep_extra,
     root_bound,
 )
-from .registry import register
 
 __all__ = ["PathBB", "PathBBOptions", "solve_pathbb"]
 
@@ -80,10 +79,6 @@ class PathBBOptions:
         check_candidate_options(self, "pathbb")
 
 
-class _TimeUp(Exception):
-    """A limit (time or nodes) was reached; carries the best bound of what was left unexplored."""
-
-
 def _topsum(values: np.ndarray, r: int) -> float:
     if r <= 0 or values.size == 0:
         return 0.0
@@ -93,16 +88,19 @@ def _topsum(values: np.ndarray, r: int) -> float:
 
 
 def _search(
-    tracker: _Tracker,
+    tracker: Tracker,
     count: int,
     deadline: float,
     rel_gap: float,
     node_limit: int | None = None,
+    time_limit: float | None = None,
 ) -> tuple[float, int]:
     """Depth-first branch and bound; returns ``(bound on the unexplored part, nodes)``.
 
     The root always runs (its bound is the first one known); then each child is entered
-    only while the clock and ``node_limit`` allow.
+    only while the clock and ``node_limit`` allow. Either limit unwinds the search as
+    ``TimeLimitReached(time_limit, bound=...)``, each level lifting ``bound`` to what it left
+    unexplored; it is caught here, so the caller keeps its own padding, nodes and gap.
     """
     net = tracker.net
     nodes = 0
@@ -146,15 +144,17 @@ def _search(
             if nodes >= max_nodes or time.perf_counter() > deadline:
                 rest = [J + Gb[j] + float(Gb[j + 1 : j + r].sum()) for j in range(i, branch.size)]
                 # nothing below this node exceeds its own bound
-                raise _TimeUp(min(bound, max(rest)))
+                raise TimeLimitReached(time_limit, bound=min(bound, max(rest)))
             child_allowed[k] = False
             try:
                 left = node(tuple(sorted((*chosen, int(k)))), child_allowed.copy())
-            except _TimeUp as up:
+            except TimeLimitReached as up:
                 rest = [
                     J + Gb[j] + float(Gb[j + 1 : j + r].sum()) for j in range(i + 1, branch.size)
                 ]
-                raise _TimeUp(min(bound, max([up.args[0], *rest]))) from None
+                raise TimeLimitReached(
+                    time_limit, bound=min(bound, max([up.bound, *rest]))
+                ) from None
             if left > -math.inf:
                 return max(left, bound)
         return -math.inf
@@ -162,8 +162,8 @@ def _search(
     K = net.K
     try:
         left = node((), np.ones(K, dtype=bool))
-    except _TimeUp as up:
-        return float(up.args[0]), nodes
+    except TimeLimitReached as up:
+        return float(up.bound), nodes
     return left, nodes
 
 
@@ -184,7 +184,9 @@ def solve_pathbb(problem, recorder, opts: PathBBOptions) -> Outcome:
             extra["nodes"] = 0
         else:
             tracker.evaluate(greedy(tracker, count, deadline=deadline), "greedy")
-            left, nodes = _search(tracker, count, deadline, opts.rel_gap, opts.node_limit)
+            left, nodes = _search(
+                tracker, count, deadline, opts.rel_gap, opts.node_limit, opts.time_limit
+            )
             extra["nodes"] = nodes
             if left > tracker.best_value + opts.rel_gap * max(1.0, abs(tracker.best_value)):
                 status = Status.TIME_LIMIT
@@ -192,12 +194,12 @@ def solve_pathbb(problem, recorder, opts: PathBBOptions) -> Outcome:
                     msg = f"node limit {opts.node_limit} reached"
                 else:
                     msg = f"time limit {opts.time_limit:g} s reached"
-    except _Budget:
+    except BudgetExhausted:
         status, left, msg = Status.FEASIBLE, math.inf, "evaluation budget exhausted"
     best = tracker.best_value
     ub = max(best, left)
     gap = (ub - best) / abs(ub) if math.isfinite(ub) and ub != 0 else math.nan
-    layout = _pad(cset, tuple(cset.cameras[k] for k in tracker.best_set), count, net)
+    layout = pad_layout(cset, tuple(cset.cameras[k] for k in tracker.best_set), count, net)
     extra["evaluations_in_search"] = tracker.count
     return Outcome(
         layout=layout,

@@ -23,8 +23,8 @@ import numpy as np
 from placement.camera import Camera
 from placement.errors import PlacementInputError
 
-from .base import BudgetExhausted, Outcome, Solver, Status
-from .registry import register
+from ..base import BudgetExhausted, Outcome, Solver, Status
+from ..registry import register
 
 __all__ = ["ExactPolish", "ExactPolishOptions", "polish_layout"]
 
@@ -77,7 +77,7 @@ class ExactPolishOptions:
     max_scope_entries: int = 30_000_000
 
     def validate(self) -> None:
-        from .interdiction import check_candidate_options
+        from .common import check_candidate_options
 
         check_candidate_options(self, "exactpolish")
         if self.exact not in EXACT_SOLVERS:
@@ -122,7 +122,7 @@ class _Polisher:
     def __init__(self, problem, recorder, *, max_evals, deadline, aims):
         from placement.visibility import ScopeCache
 
-        from .space import wall_edges
+        from ..space import wall_edges
 
         self.problem = problem
         self.recorder = recorder
@@ -204,7 +204,7 @@ class _Polisher:
 
     def aimed(self, cam: Camera, x: float, y: float, limit: int) -> list[Camera]:
         """Cameras at ``(x, y)`` at heading-exact headings, most current-path cells first."""
-        from .headings import exact_heading_cells
+        from ..headings import exact_heading_cells
 
         got = exact_heading_cells(
             self.grid, self.opaque, self.free, x, y, cam.aperture, cam.range, cache=self.cache
@@ -301,7 +301,7 @@ class ExactPolish(Solver):
                 ),
             )
         else:
-            from .interdiction import MilpOptions, solve_interdiction
+            from .milp import MilpOptions, solve_interdiction
 
             first = solve_interdiction(
                 problem,

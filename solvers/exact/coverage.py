@@ -11,10 +11,12 @@ import scipy.sparse as sp
 
 from placement.errors import PlacementInputError
 
-from .base import Outcome, Solver, Status
-from .candidates import prepare
-from .interdiction import MipModel, Network, check_mip_solver, solve_mip
-from .registry import register
+from ..base import Outcome, Solver, Status
+from ..candidates import prepare
+from ..registry import register
+from .common import pad_layout
+from .mip import MipModel, check_mip_solver, solve_mip
+from .network import Network
 
 __all__ = ["CoverageIP", "CoverageOptions", "WEIGHTS", "cell_weights"]
 
@@ -141,9 +143,7 @@ class CoverageIP(Solver):
             extra["covered"] = base - res.objective
             extra["covered_bound"] = base - res.bound if math.isfinite(res.bound) else math.inf
         extra["coverage_status"] = cov_status
-        from .interdiction import _pad
-
-        layout = _pad(cset, tuple(cset.cameras[k] for k in chosen), problem.count, net)
+        layout = pad_layout(cset, tuple(cset.cameras[k] for k in chosen), problem.count, net)
         recorder.evaluate(layout, move="coverage")  # the interdiction value, for comparison
         return Outcome(
             layout=layout,

@@ -1,0 +1,396 @@
+"""What the exact solvers share: candidate preparation, the evaluation tracker, greedy warm start, bounds, padding, the clock.
+
+Used by ``milp`` (:mod:`solvers.exact.milp`), ``pathbb`` (:mod:`solvers.exact.pathbb`),
+``coverage`` and ``exactpolish`` (docs/solvers.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from placement.camera import Camera
+from placement.errors import PlacementInputError
+
+from ..candidates import CandidateSet, candidate_scopes, prepare
+from .mip import solve_mip
+from .network import Network, check_supported
+
+__all__ = [
+    "CANDIDATE_OPTIONS",
+    "GREEDY_SHARE",
+    "MAX_SCOPE_ENTRIES",
+    "Clock",
+    "Tracker",
+    "check_candidate_options",
+    "check_supported",
+    "coverage_bound",
+    "exact_candidates",
+    "exact_setup",
+    "greedy",
+    "pad_layout",
+    "prep_extra",
+    "root_bound",
+]
+
+
+# heading-exact sets above this many scope entries are refused (solvers.headings)
+MAX_SCOPE_ENTRIES = 30_000_000
+
+# Shares of the time limit by which the candidates' scopes must be done, and their pruning.
+# What follows the scopes (matrix, pruning, network) costs about as much again, linear in
+# the scope entries, and cannot be interrupted; stopping the scopes at this share leaves
+# it the time (measured on concourse: scopes 7 s, then matrix + prune + network 7 s).
+PREP_SCOPES_SHARE = 0.45
+PREP_PRUNE_SHARE = 0.7
+# milp: share of the time left after preparation that the greedy warm start may use
+GREEDY_SHARE = 0.5
+
+
+class Clock:
+    """The deadline as HiGHS sees it: less the worst overrun of a solve past its own limit.
+
+    HiGHS checks its time limit only between some phases (presolve of a master with
+    millions of nonzeros ran 3.8 s past a 1.7 s limit on gallery's dense set), so each
+    solve is given the time left minus the largest overrun seen so far, and none is
+    started without at least that much time.
+    """
+
+    def __init__(self, deadline: float, limit: float):
+        self.deadline = deadline
+        self.slack = 0.02 * limit  # before any measurement
+
+    def left(self) -> float:
+        return self.deadline - time.perf_counter() - self.slack
+
+    def solve(self, model, **kw):
+        given = max(self.left(), 1e-3)
+        t = time.perf_counter()
+        res = solve_mip(model, time_limit=given, **kw)
+        self.slack = max(self.slack, time.perf_counter() - t - given)
+        return res
+
+
+
+class Tracker:
+    """Evaluates layouts of candidate indices through the recorder and keeps the incumbent."""
+
+    def __init__(self, recorder, cameras, net: Network):
+        self.recorder = recorder
+        self.cameras = cameras
+        self.net = net
+        self.best_value = -math.inf
+        self.best_set: tuple[int, ...] = ()
+        self.cache: dict[tuple[int, ...], tuple[float, list]] = {}
+        self.count = 0
+
+    def evaluate(self, chosen, move: str = "") -> tuple[float, list[np.ndarray], np.ndarray]:
+        """``(J, per-pair path arc ids, per-pair values)`` of a set of candidate indices."""
+        key = tuple(sorted(int(k) for k in chosen))
+        if key in self.cache:
+            return self.cache[key]
+        # BudgetExhausted propagates: each solver catches it where it can still report
+        ev = self.recorder.evaluate(tuple(self.cameras[k] for k in key), move=move)
+        self.count += 1
+        paths = [self.net.path_arcs(self.net.path_from_cells(c)) for c in ev.path_cells()]
+        out = (float(ev.objective), paths, np.asarray(ev.values, dtype=np.float64))
+        self.cache[key] = out
+        if out[0] > self.best_value:
+            self.best_value, self.best_set = out[0], key
+        return out
+
+    def covered(self, chosen) -> np.ndarray:
+        """Free cells seen by the fixed cameras and the chosen candidates."""
+        cov = self.net.fixed.copy()
+        if len(chosen):
+            cov |= np.asarray(self.net.A[:, list(chosen)].sum(axis=1)).ravel() > 0
+        return cov
+
+    def candidate_gains(self, chosen, paths) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per-candidate upper bounds on what it adds to each pair's current path.
+
+        Returns ``G`` (K,) (weighted sum over pairs), ``g`` (K, P) and ``cap`` (P,) (the
+        most any cameras can add to each path). Only the candidates that see a cell of a
+        current path are touched (through the inverted index ``Network.Ar``); the rest get
+        0, so the cost grows with the candidates near the paths, not with ``K``.
+        """
+        net = self.net
+        cov = self.covered(chosen)
+        W = np.stack([net.path_gains(a, cov) for a in paths], axis=1)  # (n, P)
+        rows = np.flatnonzero(W.any(axis=1))
+        sub = net.Ar[rows]  # the path cells' seers, CSR
+        # one pass over those entries for every pair; over-counts overlaps: a valid bound
+        g = np.asarray(sub.T @ W[rows])
+        return g @ net.weight, g, W.sum(axis=0)
+
+
+def coverage_bound(tracker: Tracker, chosen, paths, cand: np.ndarray, r: int) -> float:
+    """An upper bound on what any ``r`` of ``cand`` add to the current paths' weighted cost.
+
+    The added cost ``F(T)`` (each uncovered path cell's weight, summed over the pairs that
+    use it, counted once if any camera of ``T`` sees it) is a weighted coverage, so it is
+    submodular: for the greedy set ``S`` of ``r`` candidates,
+    ``F(OPT) <= F(S) + sum of the r largest marginal gains over S``. Much tighter than the
+    sum of the ``r`` largest single gains when the candidates overlap (dense sets).
+    """
+    net = tracker.net
+    if r <= 0 or cand.size == 0:
+        return 0.0
+    cov = tracker.covered(chosen)
+    w = np.zeros(net.n)
+    for p, a in enumerate(paths):
+        w += net.weight[p] * net.path_gains(a, cov)
+    rows = np.flatnonzero(w > 0)
+    if rows.size == 0:
+        return 0.0
+    sub = sp.csc_matrix(net.Ar[rows][:, cand])
+    wr = w[rows]
+    total = 0.0
+    for _ in range(r):
+        gains = sub.T @ wr
+        j = int(np.argmax(gains))
+        if gains[j] <= 0:
+            return total
+        total += float(gains[j])
+        wr[sub.indices[sub.indptr[j] : sub.indptr[j + 1]]] = 0.0
+    gains = sub.T @ wr
+    gains = gains[gains > 0]
+    if gains.size > r:
+        gains = np.partition(gains, gains.size - r)[-r:]
+    return total + float(gains.sum())
+
+
+def root_bound(tracker: Tracker, count: int) -> float:
+    """An upper bound on ``J`` over every ``count``-subset of the tracker's candidates.
+
+    The no-camera paths' costs plus the best ``count`` per-candidate gains on them (each
+    capped per pair by the path's uncovered part): what ``pathbb`` bounds its root with.
+    Costs one (cached) evaluation and one gain pass, so a solver stopped by its limit before
+    any search can still report a bound.
+    """
+    J, paths, _ = tracker.evaluate((), "init")
+    if count <= 0:
+        return J
+    G, g, cap = tracker.candidate_gains((), paths)
+    net = tracker.net
+
+    def topsum(v):
+        v = v[v > 0]
+        if v.size <= count:
+            return float(v.sum())
+        return float(np.partition(v, v.size - count)[-count:].sum())
+
+    per_pair = sum(net.weight[p] * min(cap[p], topsum(g[:, p])) for p in range(net.P))
+    cover = coverage_bound(tracker, (), paths, np.flatnonzero(G > 0), count)
+    return J + min(topsum(G), per_pair, cover)
+
+
+def greedy(
+    tracker: Tracker,
+    count: int,
+    allowed: np.ndarray | None = None,
+    deadline: float | None = None,
+) -> tuple[int, ...]:
+    """Path-guided greedy: add the candidate with the best evaluated gain, ``count`` times.
+
+    Only candidates that see an uncovered cell of a current best-response path can change
+    the value, so only they are evaluated, in decreasing order of their path-gain bound
+    ``G_k`` (``J(S + k) <= J(S) + G_k``); a round stops as soon as no remaining bound can
+    beat the best evaluated gain, so each round still finds the best single addition. When
+    none improves, the one with the largest bound is added (it may pay off with later
+    cameras). Past ``deadline`` (a ``time.perf_counter`` value) a round takes the best
+    candidate evaluated so far, or the one with the largest bound if none was.
+    """
+    chosen: list[int] = []
+    K = tracker.net.K
+    ok = np.ones(K, dtype=bool) if allowed is None else allowed.copy()
+    J, paths, _ = tracker.evaluate((), "init")
+    for _ in range(count):
+        G, _, _ = tracker.candidate_gains(chosen, paths)
+        G[~ok] = 0.0
+        G[chosen] = 0.0
+        pos = np.flatnonzero(G > 0)
+        order = [int(k) for k in pos[np.argsort(-G[pos], kind="stable")]]
+        if not order:
+            taken = set(chosen)
+            rest = next((k for k in np.flatnonzero(ok) if int(k) not in taken), None)
+            if rest is None:
+                break
+            chosen.append(int(rest))
+            J, paths, _ = tracker.evaluate(chosen, "greedy")
+            continue
+        best_k, best = order[0], -math.inf
+        for k in order:
+            if math.isfinite(best) and J + G[k] <= best + 1e-12 * max(1.0, abs(best)):
+                break  # later bounds are smaller: none can beat the best of this round
+            if deadline is not None and time.perf_counter() > deadline:
+                break
+            Jk, _, _ = tracker.evaluate((*chosen, k), "greedy")
+            if Jk > best + 1e-12 * abs(best if math.isfinite(best) else 1.0):
+                best_k, best = k, Jk
+        chosen.append(best_k)
+        J, paths, _ = tracker.evaluate(chosen, "greedy")
+    return tuple(sorted(chosen))
+
+
+
+def pad_layout(cset: CandidateSet, layout: tuple[Camera, ...], count: int, net: Network):
+    """Fill a layout up to ``count`` cameras from the unpruned set (never lowers J)."""
+    want = min(count, len(cset.original))
+    if len(layout) >= want:
+        return layout
+    poses = {c.pose for c in layout}
+    cov = net.fixed.copy()
+    M = cset.original_matrix
+    out = list(layout)
+    if layout:
+        idx = [i for i, c in enumerate(cset.original) if c.pose in poses]
+        cov |= np.asarray(M[:, idx].sum(axis=1)).ravel() > 0
+    while len(out) < want:
+        new = np.asarray(M.T @ (~cov).astype(np.float64)).ravel()
+        for i, c in enumerate(cset.original):
+            if c.pose in poses:
+                new[i] = -1
+        i = int(np.argmax(new))
+        out.append(cset.original[i])
+        poses.add(cset.original[i].pose)
+        cov |= M[:, i].toarray().ravel() > 0
+    return tuple(out)
+
+
+CANDIDATE_OPTIONS = ("headings", "stride", "wall_spacing")
+
+
+def check_candidate_options(opts, solver: str) -> None:
+    """Validate the candidate-set overrides ``headings``, ``stride``, ``wall_spacing``."""
+    h = getattr(opts, "headings", None)
+    if h is not None and h != "exact" and (isinstance(h, bool) or not isinstance(h, int) or h < 1):
+        raise PlacementInputError(
+            f'{solver}: headings must be "exact" or a whole number >= 1, got {h!r}'
+        )
+    v = getattr(opts, "stride", None)
+    if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+        raise PlacementInputError(f"{solver}: stride must be a whole number >= 1, got {v!r}")
+    v = getattr(opts, "wall_spacing", None)
+    if v is not None and not (
+        isinstance(v, int | float) and not isinstance(v, bool) and 0 < v < math.inf
+    ):
+        raise PlacementInputError(f"{solver}: wall_spacing must be > 0 m, got {v!r}")
+    v = getattr(opts, "max_scope_entries", MAX_SCOPE_ENTRIES)
+    if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+        raise PlacementInputError(
+            f"{solver}: max_scope_entries must be a whole number >= 1, got {v!r}"
+        )
+
+
+def exact_candidates(problem, *, deadline: float | None = None, opts=None):
+    """The problem's candidates and, when generated heading-exact, their scopes.
+
+    ``opts`` may override the scenario's ``[placement]`` ``headings``, ``stride`` and
+    ``wall_spacing`` for generating the candidates (options of the same names; ``None``
+    keeps the scenario's; ignored when the problem or the scenario lists candidates). With
+    ``headings = "exact"`` the heading-exact generator
+    (:func:`solvers.headings.heading_exact_candidates`) runs here under the deadline and
+    hands its scopes on, so they are not computed twice. Returns
+    ``(cameras, scopes or None, complete)``.
+    """
+    sc = problem.scenario
+    over = {k: getattr(opts, k, None) for k in CANDIDATE_OPTIONS}
+    over = {k: v for k, v in over.items() if v is not None}
+    if getattr(problem, "candidates_given", False) or sc.placement.candidates is not None:
+        return problem.candidates, None, True
+    if over:
+        sc = sc.with_placement(**over)
+    if sc.placement.headings == "exact":
+        from ..headings import forget, heading_exact_candidates
+
+        cap = getattr(opts, "max_scope_entries", MAX_SCOPE_ENTRIES)
+        hc = heading_exact_candidates(sc, deadline=deadline, max_entries=cap)
+        forget()
+        if len(hc) == 0:  # out of time before the first point: do one anyway
+            hc = heading_exact_candidates(sc, points=_first_point(sc), max_entries=cap)
+            return hc.cameras, hc.cells, False
+        return hc.cameras, hc.cells, hc.complete
+    if over:
+        from ..space import generate_candidates
+
+        return generate_candidates(sc), None, True
+    return problem.candidates, None, True
+
+
+def _first_point(scenario):
+    from ..headings import dense_points
+
+    rules = scenario.placement
+    pts = dense_points(
+        scenario, stride=int(rules.stride), mount=rules.mount, wall_spacing=rules.wall_spacing
+    )
+    return pts[:1]
+
+
+def exact_setup(problem, recorder, opts):
+    """What every exact solver starts from: the clock, the pruned candidates, the network.
+
+    Returns ``(t0, deadline, count, cset, net, tracker, notes)``; ``opts`` needs
+    ``time_limit`` and ``prune``. The deadline is honoured while the candidates are
+    generated, their scopes computed and pruned: what is ready by then is used, and
+    ``cset.complete`` says whether that is the whole candidate set.
+    """
+    t0 = time.perf_counter()
+    limit = float(opts.time_limit)
+    deadline = t0 + limit
+    ev = problem.evaluator
+    check_supported(ev)
+    count = problem.count
+    scopes_by = t0 + PREP_SCOPES_SHARE * limit
+    cands, scopes, complete = exact_candidates(problem, deadline=scopes_by, opts=opts)
+    if scopes is None:
+        scopes, complete_scopes = candidate_scopes(ev, cands, deadline=scopes_by)
+        if not complete_scopes:
+            complete = False
+            done = [k for k, c in enumerate(scopes) if c is not None] or [0]
+            if scopes[0] is None:
+                scopes[0] = candidate_scopes(ev, cands[:1])[0][0]
+            cands = tuple(cands[k] for k in done)
+            scopes = [scopes[k] for k in done]
+    t_scopes = time.perf_counter() - t0
+    cset = prepare(
+        ev, cands, do_prune=opts.prune, scopes=scopes, deadline=t0 + PREP_PRUNE_SHARE * limit
+    )
+    cset.timings["scopes"] = t_scopes  # generation and scopes, before prepare
+    if not complete:
+        cset = dataclasses.replace(cset, complete=False)
+    cset.timings["total"] = time.perf_counter() - t0
+    net = Network(ev, cset.matrix)
+    tracker = Tracker(recorder, cset.cameras, net)
+    notes = []
+    if not cset.complete:
+        notes.append(
+            f"time limit reached while preparing candidates: only {len(cset.original)} "
+            "prepared, no bound over the full set"
+        )
+    if count > len(cset.original):
+        notes.append(f"count {count} exceeds the {len(cset.original)} candidates: all placed")
+    return t0, deadline, count, cset, net, tracker, notes
+
+
+def prep_extra(cset) -> dict:
+    """What the exact solvers report about their candidates in ``extra``."""
+    out = {
+        "n_candidates": len(cset.original),
+        "n_kept": len(cset.cameras),
+        "candidates_complete": bool(cset.complete),
+        "prep_s": {k: round(float(v), 4) for k, v in cset.timings.items()},
+    }
+    if cset.pruning is not None:
+        out["pruned"] = {
+            "empty": cset.pruning.n_empty,
+            "duplicate": cset.pruning.n_duplicate,
+            "dominated": cset.pruning.n_dominated,
+            "complete": bool(cset.pruning.complete),
+        }
+    return out
