@@ -17,6 +17,13 @@ from placement.camera import Camera
 from placement.errors import PlacementInputError
 
 from ..candidates import CandidateSet, candidate_scopes, prepare
+from ..headings import (
+    MAX_SCOPE_ENTRIES,  # heading-exact sets above this many scope entries are refused
+    dense_points,
+    forget,
+    heading_exact_candidates,
+)
+from ..space import generate_candidates
 from .mip import solve_mip
 from .network import Network, check_supported
 
@@ -38,8 +45,6 @@ __all__ = [
 ]
 
 
-# heading-exact sets above this many scope entries are refused (solvers.headings)
-MAX_SCOPE_ENTRIES = 30_000_000
 
 # Shares of the time limit by which the candidates' scopes must be done, and their pruning.
 # What follows the scopes (matrix, pruning, network) costs about as much again, linear in
@@ -306,8 +311,6 @@ def exact_candidates(problem, *, deadline: float | None = None, opts=None):
     if over:
         sc = sc.with_placement(**over)
     if sc.placement.headings == "exact":
-        from ..headings import forget, heading_exact_candidates
-
         cap = getattr(opts, "max_scope_entries", MAX_SCOPE_ENTRIES)
         hc = heading_exact_candidates(sc, deadline=deadline, max_entries=cap)
         forget()
@@ -316,15 +319,11 @@ def exact_candidates(problem, *, deadline: float | None = None, opts=None):
             return hc.cameras, hc.cells, False
         return hc.cameras, hc.cells, hc.complete
     if over:
-        from ..space import generate_candidates
-
         return generate_candidates(sc), None, True
     return problem.candidates, None, True
 
 
 def _first_point(scenario):
-    from ..headings import dense_points
-
     rules = scenario.placement
     pts = dense_points(
         scenario, stride=int(rules.stride), mount=rules.mount, wall_spacing=rules.wall_spacing

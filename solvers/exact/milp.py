@@ -41,6 +41,7 @@ from placement.camera import Camera
 from placement.errors import PlacementInputError
 
 from ..base import BudgetExhausted, Outcome, Solver, Status
+from ..candidates import prune_fast
 from ..registry import register
 from .common import (
     GREEDY_SHARE,
@@ -254,8 +255,6 @@ class _Master:
         sub = sp.csc_matrix(sub[:, kact])
         # dominance on the priced cells only: a candidate that sees a subset of what another
         # sees there can be left out of this master (exact, as the pruning of §7)
-        from ..candidates import prune_fast
-
         keep = prune_fast(sub).keep
         kact, sub = kact[keep], sp.csr_matrix(sub[:, keep])
         nz, ny = kact.size, au.size

@@ -22,9 +22,15 @@ import numpy as np
 
 from placement.camera import Camera
 from placement.errors import PlacementInputError
+from placement.visibility import ScopeCache
 
 from ..base import BudgetExhausted, Outcome, Solver, Status
+from ..headings import exact_heading_cells
 from ..registry import register
+from ..space import wall_edges
+from .common import MAX_SCOPE_ENTRIES, check_candidate_options
+from .milp import MilpOptions, solve_interdiction
+from .pathbb import PathBBOptions, solve_pathbb
 
 __all__ = ["ExactPolish", "ExactPolishOptions", "polish_layout"]
 
@@ -74,11 +80,9 @@ class ExactPolishOptions:
     headings: int | str | None = None
     stride: int | None = None
     wall_spacing: float | None = None
-    max_scope_entries: int = 30_000_000
+    max_scope_entries: int = MAX_SCOPE_ENTRIES
 
     def validate(self) -> None:
-        from .common import check_candidate_options
-
         check_candidate_options(self, "exactpolish")
         if self.exact not in EXACT_SOLVERS:
             raise PlacementInputError(
@@ -120,10 +124,6 @@ class _Polisher:
     """Pattern search over each camera's pose; evaluations through the recorder."""
 
     def __init__(self, problem, recorder, *, max_evals, deadline, aims):
-        from placement.visibility import ScopeCache
-
-        from ..space import wall_edges
-
         self.problem = problem
         self.recorder = recorder
         sc = problem.scenario
@@ -204,8 +204,6 @@ class _Polisher:
 
     def aimed(self, cam: Camera, x: float, y: float, limit: int) -> list[Camera]:
         """Cameras at ``(x, y)`` at heading-exact headings, most current-path cells first."""
-        from ..headings import exact_heading_cells
-
         got = exact_heading_cells(
             self.grid, self.opaque, self.free, x, y, cam.aperture, cam.range, cache=self.cache
         )
@@ -285,8 +283,6 @@ class ExactPolish(Solver):
     def _run(self, problem, budget, rng, recorder) -> Outcome:
         o = self.options
         if o.exact == "pathbb":
-            from .pathbb import PathBBOptions, solve_pathbb
-
             first = solve_pathbb(
                 problem,
                 recorder,
@@ -301,8 +297,6 @@ class ExactPolish(Solver):
                 ),
             )
         else:
-            from .milp import MilpOptions, solve_interdiction
-
             first = solve_interdiction(
                 problem,
                 recorder,
