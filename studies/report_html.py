@@ -282,11 +282,11 @@ def write_study_report(out_dir, *, figures: bool | None = None) -> Path:
     pathlib.Path
         The page.
     """
-    from .runner import LOG_FILE, _load_study_file
+    from .runner import LOG_FILE, load_study_file
     from .store import read_rows
 
     out = Path(out_dir)
-    spec, plan = _load_study_file(out)
+    spec, plan = load_study_file(out)
     doc = json.loads((out / "study.json").read_text(encoding="utf-8"))
     by_key = {r["key"]: r for r in read_rows(out / LOG_FILE)}
     rows = [by_key[k] for k in plan if k in by_key]

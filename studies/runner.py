@@ -23,6 +23,7 @@ __all__ = [
     "StudyInterrupted",
     "compress_history",
     "execute_run",
+    "load_study_file",
     "plan_status",
     "rebuild_report",
     "run_study",
@@ -414,7 +415,11 @@ def run_study(
     return tables.runs_frame(rows, spec)
 
 
-def _load_study_file(out: Path) -> tuple[StudySpec, list[str]]:
+def load_study_file(out: Path) -> tuple[StudySpec, list[str]]:
+    """The spec and the planned run keys a study wrote to ``out/study.json``.
+
+    Raises ``StudyError`` naming the file when it is missing or not JSON.
+    """
     path = out / STUDY_FILE
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
@@ -430,7 +435,7 @@ def _load_study_file(out: Path) -> tuple[StudySpec, list[str]]:
 def plan_status(out_dir) -> dict:
     """How far a study in ``out_dir`` got: ``{"planned", "logged", "errors", "pending"}``."""
     out = Path(out_dir)
-    _spec, plan = _load_study_file(out)
+    _spec, plan = load_study_file(out)
     rows = {r["key"]: r for r in read_rows(out / LOG_FILE)}
     logged = [rows[k] for k in plan if k in rows]
     return {
@@ -459,7 +464,7 @@ def rebuild_report(out_dir, *, figures: bool = True) -> list[Path]:
     from .report import write_report
 
     out = Path(out_dir)
-    spec, plan = _load_study_file(out)
+    spec, plan = load_study_file(out)
     rows_by_key = {r["key"]: r for r in read_rows(out / LOG_FILE)}
     rows = [rows_by_key[k] for k in plan if k in rows_by_key]
     return write_report(rows, spec, out, figures=figures)
