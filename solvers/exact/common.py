@@ -1,4 +1,4 @@
-"""What the exact solvers share: candidate preparation, the evaluation tracker, greedy warm start, bounds, padding, the clock.
+"""What the exact solvers share: candidates, tracker, greedy start, bounds, padding, the clock.
 
 Used by ``milp`` (:mod:`solvers.exact.milp`), ``pathbb`` (:mod:`solvers.exact.pathbb`),
 ``coverage`` and ``exactpolish`` (docs/solvers.md).

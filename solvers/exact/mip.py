@@ -1,4 +1,4 @@
-"""The MIP engine of the exact solvers: a plain matrix model, solved by HiGHS (highspy) or through cvxpy.
+"""The MIP engine of the exact solvers: a matrix model, solved by HiGHS (highspy) or via cvxpy.
 
 highspy and cvxpy load only when a model is solved or a cvxpy solver name is checked, so
 importing this module (and creating a solver) stays cheap. HiGHS is driven directly by

@@ -1,4 +1,4 @@
-"""The adversary's graph for the exact solvers: arcs over the free cells, Dijkstra, paths, cuts and gains.
+"""The adversary's graph for the exact solvers: arcs, Dijkstra, paths, cuts and gains.
 
 Shared by ``milp``, ``pathbb`` and ``coverage`` (docs/solvers.md). Exposure model on a graph
 backend only (docs/model.md §4): :func:`check_supported` refuses the others.
