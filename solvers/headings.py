@@ -30,6 +30,8 @@ import numpy as np
 from placement.camera import Camera
 from placement.visibility import ANGLE_TOL, ScopeCache, scope
 
+from .mounts import mount_cells
+
 __all__ = [
     "HeadingCandidates",
     "cells_to_mask",
@@ -359,8 +361,6 @@ def dense_points(
     ``iy % stride == 0`` (row-major), then, for ``mount = "walls"`` with ``wall_spacing``
     set, :func:`wall_points` at that spacing (metres).
     """
-    from .space import mount_cells
-
     mount = scenario.placement.mount if mount is None else mount
     cells = mount_cells(scenario, mount)
     keep = (cells[:, 0] % stride == 0) & (cells[:, 1] % stride == 0)
