@@ -21,6 +21,7 @@ The pixel's luminance in ``[0, 1]`` (Pillow's ``"L"`` conversion, ITU-R 601-2 lu
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -143,7 +144,7 @@ def rasterize_polygons(grid: Grid, obstacles: Iterable) -> tuple[np.ndarray, np.
 
 
 def polygon_self_intersects(vertices) -> bool:
-    """Whether a closed polygon is not simple.
+    """Whether a closed polygon is not simple, in ``O(k log k)`` for ``k`` vertices.
 
     Reported as self-intersecting: two non-adjacent edges that cross properly (each one's
     interior meets the other's), and any two edges, adjacent or not, that overlap along a
@@ -151,6 +152,12 @@ def polygon_self_intersects(vertices) -> bool:
     vertices on one line). Non-adjacent edges that merely touch at a single point (a vertex
     on another edge, or a vertex visited twice) are *not* reported: the even-odd rule still
     gives such a polygon a well-defined inside.
+
+    Only pairs of edges that come within the test's tolerance of each other can meet, so a
+    spatial index (shapely's STRtree, a packed R-tree) lists those pairs and the exact test
+    runs on them alone. For a simple polygon they are the adjacent pairs plus a few near
+    ones; for one that is not, the pairs are examined in blocks and the first crossing ends
+    the search, so neither time nor memory grows like ``k^2``.
 
     Parameters
     ----------
@@ -162,15 +169,45 @@ def polygon_self_intersects(vertices) -> bool:
     bool
     """
     v = _as_vertices(vertices)
+    scale = float(np.ptp(v, axis=0).max())
+    if scale == 0.0:
+        return True  # every vertex at one point: no area at all
+    import shapely  # lazily: only scenario loading needs it
+
+    k = v.shape[0]
+    b = np.roll(v, -1, axis=0)
+    edges = shapely.linestrings(np.stack([v, b], axis=1))
+    length = np.hypot(*(b - v).T)
+    eps = _orient_eps(scale)
+    # a pair the exact test can flag is within eps / length of each other (collinear within
+    # the area tolerance) or touching; never search closer than 1e-9 of the polygon's size
+    reach = np.maximum(eps / np.maximum(length, 1e-300), 1e-9 * scale)
+    reach = np.minimum(reach, 2.0 * scale)
+    tree = shapely.STRtree(edges)
+    block = max(1, 2**16 // max(1, int(math.log2(k + 1))))
+    for lo in range(0, k, block):
+        hi = min(k, lo + block)
+        src, dst = tree.query(edges[lo:hi], predicate="dwithin", distance=reach[lo:hi])
+        ei = src.astype(np.int64) + lo
+        ej = dst.astype(np.int64)
+        keep = ei < ej
+        if np.any(keep) and _pairs_intersect(v, ei[keep], ej[keep], scale):
+            return True
+    return False
+
+
+def _orient_eps(scale: float) -> float:
+    # orientation values are areas; compared against a tolerance scaled to the polygon
+    return 1e-12 * scale * scale
+
+
+def _pairs_intersect(v: np.ndarray, ei: np.ndarray, ej: np.ndarray, scale: float) -> bool:
+    """The exact test of :func:`polygon_self_intersects` on the edge pairs ``ei < ej``."""
     k = v.shape[0]
     a = v
     b = np.roll(v, -1, axis=0)
     d = b - a
-    scale = float(np.ptp(v, axis=0).max())
-    if scale == 0.0:
-        return True  # every vertex at one point: no area at all
-    # Orientation values are areas; compare them against a tolerance scaled to the polygon.
-    eps = 1e-12 * scale * scale
+    eps = _orient_eps(scale)
 
     def orient(p, q, r):
         # sign of cross(q - p, r - p), with broadcasting over edge pairs
@@ -179,7 +216,6 @@ def polygon_self_intersects(vertices) -> bool:
         )
         return np.where(np.abs(val) <= eps, 0, np.sign(val)).astype(np.int8)
 
-    ei, ej = np.triu_indices(k, 1)  # every pair of edges once, ei < ej
     adjacent = (ej == ei + 1) | ((ei == 0) & (ej == k - 1))
     A, B, C, D = a[ei], b[ei], a[ej], b[ej]
     o1 = orient(A, B, C)
@@ -208,13 +244,26 @@ def polygon_self_intersects(vertices) -> bool:
     return False
 
 
+def polygon_self_intersects_bruteforce(vertices) -> bool:
+    """The same answer as :func:`polygon_self_intersects` from every pair of edges, ``O(k^2)``.
+
+    A reference for tests; use :func:`polygon_self_intersects`.
+    """
+    v = _as_vertices(vertices)
+    scale = float(np.ptp(v, axis=0).max())
+    if scale == 0.0:
+        return True
+    ei, ej = np.triu_indices(v.shape[0], 1)
+    return _pairs_intersect(v, ei.astype(np.int64), ej.astype(np.int64), scale)
+
+
 def load_image_mask(path, grid: Grid, threshold: float = 0.5) -> np.ndarray:
     """Dark cells of an image floor plan (see the module docstring for the mapping).
 
     Parameters
     ----------
     path
-        Image file readable by Pillow (PNG, BMP, ...).
+        Image file readable by Pillow (PNG, BMP, ...), or a binary file object.
     grid
         The grid the image is stretched over.
     threshold
@@ -234,7 +283,14 @@ def load_image_mask(path, grid: Grid, threshold: float = 0.5) -> np.ndarray:
     """
     from PIL import Image  # lazily: only image floor plans need Pillow
 
-    with Image.open(Path(path)) as img:
+    from .io import check_memory
+
+    source = path if hasattr(path, "read") else Path(path)
+    with Image.open(source) as img:
+        # the header gives the size: refuse a decompression bomb before decoding it (the
+        # luminance array is float64, and a conversion may hold two more copies)
+        width, height = img.size
+        check_memory(float(width) * height * 8 * 3, what=f"a {width} x {height} image")
         img.load()
         lum = _luminance(img)
     height, width = lum.shape

@@ -57,6 +57,7 @@ from __future__ import annotations
 import math
 import numbers
 import tomllib
+from io import BytesIO
 from pathlib import Path
 from typing import Any
 
@@ -65,6 +66,7 @@ import numpy as np
 from .camera import Camera
 from .errors import ScenarioError
 from .grid import Grid
+from .io import LimitError, check_limit, check_memory, limit, read_bytes_limited
 from .scenario import (
     BACKENDS,
     MODEL_KINDS,
@@ -99,7 +101,19 @@ DEFAULT_BACKEND = {"exposure": "dijkstra8", "headwind": "oum"}
 """Backend used when ``[model] backend`` is not given."""
 
 MAX_CELLS = 25_000_000
-"""Largest grid accepted: a typo in ``cell`` should be an error, not an out-of-memory crash."""
+"""Default largest grid: a typo in ``cell`` should be an error, not an out-of-memory crash.
+
+The limit in force is ``placement.io.limit("cells")`` (raise it with ``PLACEMENT_MAX_CELLS``).
+"""
+
+# Largest path cost the evaluators may meet: well inside float range, so sums of edge costs
+# and the normalisations stay finite (docs/model.md §4 and §5).
+_MAX_COST = 1e300
+# |speed| range: V**2 (1 - cap**2) must stay a normal float and V**2 must not overflow.
+_SPEED_RANGE = (1e-150, 1e150)
+# Bytes per grid cell the evaluators hold at once (masks, value fields, visibility, drift):
+# the estimate behind the memory check of a scenario's grid.
+_BYTES_PER_CELL = 64
 
 # Where a point counts as strictly inside a cell (SPEC 3): more than this many cells from
 # each of its edges.
@@ -149,20 +163,21 @@ def load_scenario(source) -> Scenario:
     """
     path = _resolve_source(source)
     file = str(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise ScenarioError("no such scenario file", file=file) from None
-    except OSError as exc:
-        raise ScenarioError(
-            f"cannot read the scenario file: {exc.strerror or exc}", file=file
-        ) from None
+    if not path.exists() and not path.is_symlink():
+        raise ScenarioError("no such scenario file", file=file)
+    raw = read_bytes_limited(
+        path, max_bytes=limit("file_bytes"), what="scenario file", error=ScenarioError
+    )
     try:
         data = tomllib.loads(raw.decode("utf-8"))
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"the file is not UTF-8 text ({exc.reason})", file=file) from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"invalid TOML: {exc}", file=file) from None
+    except RecursionError:
+        raise ScenarioError(
+            "invalid TOML: arrays or tables are nested too deeply", file=file
+        ) from None
     return parse_scenario(data, source=file, base_dir=path.parent)
 
 
@@ -216,12 +231,28 @@ def validate_model(model: Model, source: str | None = None) -> Model:
     speed = c.number(model.speed, "model.speed")
     if speed <= 0:
         c.fail(f"speed must be > 0, got {speed!r}", "model.speed")
+    if not _SPEED_RANGE[0] <= speed <= _SPEED_RANGE[1]:
+        c.fail(
+            f"speed {speed!r} is outside [{_SPEED_RANGE[0]:g}, {_SPEED_RANGE[1]:g}]: "
+            "travel times would overflow or underflow",
+            "model.speed",
+        )
     gain = c.number(model.gain, "model.gain")
     if gain < 0:
         c.fail(f"gain must be >= 0, got {gain!r}", "model.gain")
     cap = c.number(model.wind_cap, "model.wind_cap")
     if not 0.0 <= cap < 1.0:
         c.fail(f"wind_cap must lie in [0, 1), got {cap!r}", "model.wind_cap")
+    if kind == "headwind" and cap > limit("wind_cap"):
+        # the OUM's near-front radius is sqrt(2) (1 + cap) / (1 - cap) cells: its memory grows
+        # like 1 / (1 - cap)^2 and its time like cells / (1 - cap)^2 (docs/model.md §5)
+        raise LimitError(
+            f"wind_cap {cap!r} exceeds the ceiling {limit('wind_cap')!r}: the OUM near front "
+            f"radius would be {math.sqrt(2.0) * (1 + cap) / (1 - cap):.0f} cells (raise the "
+            "ceiling with the environment variable PLACEMENT_MAX_WIND_CAP)",
+            file=source,
+            key="model.wind_cap",
+        )
     law = c.choice(model.wind_law, "model.wind_law", WIND_LAWS)
     return Model(
         kind=kind, eta=eta, backend=backend, speed=speed, gain=gain, wind_cap=cap, wind_law=law
@@ -265,6 +296,8 @@ def validate_scenario(scenario: Scenario) -> Scenario:
     if np.any(scenario.opaque & ~scenario.blocked):
         c.fail("an opaque cell must also be blocked", "opaque")
     validate_model(scenario.model, scenario.source)
+    _check_sizes(scenario)
+    _check_cost_range(scenario, c)
 
     defaults = scenario.camera_defaults
     c.aperture(defaults.aperture, "camera_defaults.aperture")
@@ -380,7 +413,10 @@ class _Checker:
     def number(self, value, key: str, *, allow_inf: bool = False) -> float:
         if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
             self.fail(f"must be a number, got {_describe(value)}", key)
-        x = float(value)
+        try:
+            x = float(value)
+        except OverflowError:  # an integer beyond the float range
+            self.fail(f"must be a finite number, got an integer of {len(str(value))} digits", key)
         if math.isnan(x) or (math.isinf(x) and not allow_inf):
             self.fail(f"must be a finite number, got {x!r}", key)
         return x
@@ -487,6 +523,98 @@ class _Checker:
                 "(cameras may stand on an obstacle's edge, not inside it)",
                 key,
             )
+        if not _touches_free_cell(grid, scenario.blocked, x, y):
+            self.fail(
+                f"camera ({x!r}, {y!r}) touches no free cell: every cell whose closure holds "
+                "it is blocked (a camera must touch at least one free cell, docs/model.md §3)",
+                key,
+            )
+
+
+def _touches_free_cell(grid: Grid, blocked: np.ndarray, x: float, y: float) -> bool:
+    """Whether ``(x, y)`` lies in the closure of a free cell, within ``1e-9 h`` (docs/model.md §3).
+
+    A point strictly inside a cell touches that cell only; one on an edge touches the two
+    cells of the edge, one on a vertex the (up to) four cells around it.
+    """
+    h = grid.cell
+    tol = _INSIDE_TOL * h
+    fx = (x - grid.xmin) / h
+    fy = (y - grid.ymin) / h
+    ix = range(max(math.floor(fx - _INSIDE_TOL), 0), min(math.floor(fx + _INSIDE_TOL), grid.nx - 1) + 1)
+    iy = range(max(math.floor(fy - _INSIDE_TOL), 0), min(math.floor(fy + _INSIDE_TOL), grid.ny - 1) + 1)
+    for j in iy:
+        for i in ix:
+            x0, y0 = grid.xmin + i * h, grid.ymin + j * h
+            inside = x0 - tol <= x <= x0 + h + tol and y0 - tol <= y <= y0 + h + tol
+            if inside and not blocked[j, i]:
+                return True
+    return False
+
+
+def _check_sizes(scenario: Scenario) -> None:
+    """Limits of ``placement.io.LIMITS`` on what a scenario may hold, and its memory estimate."""
+    file = scenario.source
+    grid = scenario.grid
+    check_limit(grid.size, "cells", what=f"the grid's {grid.nx} x {grid.ny} cells", file=file, key="region.cell")
+    check_memory(
+        float(grid.size) * _BYTES_PER_CELL,
+        what=f"evaluating the {grid.nx} x {grid.ny} grid",
+        file=file,
+        key="region.cell",
+    )
+    n_vertices = sum(len(ob.polygon) for ob in scenario.obstacles)
+    check_limit(n_vertices, "vertices", what="obstacle vertices", file=file, key="obstacles")
+    check_limit(len(scenario.pairs), "pairs", what="pairs", file=file, key="pairs")
+    rules = scenario.placement
+    n_cams = len(scenario.cameras) + len(rules.candidates or ())
+    key = "placement.candidates" if rules.candidates else "cameras"
+    check_limit(n_cams, "cameras", what="installed cameras and candidates", file=file, key=key)
+    headings, stride = rules.headings, rules.stride
+    if _is_int(headings) and _is_int(stride) and headings >= 1 and stride >= 1:
+        check_limit(headings, "headings", what="headings", file=file, key="placement.headings")
+        if rules.candidates is None:
+            kept = -(-grid.nx // stride) * -(-grid.ny // stride)
+            check_limit(
+                kept * headings,
+                "candidates",
+                what=f"candidates ({kept} cells at stride {stride} x {headings} headings)",
+                file=file,
+                key="placement.headings",
+            )
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool | np.bool_)
+
+
+def _check_cost_range(scenario: Scenario, c: _Checker) -> None:
+    """Refuse a model whose path costs could overflow (not a target "unreachable" later).
+
+    A grid path visits each cell at most once, so its length is below ``sqrt(2) h`` per cell;
+    its cost is below that times the largest cost per metre: ``1 + eta`` for exposure
+    (docs/model.md §4), ``1 / (V (1 - cap))`` seconds for headwind, normalised by ``V``
+    (docs/model.md §5).
+    """
+    grid = scenario.grid
+    m = scenario.model
+    length = math.sqrt(2.0) * grid.cell * grid.size
+    if not length <= _MAX_COST:
+        c.fail(f"the region is so large that path lengths overflow ({length:g} m)", "region.cell")
+    if m.kind == "exposure":
+        if not (1.0 + m.eta) * length <= _MAX_COST:
+            c.fail(
+                f"eta {m.eta!r} makes path costs overflow (above {_MAX_COST:g} on this grid)",
+                "model.eta",
+            )
+    else:
+        worst = length / (m.speed * (1.0 - m.wind_cap))
+        if not (worst <= _MAX_COST and m.speed * worst <= _MAX_COST):
+            c.fail(
+                f"speed {m.speed!r} makes travel times overflow (above {_MAX_COST:g} s on "
+                "this grid)",
+                "model.speed",
+            )
 
 
 def _strictly_inside(grid: Grid, cell: tuple[int, int], x: float, y: float) -> bool:
@@ -547,6 +675,7 @@ class _Parser(_Checker):
     def vertices(self, value, key: str) -> np.ndarray:
         if not isinstance(value, list):
             self.fail(f"must be an array of [x, y] vertices, got {_describe(value)}", key)
+        check_limit(len(value), "vertices", what="vertices", file=self.file, key=key)
         pts = [self.point(v, key, f"vertex {i} ") for i, v in enumerate(value)]
         # A closing vertex equal to the first is a common way to write a ring: drop it.
         if len(pts) >= 2 and pts[0] == pts[-1]:
@@ -582,6 +711,7 @@ class _Parser(_Checker):
         pairs_raw = self.tables(data["pairs"], "pairs")
         if not pairs_raw:
             self.fail("at least one [[pairs]] entry is required", "pairs")
+        check_limit(len(pairs_raw), "pairs", what="pairs", file=self.file, key="pairs")
         pairs = tuple(self.pair(p, f"pairs[{i}]") for i, p in enumerate(pairs_raw))
 
         defaults = self.defaults(data.get("camera_defaults", {}))
@@ -620,15 +750,25 @@ class _Parser(_Checker):
             self.fail(f"ymax must exceed ymin ({ymax!r} <= {ymin!r})", "region.ymax")
         if not cell > 0:
             self.fail(f"cell must be > 0, got {cell!r}", "region.cell")
+        # count the cells before building anything: 1e308 / 1e-308 is not a grid
+        fx, fy = (xmax - xmin) / cell, (ymax - ymin) / cell
+        if not (math.isfinite(fx) and math.isfinite(fy)):
+            self.fail(
+                f"the region is not a countable number of cells of {cell!r} "
+                "(the extent or the cell size overflows)",
+                "region.cell",
+            )
+        cap = limit("cells")
+        if round(fx) * round(fy) > cap:
+            self.fail(
+                f"about {fx:.4g} x {fy:.4g} cells exceeds the limit of {cap:g} cells "
+                "(raise it with the environment variable PLACEMENT_MAX_CELLS)",
+                "region.cell",
+            )
         try:
             grid = Grid.from_extent(xmin, xmax, ymin, ymax, cell)
         except ValueError as exc:
             self.fail(str(exc), "region.cell")
-        if grid.nx * grid.ny > MAX_CELLS:
-            self.fail(
-                f"{grid.nx} x {grid.ny} cells exceeds the limit of {MAX_CELLS} cells",
-                "region.cell",
-            )
         return grid
 
     def obstacle(self, value: dict, key: str, grid: Grid) -> Obstacle:
@@ -649,10 +789,18 @@ class _Parser(_Checker):
         path = Path(image)
         if not path.is_absolute():
             path = base_dir / path
-        if not path.is_file():
-            self.fail(f"image file {str(path)!r} does not exist", "floorplan.image")
+        data = read_bytes_limited(
+            path,
+            max_bytes=limit("image_bytes"),
+            what="image file",
+            key="floorplan.image",
+            file=self.file,
+            error=ScenarioError,
+        )
         try:
-            return load_image_mask(path, grid, threshold)
+            return load_image_mask(BytesIO(data), grid, threshold)
+        except LimitError as exc:
+            self.fail(f"image {str(path)!r}: {exc.reason}", "floorplan.image")
         except Exception as exc:  # Pillow raises several types for unreadable images
             self.fail(f"cannot read image {str(path)!r}: {exc}", "floorplan.image")
 

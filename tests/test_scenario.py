@@ -287,7 +287,6 @@ def test_points_on_shared_edges_go_to_larger_index(tmp_path):
         (5.0, 4.0),  # bottom edge
         (4.0, 4.0),  # corner
         (6.0, 6.0),  # corner
-        (5.0, 5.0),  # the corner shared by four blocked cells: on their edges, allowed
         (5.5, 4.0 + 1e-12),  # within 1e-9 h of the edge
         (4.0 - 1e-12, 5.5),
     ],
@@ -296,6 +295,26 @@ def test_camera_on_obstacle_edge_accepted(tmp_path, x, y):
     cams = f"[[cameras]]\nx = {x!r}\ny = {y!r}\nheading = 0.0\n"
     s = load_scenario(_write(tmp_path, document(cameras=cams)))
     assert (s.cameras[0].x, s.cameras[0].y) == (x, y)
+
+
+@pytest.mark.parametrize(
+    ("x", "y"),
+    [
+        (5.0, 5.0),  # the vertex shared by four blocked cells
+        (5.0, 4.5),  # the internal edge between two blocked cells
+        (4.5, 5.0 + 1e-12),  # that edge, within round-off
+        (5.0 - 1e-12, 5.5),
+    ],
+)
+def test_camera_touching_no_free_cell_rejected(tmp_path, x, y):
+    # docs/model.md §3: a camera's point must lie in the closure of some free cell; the
+    # block is cells [4, 6] x [4, 6], so these points touch blocked cells only
+    cams = f"[[cameras]]\nx = {x!r}\ny = {y!r}\nheading = 0.0\n"
+    with pytest.raises(ScenarioError, match=r"cameras\[0\].*touches no free cell"):
+        load_scenario(_write(tmp_path, document(cameras=cams)))
+    cands = f"[[placement.candidates]]\nx = {x!r}\ny = {y!r}\nheading = 0.0\n"
+    with pytest.raises(ScenarioError, match=r"placement.candidates\[0\].*touches no free cell"):
+        load_scenario(_write(tmp_path, document(cameras=None, extra=cands)))
 
 
 @pytest.mark.parametrize(

@@ -399,6 +399,7 @@ def solve_oum(free, drift, speed, grid, target_cell, *, radius_factor=1.0):
     # with a point inside the disc has at least one end node in the scanned set
     rad = radius_factor * oum_radius(wmax, speed) + math.sqrt(2.0)
     rc = int(math.floor(rad))
+    _check_near_front_memory(ny, nx, rc)
     oy, ox = np.mgrid[-rc : rc + 1, -rc : rc + 1]
     keep = (ox * ox + oy * oy <= rad * rad) & ((ox != 0) | (oy != 0))
     # row-major order: the disc scans then walk memory in contiguous runs
@@ -438,6 +439,24 @@ def solve_oum(free, drift, speed, grid, target_cell, *, radius_factor=1.0):
     values = np.ascontiguousarray(t.reshape(nyp, nxp)[pad : pad + ny, pad : pad + nx])
     values[~free] = np.inf
     return _make_field(values, (iy, ix), grid, drift, speed)
+
+
+def _check_near_front_memory(ny: int, nx: int, rc: int) -> None:
+    """Refuse, before allocating, a near front whose arrays would not fit (exit 2, not OOM).
+
+    The grid is padded by ``rc + 2`` cells on each side, about 40 bytes per padded cell
+    (masks, drift, values, heap); the disc of offsets takes about 40 bytes per square cell.
+    ``rc`` grows like ``sqrt(2) (1 + cap) / (1 - cap)`` with the wind cap.
+    """
+    from placement.io import check_memory
+
+    side = 2.0 * rc + 1.0
+    padded = (ny + 2.0 * (rc + 2)) * (nx + 2.0 * (rc + 2))
+    check_memory(
+        40.0 * padded + 40.0 * side * side,
+        what=f"the OUM near front (radius {rc} cells)",
+        key="model.wind_cap",
+    )
 
 
 def solve_drift(free, drift, speed, grid, target_cell, *, radius_factor=1.0):
