@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -970,24 +968,11 @@ def save_figure(fig_or_ax, path, dpi: int = 150, *, close: bool = False) -> Path
         The written path. A reader never sees a half-written file; on failure nothing is left.
     """
     fig = fig_or_ax if hasattr(fig_or_ax, "savefig") else fig_or_ax.figure
+    from .io import atomic_write
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     fmt = path.suffix[1:].lower() or "png"
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, dpi=dpi, format=fmt, bbox_inches="tight")
-        # mkstemp creates the file 0600; give the figure the mode an ordinary write would
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    atomic_write(path, lambda fh: fig.savefig(fh, dpi=dpi, format=fmt, bbox_inches="tight"))
     if close:
         import matplotlib.pyplot as plt
 

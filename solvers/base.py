@@ -15,6 +15,7 @@ import pandas as pd
 
 from placement.camera import Camera, Layout, as_layout
 from placement.errors import PlacementInputError
+from placement.io import json_ready
 
 __all__ = [
     "HISTORY_COLUMNS",
@@ -61,33 +62,8 @@ class Status(Enum):
     ERROR = "error"
 
 
-def _json_number(x: Any) -> Any:
-    """A float for JSON: ``nan`` and infinities become ``None`` (strict JSON has neither)."""
-    if isinstance(x, bool | np.bool_):
-        return bool(x)
-    if isinstance(x, int | np.integer):
-        return int(x)
-    if isinstance(x, float | np.floating):
-        x = float(x)
-        return x if math.isfinite(x) else None
-    return x
-
-
-def _json_ready(obj: Any) -> Any:
-    """Recursively turn numpy scalars, tuples, Cameras, Enums and dict keys into JSON values."""
-    if isinstance(obj, Camera):
-        return obj.to_dict()
-    if isinstance(obj, Enum):
-        return obj.value
-    if isinstance(obj, dict):
-        return {str(k): _json_ready(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_json_ready(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return [_json_ready(v) for v in obj.tolist()]
-    if isinstance(obj, pd.DataFrame):
-        return {c: [_json_ready(v) for v in obj[c].tolist()] for c in obj.columns}
-    return _json_number(obj)
+# one JSON cleaner for every layer (numpy, enums, cameras, frames; NaN and inf to None)
+_json_ready = json_ready
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -8,7 +8,6 @@ subcommands that need them.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -30,34 +29,10 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"placement: error: {message}\n")
 
 
-def _json_default(o):
-    import numpy as np
-
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if hasattr(o, "value"):  # enums
-        return o.value
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-def _clean(o):
-    """Replace non-finite floats by None so the JSON we print is standard JSON."""
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    if isinstance(o, dict):
-        return {k: _clean(v) for k, v in o.items()}
-    if isinstance(o, list | tuple):
-        return [_clean(v) for v in o]
-    return o
-
-
 def _print_json(obj) -> None:
-    text = json.dumps(_clean(json.loads(json.dumps(obj, default=_json_default))), indent=2)
-    sys.stdout.write(text + "\n")
+    from placement.io import dumps_strict
+
+    sys.stdout.write(dumps_strict(obj, indent=2) + "\n")
 
 
 def _load(name_or_path: str):

@@ -6,7 +6,6 @@ import functools
 import importlib
 import json
 import math
-import os
 import sys
 import time
 import traceback
@@ -14,6 +13,8 @@ from collections.abc import Iterable
 from pathlib import Path
 
 import pandas as pd
+
+from placement.io import atomic_write
 
 from .spec import RunSpec, StudyError, StudySpec, load_study, solver_options
 from .store import RunLog, StoreError, json_ready, read_rows
@@ -216,15 +217,9 @@ def _row_head(spec: RunSpec) -> dict:
 
 
 # ---------------------------------------------------------------------- the study (parent)
-def _atomic_write_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-
-
 def _write_study_file(out: Path, spec: StudySpec, plan: list[RunSpec]) -> None:
     doc = {"spec": spec.to_dict(), "labels": spec.labels(), "plan": [r.key for r in plan]}
-    _atomic_write_text(out / STUDY_FILE, json.dumps(json_ready(doc), indent=1) + "\n")
+    atomic_write(out / STUDY_FILE, json.dumps(json_ready(doc), indent=1) + "\n")
 
 
 def _progress(total: int, initial: int, enabled: bool | None, name: str):

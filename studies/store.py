@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import json
-import math
 import os
 import warnings
 from pathlib import Path
+
+from placement.io import atomic_write, json_ready
 
 __all__ = ["RunLog", "StoreError", "json_ready", "read_rows"]
 
@@ -18,28 +19,6 @@ except ImportError:  # pragma: no cover - Windows
 
 class StoreError(RuntimeError):
     """The log cannot be used (e.g. another study is appending to it)."""
-
-
-def json_ready(obj):
-    """A copy with numpy scalars made plain and non-finite floats made ``None`` (strict JSON)."""
-    if isinstance(obj, dict):
-        return {str(k): json_ready(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [json_ready(v) for v in obj]
-    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
-        return obj
-    if isinstance(obj, int):
-        return int(obj)
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    # numpy scalars and arrays without importing numpy here
-    if hasattr(obj, "tolist"):
-        return json_ready(obj.tolist())
-    if hasattr(obj, "item"):
-        return json_ready(obj.item())
-    if hasattr(obj, "value") and hasattr(obj, "name"):  # enums
-        return json_ready(obj.value)
-    return str(obj)
 
 
 def _scan(data: bytes, path) -> tuple[list[dict], int]:
@@ -123,12 +102,7 @@ class RunLog:
         data = fh.read()
         if fresh and data:
             previous = self.path.with_name(self.path.stem + ".previous" + self.path.suffix)
-            tmp = previous.with_name(previous.name + ".tmp")
-            with open(tmp, "wb") as out:
-                out.write(data)
-                out.flush()
-                os.fsync(out.fileno())
-            os.replace(tmp, previous)
+            atomic_write(previous, data)
             fh.truncate(0)
             fh.flush()
             os.fsync(fh.fileno())

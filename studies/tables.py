@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
@@ -669,20 +668,16 @@ def to_latex(summary: pd.DataFrame, spec: StudySpec | None = None) -> str:
 
 # ---------------------------------------------------------------------- writing
 def _atomic(path: Path, text: str) -> Path:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+    from placement.io import atomic_write
+
+    return atomic_write(path, text)
 
 
 def atomic_csv(df: pd.DataFrame, path) -> Path:
     """Write ``df`` as CSV so a reader never sees half a file (temporary, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    df.to_csv(tmp, index=False)
-    os.replace(tmp, path)
-    return path
+    from placement.io import atomic_write
+
+    return atomic_write(Path(path), lambda fh: df.to_csv(fh, index=False))
 
 
 def write_report(
