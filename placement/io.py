@@ -188,7 +188,15 @@ def read_bytes_limited(
         )
     try:
         with open(path, "rb") as fh:
-            data = fh.read(int(max_bytes) + 1)
+            # in chunks: read(n) would reserve n bytes at once, whatever the file's size
+            chunks, total = [], 0
+            while total <= max_bytes:
+                chunk = fh.read(min(1 << 20, int(max_bytes) + 1 - total))
+                if not chunk:
+                    break
+                chunks.append(chunk)
+                total += len(chunk)
+            data = b"".join(chunks)
     except OSError as exc:
         raise fail(f"cannot read the {shown}: {exc.strerror or exc}") from None
     if len(data) > max_bytes:

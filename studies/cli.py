@@ -142,7 +142,10 @@ def _check_figure_path(path) -> None:
 def cmd_show(args) -> int:
     import matplotlib
 
+    from placement.io import check_output_file
+
     matplotlib.use("Agg")
+    check_output_file(args.out, option="--out")
     _check_figure_path(args.out)
     from placement.plot import plot_evaluation, plot_refined, save_figure
 
@@ -196,15 +199,46 @@ def _bad(msg):
     return PlacementInputError(msg)
 
 
+MAX_SEED = 2**63 - 1
+"""Largest seed: seeds are logged and tabulated as signed 64-bit integers."""
+
+
+def _check_seed(seed, option: str = "--seed") -> None:
+    if seed is not None and not 0 <= seed <= MAX_SEED:
+        raise _bad(f"{option} must be an integer in [0, 2**63 - 1], got {seed}")
+
+
+def _check_outputs(args) -> None:
+    """Check every output path of ``optimise`` before any work is done (exit 2)."""
+    from placement.io import check_output_file
+
+    if args.out:
+        check_output_file(args.out, option="--out")
+        _check_figure_path(args.out)
+    if args.history:
+        check_output_file(args.history, option="--history")
+    if args.out and args.history and Path(args.out).resolve() == Path(args.history).resolve():
+        raise _bad(f"--out and --history name the same file {args.out}")
+
+
+def _keep_result(out: dict, exc, json_mode: bool) -> None:
+    """An output could not be written after the work was done: keep the result on stdout."""
+    _print_json(out)
+    raise _bad(f"{exc} (the computed result is printed on stdout as JSON)") from exc
+
+
 def cmd_optimise(args) -> int:
     import numpy as np
 
+    from placement.io import OutputPathError
     from solvers import registry
     from solvers.base import Problem
 
+    _check_seed(args.seed)
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise _bad(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
+    _check_outputs(args)
     scenario = _load(args.scenario)
-    if args.out:
-        _check_figure_path(args.out)
     if args.budget is not None and args.budget < 0:
         raise _bad(f"--budget must be >= 0, got {args.budget}")
     if args.cameras is not None and args.cameras < 0:
@@ -267,20 +301,23 @@ def cmd_optimise(args) -> int:
         out["pareto"] = [
             {"count": int(k), "objective": float(v)} for k, v in sorted(pareto.items())
         ]
-    if args.history:
-        from studies.tables import atomic_csv
+    try:
+        if args.history:
+            from studies.tables import atomic_csv
 
-        atomic_csv(result.history, args.history)
-    if args.out:
-        import matplotlib
+            atomic_csv(result.history, args.history)
+        if args.out:
+            import matplotlib
 
-        matplotlib.use("Agg")
-        from placement.objective import Evaluator
-        from placement.plot import plot_evaluation, save_figure
+            matplotlib.use("Agg")
+            from placement.objective import Evaluator
+            from placement.plot import plot_evaluation, save_figure
 
-        ev = Evaluator(scenario, backend=args.backend, full_fields=True)
-        evaluation = ev.evaluate(result.layout)
-        save_figure(plot_evaluation(scenario, evaluation, ev), args.out)
+            ev = Evaluator(scenario, backend=args.backend, full_fields=True)
+            evaluation = ev.evaluate(result.layout)
+            save_figure(plot_evaluation(scenario, evaluation, ev), args.out)
+    except OutputPathError as exc:  # e.g. the disk filled up during the run
+        _keep_result(out, exc, args.json)
     if args.json:
         _print_json(out)
         return 0
@@ -311,8 +348,15 @@ def cmd_study(args) -> int:
     from studies.runner import run_study
     from studies.spec import load_study
 
+    from placement.io import check_output_dir
+
+    if args.workers is not None and args.workers < 1:
+        raise _bad(f"--workers must be >= 1, got {args.workers}")
+    if args.out:
+        check_output_dir(args.out, option="--out")
     spec = load_study(args.spec)
     out = Path(args.out) if args.out else Path("reports") / spec.name
+    check_output_dir(out, option="--out")
     run_study(
         spec,
         out,
@@ -329,8 +373,14 @@ def cmd_study(args) -> int:
 
 
 def cmd_report(args) -> int:
+    from placement.io import check_output_dir
     from studies.runner import rebuild_report
 
+    folder = Path(args.dir)
+    if not folder.is_dir():
+        what = "does not exist" if not folder.exists() else "is not a folder"
+        raise _bad(f"{args.dir}: {what}; give a study output folder (it holds study.json)")
+    check_output_dir(folder, option="report")
     rebuild_report(Path(args.dir), figures=not args.no_figures)
     print(f"rebuilt {args.dir}")
     return 0

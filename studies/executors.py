@@ -19,6 +19,9 @@ __all__ = [
     "make_executor",
 ]
 
+SCHEDULER_TIMEOUT = 5.0
+"""Seconds to wait for a ``--scheduler`` to answer (``PLACEMENT_SCHEDULER_TIMEOUT`` overrides)."""
+
 EXECUTORS = ("local", "dask", "serial")
 
 
@@ -186,7 +189,17 @@ class DaskExecutor(Executor):
         from distributed import Client, LocalCluster
 
         if self.scheduler:
-            self._client = Client(self.scheduler)
+            # an address nobody answers is bad input: say so after a short wait, not 30 s
+            timeout = float(os.environ.get("PLACEMENT_SCHEDULER_TIMEOUT", SCHEDULER_TIMEOUT))
+            try:
+                self._client = Client(self.scheduler, timeout=timeout)
+            except Exception as e:  # noqa: BLE001 - OSError, TimeoutError, ValueError...
+                from placement.errors import PlacementInputError
+
+                raise PlacementInputError(
+                    f"--scheduler {self.scheduler}: cannot connect within {timeout:g} s "
+                    f"({type(e).__name__}: {e})"
+                ) from None
         else:
             self._cluster = LocalCluster(
                 n_workers=self.workers,

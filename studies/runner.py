@@ -17,7 +17,7 @@ import pandas as pd
 from placement.io import atomic_write
 
 from .spec import RunSpec, StudyError, StudySpec, load_study, solver_options
-from .store import RunLog, StoreError, json_ready, read_rows
+from .store import LogWriteError, RunLog, StoreError, json_ready, read_rows
 
 __all__ = [
     "StudyInterrupted",
@@ -32,6 +32,8 @@ STUDY_FILE = "study.json"
 LOG_FILE = "runs.jsonl"
 # keep at most this many best-so-far points per run; past it they are thinned geometrically
 MAX_HISTORY_POINTS = 400
+# seconds `placement report` waits for a study or another report holding the folder's lock
+REPORT_LOCK_WAIT = 60.0
 
 
 class StudyInterrupted(KeyboardInterrupt):
@@ -292,9 +294,12 @@ def run_study(
     from . import tables
     from .executors import make_executor
 
+    from placement.io import check_output_dir
+
     if not isinstance(spec, StudySpec):
         spec = load_study(spec)
     out = Path(out_dir) if out_dir is not None else Path("reports") / spec.name
+    check_output_dir(out, option="study output folder")
     out.mkdir(parents=True, exist_ok=True)
     plan = spec.expand()
     imports = tuple(imports)
@@ -323,7 +328,16 @@ def run_study(
             fn = functools.partial(execute_run, imports=imports) if imports else execute_run
             try:
                 for _item, row in ex.map_unordered(fn, (r.to_dict() for r in pending)):
-                    log.append(row)
+                    try:
+                        log.append(row)
+                    except LogWriteError as e:
+                        # the disk filled up (or similar): keep the computed row on stdout
+                        sys.stdout.write(json.dumps(json_ready(e.row)) + "\n")
+                        sys.stdout.flush()
+                        raise StudyError(
+                            f"{e}; the run's row is printed on stdout, the runs logged "
+                            "before it are safe, rerun to resume"
+                        ) from None
                     if bar is not None:
                         bar.update(1)
                         if row.get("status") == "error":
@@ -338,26 +352,36 @@ def run_study(
             else:
                 ex.close()
         rows = [log.rows[r.key] for r in plan if r.key in log.rows]
+        if bar is not None:
+            bar.close()
+            bar = None
+        if report:  # under the lock: no second study writes this folder meanwhile
+            tables.write_report(rows, spec, out, figures=figures)
     finally:
         if bar is not None:
             bar.close()
         log.close()
-    if report:
-        tables.write_report(rows, spec, out, figures=figures)
     return tables.runs_frame(rows, spec)
 
 
 def _load_study_file(out: Path) -> tuple[StudySpec, list[str]]:
+    from placement.io import limit, read_bytes_limited
+
     path = out / STUDY_FILE
+    if out.exists() and not out.is_dir():
+        raise StudyError("is a file, not a study output folder", file=str(out))
+    if not path.exists():
+        raise StudyError(f"no {STUDY_FILE} here: not a study output folder", file=str(out))
+    data = read_bytes_limited(
+        path, max_bytes=16 * limit("file_bytes"), what=STUDY_FILE, error=StudyError
+    )
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise StudyError(
-            f"no {STUDY_FILE} here: not a study output folder", file=str(out)
-        ) from None
-    except json.JSONDecodeError as e:
-        raise StudyError(f"broken {STUDY_FILE}: {e}", file=str(path)) from None
-    return StudySpec.from_dict(doc["spec"]), list(doc.get("plan", []))
+        doc = json.loads(data.decode("utf-8"))
+        spec = StudySpec.from_dict(doc["spec"])
+        plan = [str(k) for k in doc.get("plan", [])]
+    except (UnicodeDecodeError, RecursionError, ValueError, KeyError, TypeError) as e:
+        raise StudyError(f"broken {STUDY_FILE}: {type(e).__name__}: {e}", file=str(path)) from None
+    return spec, plan
 
 
 def plan_status(out_dir) -> dict:
@@ -393,6 +417,15 @@ def rebuild_report(out_dir, *, figures: bool = True) -> list[Path]:
 
     out = Path(out_dir)
     spec, plan = _load_study_file(out)
-    rows_by_key = {r["key"]: r for r in read_rows(out / LOG_FILE)}
-    rows = [rows_by_key[k] for k in plan if k in rows_by_key]
-    return tables.write_report(rows, spec, out, figures=figures)
+    # the folder's lock: a running study finishes its report first, two reports take turns,
+    # and bad rows are set aside (their runs are redone by the next study)
+    log = RunLog(out / LOG_FILE)
+    try:
+        log.open(wait=REPORT_LOCK_WAIT)
+    except StoreError as e:
+        raise StudyError(f"{e} (waited {REPORT_LOCK_WAIT:g} s)") from None
+    try:
+        rows = [log.rows[k] for k in plan if k in log.rows]
+        return tables.write_report(rows, spec, out, figures=figures)
+    finally:
+        log.close()

@@ -320,21 +320,36 @@ def test_a_second_study_on_the_same_log_is_refused(tmp_path):
             run_study(study(), tmp_path, executor="serial", report=False)
 
 
+def record(key: str, **fields) -> dict:
+    """The smallest row the log's schema accepts, plus ``fields``."""
+    row = {"key": key, "status": "feasible", "solver": "random", "label": "random"}
+    row.update(scenario="tiny-corridor", sweep={}, **fields)
+    return row
+
+
+def line(row: dict) -> bytes:
+    return json.dumps(row).encode() + b"\n"
+
+
 def test_store_skips_a_garbled_middle_line_and_later_rows_win(tmp_path):
     p = tmp_path / "runs.jsonl"
     p.write_bytes(
-        b'{"key": "a", "v": 1}\nnot json\n{"key": "a", "v": 2}\n{"key": "b"}\n{"key": "c"'
+        line(record("a", v=1))
+        + b"not json\n"
+        + line(record("a", v=2))
+        + line(record("b"))
+        + line(record("c"))[:-20]
     )
     with pytest.warns(RuntimeWarning, match="line 2"):
         log = RunLog(p).open()
     try:
         assert log.rows["a"]["v"] == 2 and set(log.rows) == {"a", "b"}
-        assert log.n_torn_bytes == len(b'{"key": "c"')
-        log.append({"key": "c", "v": float("nan")})
+        assert log.n_torn_bytes == len(line(record("c"))[:-20])
+        log.append(record("c", v=float("nan")))
     finally:
         log.close()
     last = p.read_bytes().splitlines()[-1]
-    assert json.loads(last) == {"key": "c", "v": None}  # strict JSON: nan is null
+    assert json.loads(last) == record("c", v=None)  # strict JSON: nan is null
 
 
 # ---------------------------------------------------------------------- executors agree
