@@ -173,9 +173,9 @@ def read_bytes_limited(
     try:
         st = os.stat(path)
     except FileNotFoundError:
-        raise fail(f"{shown} does not exist") from None
+        raise fail(f"cannot read the {shown}: it does not exist") from None
     except NotADirectoryError:
-        raise fail(f"{shown} does not exist (a parent in its path is a file)") from None
+        raise fail(f"cannot read the {shown}: a folder in its path is a file") from None
     except OSError as exc:
         raise fail(f"cannot read the {shown}: {exc.strerror or exc}") from None
     if stat.S_ISDIR(st.st_mode):

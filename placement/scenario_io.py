@@ -351,6 +351,7 @@ def validate_scenario(scenario: Scenario) -> Scenario:
     count = c.integer(rules.count, "placement.count")
     if count < 0:
         c.fail(f"count must be >= 0, got {count}", "placement.count")
+    check_limit(count, "cameras", what="count", file=scenario.source, key="placement.count")
     stride = c.integer(rules.stride, "placement.stride")
     if stride < 1:
         c.fail(f"stride must be >= 1, got {stride}", "placement.stride")

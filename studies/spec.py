@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import functools
 import hashlib
 import itertools
 import json
@@ -15,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from placement.errors import KeyedInputError, PlacementInputError
+from placement.io import limit
 
 __all__ = [
     "MODEL_AXES",
@@ -43,6 +45,7 @@ MODEL_AXES = {
     "wind_law": "wind_law",
 }
 SWEEP_AXES = {**MODEL_AXES, "count": "int"}
+MAX_SEED = 2**63 - 1  # seeds and budgets are logged and tabulated as signed 64-bit integers
 
 TOP_KEYS = ("name", "description", "scenarios", "seeds", "budget", "backend", "sweep", "solvers")
 # keys of a [[solvers]] entry that are the study's, not options for the solver's constructor
@@ -415,16 +418,21 @@ def load_study(path, *, check_solvers: bool = True, check_scenarios: bool = True
     StudyError
         Naming the file and the key.
     """
+    from placement.io import read_bytes_limited
+
     path = Path(path)
     src = str(path)
+    raw = read_bytes_limited(
+        path, max_bytes=limit("file_bytes"), what="study file", error=StudyError
+    )
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise StudyError(f"cannot read the study file: {e.strerror or e}", file=src) from None
-    try:
-        data = tomllib.loads(text)
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise StudyError(f"the file is not UTF-8 text ({e.reason})", file=src) from None
     except tomllib.TOMLDecodeError as e:
         raise StudyError(f"not valid TOML: {e}", file=src) from None
+    except RecursionError:
+        raise StudyError("not valid TOML: arrays or tables are nested too deeply", file=src) from None
     return parse_study(
         data,
         source=src,
@@ -486,16 +494,29 @@ def parse_study(
 
     # seeds
     seeds = data.get("seeds", 1)
+    max_seeds = limit("seeds")
     if _is_int(seeds):
         if seeds < 1:
             raise err("a seed count must be at least 1", "seeds")
+        if seeds > max_seeds:
+            raise err(
+                f"{seeds} seeds exceed the limit of {max_seeds:g} "
+                "(raise it with the environment variable PLACEMENT_MAX_SEEDS)",
+                "seeds",
+            )
         seeds = tuple(range(int(seeds)))
     elif isinstance(seeds, list):
         if not seeds:
             raise err("an empty list runs nothing; give a count or seeds", "seeds")
+        if len(seeds) > max_seeds:
+            raise err(
+                f"{len(seeds)} seeds exceed the limit of {max_seeds:g} "
+                "(raise it with the environment variable PLACEMENT_MAX_SEEDS)",
+                "seeds",
+            )
         for i, s in enumerate(seeds):
-            if not _is_int(s) or s < 0:
-                raise err("seeds must be non-negative integers", f"seeds[{i}]")
+            if not _is_int(s) or not 0 <= s <= MAX_SEED:
+                raise err("seeds must be non-negative integers below 2**63", f"seeds[{i}]")
         if len(set(seeds)) != len(seeds):
             raise err("lists a seed twice", "seeds")
         seeds = tuple(int(s) for s in seeds)
@@ -522,6 +543,7 @@ def parse_study(
         vals = values if isinstance(values, list) else [values]
         if not vals:
             raise err("an empty axis runs nothing", key)
+        _check_axis_length(len(vals), key, err)
         out = []
         for j, v in enumerate(vals):
             out.append(
@@ -552,6 +574,10 @@ def parse_study(
                     f"solvers[{e.index}].label",
                 )
             labels_seen[lab] = (e.name, canonical_json(params), b)
+
+    _check_run_count(len(scen), sweep, entries, len(seeds), err)
+    if check_scenarios:
+        _preflight(tuple(scen), sources, sweep, backend, err)
 
     spec = StudySpec(
         name=name,
@@ -586,9 +612,83 @@ def _is_number(v) -> bool:
 
 
 def _budget(v, key, err) -> int:
-    if not _is_int(v) or v < 0:
-        raise err("must be a non-negative integer (objective evaluations)", key)
+    if not _is_int(v) or not 0 <= v <= MAX_SEED:
+        raise err("must be a non-negative integer below 2**63 (objective evaluations)", key)
     return int(v)
+
+
+def _check_axis_length(n: int, key: str, err) -> None:
+    cap = limit("sweep_values")
+    if n > cap:
+        raise err(
+            f"{n} values exceed the limit of {cap:g} per axis "
+            "(raise it with the environment variable PLACEMENT_MAX_SWEEP_VALUES)",
+            key,
+        )
+
+
+def _check_run_count(n_scenarios: int, sweep: dict, entries, n_seeds: int, err) -> None:
+    """Refuse a plan too large to hold, before it is expanded (a seed count of 10^9...)."""
+    points = math.prod(len(v) for v in sweep.values())
+    per_point = 0
+    for e in entries:
+        n = math.prod(len(v) for v in e.axes.values())
+        n *= len(e.budget_axis) if e.budget_axis is not None else 1
+        per_point += n * (n_seeds if _is_stochastic(e.name) else 1)
+    total = n_scenarios * points * per_point
+    cap = limit("runs")
+    if total > cap:
+        raise err(
+            f"the study has {total} runs, beyond the limit of {cap:g} "
+            "(raise it with the environment variable PLACEMENT_MAX_RUNS)",
+            "seeds" if n_seeds > 1 else "sweep",
+        )
+
+
+@functools.lru_cache(maxsize=32)
+def _load_scenario_cached(source: str):
+    from placement.scenario import load
+
+    return load(source)
+
+
+def _preflight(scenarios, sources, sweep: dict, backend, err) -> None:
+    """Every scenario loads, and every sweep point is a valid model of every scenario.
+
+    Catches, before the first run, what would make every run of a point fail: a scenario
+    path that is no scenario, ``eta = -1``, ``wind_cap = 1.5``, ``backend = "oum"`` on an
+    exposure scenario, a ``count`` beyond the limits.
+    """
+    model_axes = [a for a in sweep if a in MODEL_AXES]
+    combos = [
+        dict(zip(model_axes, c, strict=True))
+        for c in itertools.product(*(sweep[a] for a in model_axes))
+    ]
+    for i, (ident, source) in enumerate(zip(scenarios, sources, strict=True)):
+        try:
+            scenario = _load_scenario_cached(source)
+        except PlacementInputError as e:
+            raise err(f"is not a usable scenario: {e}", f"scenarios[{i}]") from None
+        for combo in combos:
+            changes = dict(combo)
+            if backend is not None and "backend" not in changes:
+                changes["backend"] = backend
+            if not changes:
+                continue
+            try:
+                scenario.with_model(**changes)
+            except KeyedInputError as e:
+                field = (e.key or "").removeprefix("model.")
+                key = f"sweep.{field}" if field in sweep else ("backend" if field == "backend" else "sweep")
+                point = ", ".join(f"{k} = {v!r}" for k, v in changes.items())
+                raise err(
+                    f"scenario {ident!r} with {point}: {e.reason}", key
+                ) from None
+        for v in sweep.get("count", ()):
+            try:
+                scenario.with_placement(count=int(v))
+            except KeyedInputError as e:
+                raise err(f"scenario {ident!r} with count = {v}: {e.reason}", "sweep.count") from None
 
 
 def _sweep_value(axis: str, v, key, err):
@@ -636,6 +736,7 @@ def _solver_entry(e, i, check_solvers, err) -> SolverEntry:
         if isinstance(b, list):
             if not b:
                 raise err("an empty axis runs nothing", f"{base}.budget")
+            _check_axis_length(len(b), f"{base}.budget", err)
             budget_axis = tuple(_budget(x, f"{base}.budget[{j}]", err) for j, x in enumerate(b))
             if len(set(budget_axis)) != len(budget_axis):
                 raise err("lists a value twice", f"{base}.budget")
@@ -649,6 +750,7 @@ def _solver_entry(e, i, check_solvers, err) -> SolverEntry:
         if isinstance(v, list):
             if not v:
                 raise err("an empty axis runs nothing", key)
+            _check_axis_length(len(v), key, err)
             for j, x in enumerate(v):
                 if isinstance(x, list):
                     raise err("nested lists are not solver options", f"{key}[{j}]")
