@@ -220,6 +220,9 @@ def check_output_file(path, *, option: str) -> Path:
     path = Path(path)
     if path.is_dir():
         raise OutputPathError(f"{option} {path}: is a directory; give a file name")
+    if path.exists() and not path.is_file():
+        # never rename a file over a device such as /dev/full or /dev/null
+        raise OutputPathError(f"{option} {path}: is not a regular file (a device or FIFO)")
     _check_writable_dir(path.parent, option=option, shown=path)
     if path.exists() and not os.access(path, os.W_OK):
         raise OutputPathError(f"{option} {path}: the file is read-only")
@@ -246,8 +249,15 @@ def _check_writable_dir(folder: Path, *, option: str, shown: Path) -> None:
         p = parent
     if not p.is_dir():
         raise OutputPathError(f"{option} {shown}: {p} is a file, so nothing can be written under it")
-    if not os.access(p, os.W_OK | os.X_OK):
-        raise OutputPathError(f"{option} {shown}: the folder {p} is not writable")
+    # try it: permissions, read-only mounts and quotas all show up as a failed create
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".placement-probe.", dir=p)
+    except OSError as exc:
+        raise OutputPathError(
+            f"{option} {shown}: the folder {p} is not writable ({exc.strerror or exc})"
+        ) from None
+    os.close(fd)
+    os.unlink(probe)
 
 
 def atomic_write(
