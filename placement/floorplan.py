@@ -94,7 +94,13 @@ def point_in_polygon(x, y, polygon, *, tol: float = 0.0) -> np.ndarray:
 
 
 def _polygon_mask(grid: Grid, vertices: np.ndarray) -> np.ndarray:
-    """Cells of ``grid`` whose centre is inside or on ``vertices`` (bounding-box restricted)."""
+    """Cells of ``grid`` whose centre is inside or on ``vertices`` (bounding-box restricted).
+
+    The same answer as :func:`point_in_polygon` on the cell centres with ``tol = 1e-9 h``,
+    in ``O(k + cells + crossings)`` instead of ``O(k * cells)``: the crossing parity is
+    counted per row of centres (each edge only meets the rows it spans), and the
+    on-boundary rule only looks at the centres next to each edge.
+    """
     h = grid.cell
     tol = _BOUNDARY_TOL * h
     mask = np.zeros(grid.shape, dtype=bool)
@@ -109,9 +115,90 @@ def _polygon_mask(grid: Grid, vertices: np.ndarray) -> np.ndarray:
         return mask
     xs = grid.xmin + (np.arange(ix0, ix1 + 1) + 0.5) * h
     ys = grid.ymin + (np.arange(iy0, iy1 + 1) + 0.5) * h
-    X, Y = np.meshgrid(xs, ys)
-    mask[iy0 : iy1 + 1, ix0 : ix1 + 1] = point_in_polygon(X, Y, vertices, tol=tol)
+    inside = _crossing_parity(xs, ys, vertices)
+    _mark_boundary(inside, xs, ys, vertices, tol)
+    mask[iy0 : iy1 + 1, ix0 : ix1 + 1] = inside
     return mask
+
+
+# (edge, row) or (edge, column) pairs handled at once: bounds the temporary arrays
+_PAIR_BLOCK = 1 << 21
+
+
+def _edge_spans(lo_idx: np.ndarray, hi_idx: np.ndarray):
+    """Blocks of ``(edge, index)`` pairs for ``index in range(lo_idx[e], hi_idx[e])``."""
+    n = np.maximum(hi_idx - lo_idx, 0)
+    edges = np.flatnonzero(n)
+    start = 0
+    while start < edges.size:
+        counts = np.cumsum(n[edges[start:]])
+        stop = start + max(1, int(np.searchsorted(counts, _PAIR_BLOCK, side="right")))
+        sel = edges[start:stop]
+        e = np.repeat(sel, n[sel])
+        first = np.repeat(np.cumsum(n[sel]) - n[sel], n[sel])
+        yield e, lo_idx[e] + (np.arange(e.size) - first)
+        start = stop
+
+
+def _crossing_parity(xs: np.ndarray, ys: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Even-odd rule on the lattice ``xs x ys``, with :func:`point_in_polygon`'s crossing rule."""
+    ax, ay = v[:, 0], v[:, 1]
+    bx, by = np.roll(ax, -1), np.roll(ay, -1)
+    # half-open rule (y0 > py) != (y1 > py): the rows with min(y0, y1) <= py < max(y0, y1)
+    lo_idx = np.searchsorted(ys, np.minimum(ay, by), side="left")
+    hi_idx = np.searchsorted(ys, np.maximum(ay, by), side="left")
+    counts = np.zeros((ys.size, xs.size + 1), dtype=np.int32)
+    for e, row in _edge_spans(lo_idx, hi_idx):
+        py = ys[row]
+        x0, y0, x1, y1 = ax[e], ay[e], bx[e], by[e]
+        xint = x0 + (py - y0) * (x1 - x0) / (y1 - y0)
+        # the centres with px < xint are the first `col` ones of the row: toggled
+        col = np.searchsorted(xs, xint, side="left")
+        np.add.at(counts, (row, col), 1)
+    below = np.cumsum(counts, axis=1)  # crossings with col <= j, for centre j
+    total = below[:, -1:]
+    return ((total - below[:, :-1]) & 1).astype(bool)
+
+
+def _mark_boundary(inside: np.ndarray, xs, ys, v: np.ndarray, tol: float) -> None:
+    """Set the centres within ``tol`` of an edge (the test of :func:`point_in_polygon`)."""
+    h = xs[1] - xs[0] if xs.size > 1 else (ys[1] - ys[0] if ys.size > 1 else 1.0)
+    ax, ay = v[:, 0], v[:, 1]
+    bx, by = np.roll(ax, -1), np.roll(ay, -1)
+    flat = np.abs(bx - ax) >= np.abs(by - ay)  # walk mostly-horizontal edges by column
+    for walk_x in (True, False):
+        sel = np.flatnonzero(flat if walk_x else ~flat)
+        if sel.size == 0:
+            continue
+        u0, u1 = (ax, bx) if walk_x else (ay, by)
+        w0, w1 = (ay, by) if walk_x else (ax, bx)
+        us, ws = (xs, ys) if walk_x else (ys, xs)
+        lo_idx = np.zeros(v.shape[0], dtype=np.int64)
+        hi_idx = np.zeros(v.shape[0], dtype=np.int64)
+        lo_idx[sel] = np.searchsorted(us, np.minimum(u0, u1)[sel] - tol, side="left")
+        hi_idx[sel] = np.searchsorted(us, np.maximum(u0, u1)[sel] + tol, side="right")
+        for e, iu in _edge_spans(lo_idx, hi_idx):
+            pu = us[iu]
+            du = u1[e] - u0[e]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                frac = np.where(du != 0, (pu - u0[e]) / du, 0.0)
+            wline = w0[e] + np.clip(frac, 0.0, 1.0) * (w1[e] - w0[e])
+            near = np.rint((wline - ws[0]) / h).astype(np.int64)
+            for off in (-1, 0, 1):
+                iw = near + off
+                ok = (iw >= 0) & (iw < ws.size)
+                ee, iuu, iww = e[ok], iu[ok], iw[ok]
+                px, py = (us[iuu], ws[iww]) if walk_x else (ws[iww], us[iuu])
+                x0, y0, x1, y1 = ax[ee], ay[ee], bx[ee], by[ee]
+                dx, dy = x1 - x0, y1 - y0
+                len2 = dx * dx + dy * dy
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    t = np.where(len2 > 0, np.clip(((px - x0) * dx + (py - y0) * dy) / len2, 0.0, 1.0), 0.0)
+                ex = px - (x0 + t * dx)
+                ey = py - (y0 + t * dy)
+                hit = ex * ex + ey * ey <= tol * tol
+                rows, cols = (iww, iuu) if walk_x else (iuu, iww)
+                inside[rows[hit], cols[hit]] = True
 
 
 def rasterize_polygons(grid: Grid, obstacles: Iterable) -> tuple[np.ndarray, np.ndarray]:

@@ -694,7 +694,11 @@ def _preflight(scenarios, sources, sweep: dict, backend, err) -> None:
 def _sweep_value(axis: str, v, key, err):
     kind = SWEEP_AXES[axis]
     if kind == "number":
-        if not _is_number(v) or not math.isfinite(v):
+        try:
+            ok = _is_number(v) and math.isfinite(float(v))
+        except OverflowError:  # an integer beyond the float range
+            ok = False
+        if not ok:
             raise err("must be a finite number", key)
         return float(v)  # 2 and 2.0 are one point, with one key
     if kind == "int":
@@ -717,6 +721,8 @@ def _check_option_value(v, key, err) -> None:
         raise err("solver options must be scalars (or a list of scalars: an axis)", key)
     if isinstance(v, float) and not math.isfinite(v):
         raise err("must be finite", key)
+    if _is_int(v) and not -MAX_SEED - 1 <= v <= MAX_SEED:
+        raise err("integers must fit in 64 bits", key)
 
 
 def _solver_entry(e, i, check_solvers, err) -> SolverEntry:

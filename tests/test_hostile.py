@@ -453,3 +453,29 @@ def test_memory_hogs_are_refused_under_a_ceiling(tmp_path):
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert proc.stdout.strip().splitlines()[-1] == "[2, 2, 2]", proc.stderr[-2000:]
     assert "internal error" not in proc.stderr and "MemoryError" not in proc.stderr
+
+
+def test_fast_rasterisation_agrees_with_point_in_polygon():
+    # vertices on half- and quarter-cell lattices put many centres exactly on edges
+    from placement.floorplan import _BOUNDARY_TOL, _polygon_mask, point_in_polygon
+    from placement.grid import Grid
+
+    rng = np.random.default_rng(7)
+    n_boundary = 0
+    for t in range(400):
+        h = float(rng.choice([1.0, 0.5, 0.25]))
+        grid = Grid.from_extent(0.0, 6.0, 0.0, 6.0, h)
+        k = int(rng.integers(3, 10))
+        step = (0.5, 0.25, None)[t % 3]
+        if step is None:
+            v = rng.uniform(0.0, 6.0, size=(k, 2))
+        else:
+            v = rng.integers(0, int(6 / step) + 1, size=(k, 2)) * step
+        if np.any(np.all(v == np.roll(v, -1, axis=0), axis=1)):
+            continue
+        X, Y = grid.centres()
+        tol = _BOUNDARY_TOL * grid.cell
+        want = point_in_polygon(X, Y, v, tol=tol)
+        n_boundary += int(np.sum(want & ~point_in_polygon(X, Y, v, tol=0.0)))
+        assert np.array_equal(_polygon_mask(grid, v), want), (h, v.tolist())
+    assert n_boundary > 50  # the on-boundary rule was exercised
