@@ -716,6 +716,18 @@ def _sweep_value(axis: str, v, key, err):
     raise AssertionError(kind)  # pragma: no cover
 
 
+def _label_too_wide(label: str) -> bool:
+    """Whether a ``{field:spec}`` of the label asks for 1000 or more characters or digits."""
+    import re
+    import string
+
+    try:
+        specs = [spec or "" for _t, _f, spec, _c in string.Formatter().parse(label)]
+    except ValueError:
+        return False  # not a format string: used as written
+    return any(len(d) > 3 for spec in specs for d in re.findall(r"\d+", spec))
+
+
 def _check_option_value(v, key, err) -> None:
     if isinstance(v, dict):
         raise err("solver options must be scalars (or a list of scalars: an axis)", key)
@@ -735,6 +747,8 @@ def _solver_entry(e, i, check_solvers, err) -> SolverEntry:
     label = e.get("label")
     if label is not None and (not isinstance(label, str) or not label.strip()):
         raise err("must be a non-empty string", f"{base}.label")
+    if label is not None and _label_too_wide(label):
+        raise err("a field width or precision of 1000 or more is not a label", f"{base}.label")
     budget = None
     budget_axis = None
     if "budget" in e:

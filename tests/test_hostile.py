@@ -157,6 +157,12 @@ CASES: list[tuple[str, dict, list[str], int, tuple[str, ...]]] = [
     ("scenario-not-a-scenario", {"st.toml": _study(scenarios='["junk.toml"]'),
                                  "junk.toml": "a = 1\n"},
      ["study", "{tmp}/st.toml"], 2, ("scenarios[0]", "not a usable scenario")),
+    ("label-huge-width", {"st.toml": _study() + 'label = "{budget:>999999999999}"\n'},
+     ["study", "{tmp}/st.toml"], 2, ("solvers[0].label",)),
+    ("sweep-integer-beyond-float", {"st.toml": _study("[sweep]\nspeed = [1" + "0" * 400 + "]\n")},
+     ["study", "{tmp}/st.toml"], 2, ("sweep.speed[0]", "finite")),
+    ("option-integer-beyond-int64", {"st.toml": _study() + f"restarts = {2**70}\n"},
+     ["study", "{tmp}/st.toml"], 2, ("solvers[0].restarts", "64 bits")),
     ("scenario-is-dir", {"st.toml": _study(scenarios='["sub/x.toml"]'), "sub/x.toml/k": "x"},
      ["study", "{tmp}/st.toml"], 2, ("scenarios[0]",)),
 ]
@@ -457,6 +463,8 @@ def test_memory_hogs_are_refused_under_a_ceiling(tmp_path):
 
 def test_fast_rasterisation_agrees_with_point_in_polygon():
     # vertices on half- and quarter-cell lattices put many centres exactly on edges
+    import shapely
+
     from placement.floorplan import _BOUNDARY_TOL, _polygon_mask, point_in_polygon
     from placement.grid import Grid
 
@@ -476,6 +484,6 @@ def test_fast_rasterisation_agrees_with_point_in_polygon():
         X, Y = grid.centres()
         tol = _BOUNDARY_TOL * grid.cell
         want = point_in_polygon(X, Y, v, tol=tol)
-        n_boundary += int(np.sum(want & ~point_in_polygon(X, Y, v, tol=0.0)))
+        n_boundary += int(np.sum(shapely.intersects_xy(shapely.LinearRing(v), X, Y)))
         assert np.array_equal(_polygon_mask(grid, v), want), (h, v.tolist())
     assert n_boundary > 50  # the on-boundary rule was exercised
