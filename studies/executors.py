@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import concurrent.futures as cf
+import math
 import multiprocessing
 import os
 import signal
@@ -21,6 +22,24 @@ __all__ = [
 
 SCHEDULER_TIMEOUT = 5.0
 """Seconds to wait for a ``--scheduler`` to answer (``PLACEMENT_SCHEDULER_TIMEOUT`` overrides)."""
+
+
+def _scheduler_timeout() -> float:
+    from placement.errors import PlacementInputError
+
+    text = os.environ.get("PLACEMENT_SCHEDULER_TIMEOUT")
+    if text is None or not text.strip():
+        return SCHEDULER_TIMEOUT
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (value > 0 and math.isfinite(value)):
+        raise PlacementInputError(
+            f"environment variable PLACEMENT_SCHEDULER_TIMEOUT={text!r} must be a positive "
+            "number of seconds"
+        )
+    return value
 
 EXECUTORS = ("local", "dask", "serial")
 
@@ -190,7 +209,7 @@ class DaskExecutor(Executor):
 
         if self.scheduler:
             # an address nobody answers is bad input: say so after a short wait, not 30 s
-            timeout = float(os.environ.get("PLACEMENT_SCHEDULER_TIMEOUT", SCHEDULER_TIMEOUT))
+            timeout = _scheduler_timeout()
             try:
                 self._client = Client(self.scheduler, timeout=timeout)
             except Exception as e:  # noqa: BLE001 - OSError, TimeoutError, ValueError...
