@@ -618,7 +618,6 @@ def test_camera_on_corner_between_diagonal_opaque_cells(tmp_path):
         (3.0, 1.0),
         (2.0, 3.0),
         (4.0, 4.0),
-        (3.0, 3.5),
         (3.0, 4.0),
         (0.0, 0.0),
         (7.0, 5.0),
@@ -642,6 +641,15 @@ def test_camera_own_cell_in_scope_even_outside_its_sector(tmp_path):
         tmp_path, [{"x": 0.9, "y": 0.9, "heading": 0.0, "aperture": 10.0, "range": 100.0}]
     )
     assert got[0, 0]
+
+
+def test_camera_on_an_edge_between_two_blocked_cells_rejected(tmp_path):
+    # (3, 3.5) is on the edge shared by the bar's cells (3, 2) and (3, 3): it touches no
+    # free cell (docs/model.md §3), although it is not strictly inside either
+    p, _, _ = _scope_case(tmp_path, [{"x": 3.0, "y": 3.5, "heading": 0.0}])
+    rc, out, err = cli("evaluate", p, "--json")
+    assert rc == 2 and out == ""
+    assert "cameras[0]" in err and "touches no free cell" in err
 
 
 def test_camera_strictly_inside_blocked_cell_rejected(tmp_path):
@@ -1357,10 +1365,11 @@ def _random_cameras(rng, nx, ny, h, x0, y0, blocked, k):
             ux, uy = a / 2.0, b / 2.0
         else:
             ux, uy = rng.random() * nx, rng.random() * ny
-        # SPEC 2 cell of the point (exact in grid units) and "strictly inside" test
-        ix, iy = min(math.floor(ux), nx - 1), min(math.floor(uy), ny - 1)
-        inside = min(ux - ix, ix + 1 - ux, uy - iy, iy + 1 - uy) > 1e-6
-        if blocked[iy, ix] and inside:
+        # docs/model.md §3: the point must lie in the closure of a free cell (grid units are
+        # exact here); a point strictly inside a blocked cell touches that cell only
+        xs = {min(max(math.floor(ux + d), 0), nx - 1) for d in (-1e-9, 1e-9)}
+        ys = {min(max(math.floor(uy + d), 0), ny - 1) for d in (-1e-9, 1e-9)}
+        if all(blocked[jy, jx] for jy in ys for jx in xs):
             continue
         aperture = float(rng.choice([30.0, 90.0, 135.0, 200.0, 360.0]))
         heading = float(rng.choice([0.0, 45.0, 90.0, 180.0, 315.0, 350.0])) + (
