@@ -241,6 +241,10 @@ def cmd_optimise(args) -> int:
     scenario = _load(args.scenario)
     if args.budget is not None and args.budget < 0:
         raise _bad(f"--budget must be >= 0, got {args.budget}")
+    if args.budget is not None:
+        from placement.io import check_limit
+
+        check_limit(args.budget, "budget", what="--budget")
     if args.cameras is not None and args.cameras < 0:
         raise _bad(f"--cameras must be >= 0, got {args.cameras}")
     try:

@@ -614,6 +614,13 @@ def _is_number(v) -> bool:
 def _budget(v, key, err) -> int:
     if not _is_int(v) or not 0 <= v <= MAX_SEED:
         raise err("must be a non-negative integer below 2**63 (objective evaluations)", key)
+    cap = limit("budget")
+    if v > cap:
+        raise err(
+            f"{v} evaluations exceed the limit of {cap:g} per run "
+            "(raise it with the environment variable PLACEMENT_MAX_BUDGET)",
+            key,
+        )
     return int(v)
 
 
