@@ -261,10 +261,20 @@ class RunLog:
         wait
             Seconds to wait for the folder's lock (0: fail at once when it is held).
         """
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._lock = _acquire(self.path.with_name(LOCK_FILE), wait, self.path)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._lock = _acquire(self.path.with_name(LOCK_FILE), wait, self.path)
+        except OSError as exc:
+            raise StoreInputError(
+                f"cannot lock the study folder: {exc.strerror or exc}", file=str(self.path.parent)
+            ) from None
         try:
             self._open_locked(fresh)
+        except OSError as exc:
+            self._release()
+            raise StoreInputError(
+                f"cannot open the run log: {exc.strerror or exc}", file=str(self.path)
+            ) from None
         except BaseException:
             self._release()
             raise
