@@ -31,6 +31,7 @@ __all__ = [
     "OutputPathError",
     "atomic_write",
     "check_limit",
+    "check_input_file",
     "check_memory",
     "check_output_dir",
     "check_output_file",
@@ -132,6 +133,47 @@ def check_memory(nbytes: float, *, what: str, file=None, key=None) -> None:
 
 
 # ---------------------------------------------------------------------- reading
+def check_input_file(
+    path, *, max_bytes: int, what: str = "file", key=None, file=None, error=None
+) -> Path:
+    """Check, without reading it, that ``path`` is a regular file of at most ``max_bytes``.
+
+    For readers that open the file themselves (e.g. a DXF library); the parameters and the
+    errors are those of :func:`read_bytes_limited`.
+    """
+    error = error or KeyedInputError
+    path = Path(path)
+    if key is None:
+        file, shown = str(path), what
+    else:
+        shown = f"{what} {str(path)!r}"
+
+    def fail(msg):
+        return error(msg, file=file, key=key)
+
+    _check_regular(path, max_bytes, fail, shown)
+    return path
+
+
+def _check_regular(path: Path, max_bytes: int, fail, shown: str) -> None:
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        raise fail(f"cannot read the {shown}: it does not exist") from None
+    except NotADirectoryError:
+        raise fail(f"cannot read the {shown}: a folder in its path is a file") from None
+    except OSError as exc:
+        raise fail(f"cannot read the {shown}: {exc.strerror or exc}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise fail(f"{shown} is a directory, not a file")
+    if not stat.S_ISREG(st.st_mode):
+        raise fail(f"{shown} is not a regular file (a device, FIFO or socket)")
+    if st.st_size > max_bytes:
+        raise fail(
+            f"{shown} has {st.st_size} bytes, beyond the limit of {int(max_bytes)} bytes"
+        )
+
+
 def read_bytes_limited(
     path, *, max_bytes: int, what: str = "file", key=None, file=None, error=None
 ) -> bytes:
@@ -171,22 +213,7 @@ def read_bytes_limited(
     def fail(msg):
         return error(msg, file=file, key=key)
 
-    try:
-        st = os.stat(path)
-    except FileNotFoundError:
-        raise fail(f"cannot read the {shown}: it does not exist") from None
-    except NotADirectoryError:
-        raise fail(f"cannot read the {shown}: a folder in its path is a file") from None
-    except OSError as exc:
-        raise fail(f"cannot read the {shown}: {exc.strerror or exc}") from None
-    if stat.S_ISDIR(st.st_mode):
-        raise fail(f"{shown} is a directory, not a file")
-    if not stat.S_ISREG(st.st_mode):
-        raise fail(f"{shown} is not a regular file (a device, FIFO or socket)")
-    if st.st_size > max_bytes:
-        raise fail(
-            f"{shown} has {st.st_size} bytes, beyond the limit of {int(max_bytes)} bytes"
-        )
+    _check_regular(path, max_bytes, fail, shown)
     try:
         with open(path, "rb") as fh:
             # in chunks: read(n) would reserve n bytes at once, whatever the file's size

@@ -210,13 +210,23 @@ def _check_seed(seed, option: str = "--seed") -> None:
 
 def _check_outputs(args) -> None:
     """Check every output path of ``optimise`` before any work is done (exit 2)."""
-    from placement.io import check_output_file
+    from placement.io import check_output_dir, check_output_file
 
     if args.out:
         check_output_file(args.out, option="--out")
         _check_figure_path(args.out)
     if args.history:
         check_output_file(args.history, option="--history")
+    schedule_out = getattr(args, "schedule_out", None)
+    if schedule_out:
+        if Path(schedule_out).suffix.lower() not in (".csv", ".json"):
+            raise _bad(f"--schedule-out must end in .csv or .json, got {schedule_out!r}")
+        check_output_file(schedule_out, option="--schedule-out")
+    report = getattr(args, "report", None)
+    if report:
+        if Path(report).exists() and not Path(report).is_dir():
+            raise _bad(f"--report names a folder, but {report!r} is a file")
+        check_output_dir(report, option="--report")
     if args.out and args.history and Path(args.out).resolve() == Path(args.history).resolve():
         raise _bad(f"--out and --history name the same file {args.out}")
 
@@ -310,16 +320,37 @@ def cmd_optimise(args) -> int:
             from studies.tables import atomic_csv
 
             atomic_csv(result.history, args.history)
+        if args.out or args.schedule_out or args.report:
+            from placement.objective import Evaluator
+
+            ev = Evaluator(scenario, backend=args.backend, full_fields=True)
+            evaluation = ev.evaluate(result.layout)
         if args.out:
             import matplotlib
 
             matplotlib.use("Agg")
-            from placement.objective import Evaluator
             from placement.plot import plot_evaluation, save_figure
 
-            ev = Evaluator(scenario, backend=args.backend, full_fields=True)
-            evaluation = ev.evaluate(result.layout)
             save_figure(plot_evaluation(scenario, evaluation, ev), args.out)
+        if args.schedule_out or args.report:
+            from placement.schedule import camera_schedule, write_schedule
+
+            schedule = camera_schedule(
+                scenario,
+                result.layout,
+                evaluator=ev,
+                evaluation=evaluation,
+                status=out["status"],
+                bound=out.get("bound"),
+            )
+            if args.schedule_out:
+                write_schedule(schedule, args.schedule_out)
+            if args.report:
+                from studies.report_html import write_layout_report
+
+                write_layout_report(
+                    args.report, scenario, ev, evaluation, schedule, out, argv=sys.argv[1:]
+                )
     except OutputPathError as exc:  # e.g. the disk filled up during the run
         _keep_result(out, exc, args.json)
     if args.json:
@@ -372,6 +403,9 @@ def cmd_study(args) -> int:
         figures=not args.no_figures,
         fresh=args.fresh,
     )
+    from studies.report_html import write_study_report
+
+    write_study_report(out, figures=not args.no_figures)
     print(f"wrote {out}")
     return 0
 
@@ -380,12 +414,15 @@ def cmd_report(args) -> int:
     from placement.io import check_output_dir
     from studies.runner import rebuild_report
 
+    from studies.report_html import write_study_report
+
     folder = Path(args.dir)
     if not folder.is_dir():
         what = "does not exist" if not folder.exists() else "is not a folder"
         raise _bad(f"{args.dir}: {what}; give a study output folder (it holds study.json)")
     check_output_dir(folder, option="report")
     rebuild_report(Path(args.dir), figures=not args.no_figures)
+    write_study_report(Path(args.dir), figures=not args.no_figures)
     print(f"rebuilt {args.dir}")
     return 0
 
@@ -425,6 +462,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.add_argument("--out", help="PNG figure of the best layout")
     s.add_argument("--history", help="CSV file for the run's history")
+    s.add_argument(
+        "--schedule-out", metavar="FILE", help="camera schedule of the best layout (.csv or .json)"
+    )
+    s.add_argument(
+        "--report", metavar="DIR", help="HTML report of the best layout (DIR/index.html)"
+    )
     s.add_argument("--t0", type=float)
     s.add_argument("--schedule")
     s.add_argument("--move")

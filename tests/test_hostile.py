@@ -94,6 +94,10 @@ CASES: list[tuple[str, dict, list[str], int, tuple[str, ...]]] = [
      ["evaluate", "{tmp}/s.toml"], 2, ("floorplan.image", "does not exist")),
     ("image-not-image", {"s.toml": document(obstacles='[floorplan]\nimage = "s.toml"\n')},
      ["evaluate", "{tmp}/s.toml"], 2, ("floorplan.image", "cannot read image")),
+    ("dxf-dev-zero", {"s.toml": document(obstacles='[floorplan]\ndxf = "/dev/zero"\nwalls = ["W"]\n')},
+     ["evaluate", "{tmp}/s.toml"], 2, ("floorplan.dxf", "not a regular file")),
+    ("dxf-dir", {"s.toml": document(obstacles='[floorplan]\ndxf = "."\nwalls = ["W"]\n')},
+     ["evaluate", "{tmp}/s.toml"], 2, ("floorplan.dxf", "is a directory")),
     # ---- cameras must touch a free cell
     ("camera-on-wall-vertex", {"s.toml": document(cameras="[[cameras]]\nx = 5.0\ny = 5.0\nheading = 0.0\n")},
      ["evaluate", "{tmp}/s.toml"], 2, ("cameras[0]", "touches no free cell")),
