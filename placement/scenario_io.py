@@ -845,14 +845,15 @@ class _Parser(_Checker):
         path = Path(name)
         if not path.is_absolute():
             path = base_dir / path
-        check_input_file(
-            path,
-            max_bytes=limit("image_bytes"),
-            what="DXF file",
-            key="floorplan.dxf",
-            file=self.file,
-            error=ScenarioError,
-        )
+        if path.exists():  # a missing file is read_dxf's to report
+            check_input_file(
+                path,
+                max_bytes=limit("image_bytes"),
+                what="DXF file",
+                key="floorplan.dxf",
+                file=self.file,
+                error=ScenarioError,
+            )
         try:
             plan = read_dxf(
                 path,
