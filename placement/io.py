@@ -96,6 +96,13 @@ def limit(name: str) -> float:
     return value
 
 
+def _num(x) -> str:
+    """A count as digits (``25000000``), anything else as ``%g``."""
+    if isinstance(x, int) or (isinstance(x, float) and x.is_integer() and abs(x) < 1e15):
+        return str(int(x))
+    return f"{x:g}"
+
+
 def _limit_hint(name: str) -> str:
     return f"raise the limit with the environment variable PLACEMENT_MAX_{name.upper()}"
 
@@ -105,7 +112,7 @@ def check_limit(value, name: str, *, what: str, file=None, key=None) -> None:
     cap = limit(name)
     if value > cap:
         raise LimitError(
-            f"{what} {value:g} exceeds the limit of {cap:g} ({_limit_hint(name)})",
+            f"{what} {_num(value)} exceeds the limit of {_num(cap)} ({_limit_hint(name)})",
             file=file,
             key=key,
         )

@@ -914,7 +914,8 @@ class _Parser(_Checker):
         except LimitError as exc:
             self.fail(f"image {str(path)!r}: {exc.reason}", "floorplan.image")
         except Exception as exc:  # Pillow raises several types for unreadable images
-            self.fail(f"cannot read image {str(path)!r}: {exc}", "floorplan.image")
+            why = str(exc).split(" <_io.BytesIO")[0]  # Pillow names the in-memory file
+            self.fail(f"cannot read image {str(path)!r}: {why}", "floorplan.image")
 
     def model(self, value) -> Model:
         t = self.table(value, "model")

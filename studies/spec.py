@@ -861,7 +861,10 @@ def _resolve_scenario(ident: str, key: str, base_dir, check: bool, err) -> str:
         if c.is_file():
             return str(c.resolve())
     if check:
-        tried = ", ".join(str(c) for c in candidates)
+        dirs = [c for c in candidates if c.is_dir()]
+        if dirs:
+            raise err(f"{dirs[0]} is a directory, not a scenario file", key)
+        tried = ", ".join(dict.fromkeys(str(c) for c in candidates))
         raise err(f"scenario file not found (tried {tried})", key)
     return str(candidates[0])
 

@@ -176,7 +176,7 @@ CASES: list[tuple[str, dict, list[str], int, tuple[str, ...]]] = [
     ("option-integer-beyond-int64", {"st.toml": _study() + f"restarts = {2**70}\n"},
      ["study", "{tmp}/st.toml"], 2, ("solvers[0].restarts", "64 bits")),
     ("scenario-is-dir", {"st.toml": _study(scenarios='["sub/x.toml"]'), "sub/x.toml/k": "x"},
-     ["study", "{tmp}/st.toml"], 2, ("scenarios[0]",)),
+     ["study", "{tmp}/st.toml"], 2, ("scenarios[0]", "is a directory")),
 ]
 
 
