@@ -256,10 +256,22 @@ def polygon_self_intersects(vertices) -> bool:
     bool
     """
     v = _as_vertices(vertices)
+    if v.shape[0] <= _SMALL_POLYGON:
+        # every pair is cheaper than building an index (and needs no shapely import)
+        return polygon_self_intersects_bruteforce(v)
+    return _self_intersects_indexed(v)
+
+
+# up to this many vertices the O(k^2) pairs (about 2000) beat the spatial index
+_SMALL_POLYGON = 64
+
+
+def _self_intersects_indexed(v: np.ndarray) -> bool:
+    """:func:`polygon_self_intersects` through the STRtree, for any ``k``."""
     scale = float(np.ptp(v, axis=0).max())
     if scale == 0.0:
         return True  # every vertex at one point: no area at all
-    import shapely  # lazily: only scenario loading needs it
+    import shapely  # lazily: only large polygons need it
 
     k = v.shape[0]
     b = np.roll(v, -1, axis=0)

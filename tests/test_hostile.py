@@ -21,7 +21,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from placement.floorplan import polygon_self_intersects, polygon_self_intersects_bruteforce
+from placement.floorplan import (
+    _self_intersects_indexed,
+    polygon_self_intersects,
+    polygon_self_intersects_bruteforce,
+)
 from placement.io import atomic_write, json_ready, limit
 from studies.cli import main
 from studies.runner import rebuild_report, run_study
@@ -429,7 +433,8 @@ def test_fast_simplicity_test_agrees_with_every_pair_of_edges():
         if np.any(np.all(v == np.roll(v, -1, axis=0), axis=1)):
             continue
         want = polygon_self_intersects_bruteforce(v)
-        assert polygon_self_intersects(v) == want, v.tolist()
+        assert _self_intersects_indexed(v) == want, v.tolist()  # the path of k > 64
+        assert polygon_self_intersects(v) == want
         n_not += want
         n_simple += not want
     assert n_simple > 100 and n_not > 100  # both answers were exercised
@@ -499,3 +504,18 @@ def test_fast_rasterisation_agrees_with_point_in_polygon():
         n_boundary += int(np.sum(shapely.intersects_xy(shapely.LinearRing(v), X, Y)))
         assert np.array_equal(_polygon_mask(grid, v), want), (h, v.tolist())
     assert n_boundary > 50  # the on-boundary rule was exercised
+
+
+def test_evaluate_of_small_polygons_does_not_import_shapely():
+    # shapely serves polygons of more than 64 vertices only: `placement evaluate office`
+    # must not pay for it (built-in polygons are small)
+    code = (
+        "import sys\nfrom studies.cli import main\n"
+        "assert main(['evaluate', 'office', '--json']) == 0\n"
+        "print('shapely' in sys.modules, file=sys.stderr)\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stderr.strip().splitlines()[-1] == "False"
