@@ -193,7 +193,8 @@ def _mark_boundary(inside: np.ndarray, xs, ys, v: np.ndarray, tol: float) -> Non
                 dx, dy = x1 - x0, y1 - y0
                 len2 = dx * dx + dy * dy
                 with np.errstate(divide="ignore", invalid="ignore"):
-                    t = np.where(len2 > 0, np.clip(((px - x0) * dx + (py - y0) * dy) / len2, 0.0, 1.0), 0.0)
+                    t = np.clip(((px - x0) * dx + (py - y0) * dy) / len2, 0.0, 1.0)
+                t = np.where(len2 > 0, t, 0.0)
                 ex = px - (x0 + t * dx)
                 ey = py - (y0 + t * dy)
                 hit = ex * ex + ey * ey <= tol * tol

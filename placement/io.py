@@ -85,9 +85,8 @@ def limit(name: str) -> float:
     try:
         value = float(text) if name == "wind_cap" else int(text.strip().replace("_", ""))
     except ValueError:
-        raise PlacementInputError(
-            f"environment variable {var}={text!r} must be {'a number' if name == 'wind_cap' else 'an integer'}"
-        ) from None
+        kind = "a number" if name == "wind_cap" else "an integer"
+        raise PlacementInputError(f"environment variable {var}={text!r} must be {kind}") from None
     if name == "wind_cap":
         if not 0.0 <= value < 1.0:
             raise PlacementInputError(f"environment variable {var}={text!r} must lie in [0, 1)")
@@ -283,7 +282,9 @@ def _check_writable_dir(folder: Path, *, option: str, shown: Path) -> None:
             break
         p = parent
     if not p.is_dir():
-        raise OutputPathError(f"{option} {shown}: {p} is a file, so nothing can be written under it")
+        raise OutputPathError(
+            f"{option} {shown}: {p} is a file, so nothing can be written under it"
+        )
     # try it: permissions, read-only mounts and quotas all show up as a failed create
     try:
         fd, probe = tempfile.mkstemp(prefix=".placement-probe.", dir=p)

@@ -557,8 +557,10 @@ def _touches_free_cell(grid: Grid, blocked: np.ndarray, x: float, y: float) -> b
     tol = _INSIDE_TOL * h
     fx = (x - grid.xmin) / h
     fy = (y - grid.ymin) / h
-    ix = range(max(math.floor(fx - _INSIDE_TOL), 0), min(math.floor(fx + _INSIDE_TOL), grid.nx - 1) + 1)
-    iy = range(max(math.floor(fy - _INSIDE_TOL), 0), min(math.floor(fy + _INSIDE_TOL), grid.ny - 1) + 1)
+    lo_x, hi_x = math.floor(fx - _INSIDE_TOL), math.floor(fx + _INSIDE_TOL)
+    lo_y, hi_y = math.floor(fy - _INSIDE_TOL), math.floor(fy + _INSIDE_TOL)
+    ix = range(max(lo_x, 0), min(hi_x, grid.nx - 1) + 1)
+    iy = range(max(lo_y, 0), min(hi_y, grid.ny - 1) + 1)
     for j in iy:
         for i in ix:
             x0, y0 = grid.xmin + i * h, grid.ymin + j * h
@@ -572,7 +574,8 @@ def _check_sizes(scenario: Scenario) -> None:
     """Limits of ``placement.io.LIMITS`` on what a scenario may hold, and its memory estimate."""
     file = scenario.source
     grid = scenario.grid
-    check_limit(grid.size, "cells", what=f"the grid's {grid.nx} x {grid.ny} cells", file=file, key="region.cell")
+    what = f"the grid's {grid.nx} x {grid.ny} cells"
+    check_limit(grid.size, "cells", what=what, file=file, key="region.cell")
     check_memory(
         float(grid.size) * _BYTES_PER_CELL,
         what=f"evaluating the {grid.nx} x {grid.ny} grid",

@@ -432,7 +432,9 @@ def load_study(path, *, check_solvers: bool = True, check_scenarios: bool = True
     except tomllib.TOMLDecodeError as e:
         raise StudyError(f"not valid TOML: {e}", file=src) from None
     except RecursionError:
-        raise StudyError("not valid TOML: arrays or tables are nested too deeply", file=src) from None
+        raise StudyError(
+            "not valid TOML: arrays or tables are nested too deeply", file=src
+        ) from None
     return parse_study(
         data,
         source=src,
@@ -686,7 +688,10 @@ def _preflight(scenarios, sources, sweep: dict, backend, err) -> None:
                 scenario.with_model(**changes)
             except KeyedInputError as e:
                 field = (e.key or "").removeprefix("model.")
-                key = f"sweep.{field}" if field in sweep else ("backend" if field == "backend" else "sweep")
+                if field in sweep:
+                    key = f"sweep.{field}"
+                else:
+                    key = "backend" if field == "backend" else "sweep"
                 point = ", ".join(f"{k} = {v!r}" for k, v in changes.items())
                 raise err(
                     f"scenario {ident!r} with {point}: {e.reason}", key
@@ -695,7 +700,8 @@ def _preflight(scenarios, sources, sweep: dict, backend, err) -> None:
             try:
                 scenario.with_placement(count=int(v))
             except KeyedInputError as e:
-                raise err(f"scenario {ident!r} with count = {v}: {e.reason}", "sweep.count") from None
+                msg = f"scenario {ident!r} with count = {v}: {e.reason}"
+                raise err(msg, "sweep.count") from None
 
 
 def _sweep_value(axis: str, v, key, err):

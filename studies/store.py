@@ -298,7 +298,8 @@ class RunLog:
             rejected = self.path.with_name(REJECTED_FILE)
             with open(rejected, "ab") as out:
                 for lineno, reason, text in bad:
-                    note = {"line": lineno, "reason": reason, "text": text.decode("utf-8", "replace")}
+                    txt = text.decode("utf-8", "replace")
+                    note = {"line": lineno, "reason": reason, "text": txt}
                     out.write(json.dumps(note).encode("utf-8") + b"\n")
                 out.flush()
                 os.fsync(out.fileno())
