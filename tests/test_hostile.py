@@ -519,3 +519,25 @@ def test_evaluate_of_small_polygons_does_not_import_shapely():
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert proc.stderr.strip().splitlines()[-1] == "False"
+
+
+@pytest.mark.parametrize("flag", ["--out", "--history"])
+def test_read_only_folder_is_refused_before_any_work(tmp_path, capsys, monkeypatch, flag):
+    # the folder refuses new files (as a read-only mount would, even for root); the check
+    # must come before the solver is even built, so the optimisation is never thrown away
+    import placement.io
+    import solvers.registry
+
+    def refuse(*_a, **_k):
+        raise OSError(errno.EROFS, "Read-only file system")
+
+    def no_work(*_a, **_k):
+        raise AssertionError("the solver was built before the output path was checked")
+
+    monkeypatch.setattr(placement.io.tempfile, "mkstemp", refuse)
+    monkeypatch.setattr(solvers.registry, "create", no_work)
+    name = "o.png" if flag == "--out" else "h.csv"
+    argv = ["optimise", "tiny-corridor", "--solver", "random", flag, str(tmp_path / name)]
+    assert main(argv) == 2
+    out, err = capsys.readouterr()
+    assert out == "" and flag in err and "not writable" in err and "Read-only" in err
