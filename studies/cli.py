@@ -231,7 +231,7 @@ def _check_outputs(args) -> None:
         raise _bad(f"--out and --history name the same file {args.out}")
 
 
-def _keep_result(out: dict, exc, json_mode: bool) -> None:
+def _keep_result(out: dict, exc) -> None:
     """An output could not be written after the work was done: keep the result on stdout."""
     _print_json(out)
     raise _bad(f"{exc} (the computed result is printed on stdout as JSON)") from exc
@@ -379,7 +379,7 @@ def cmd_optimise(args) -> int:
                     args.report, scenario, ev, evaluation, schedule, out, argv=sys.argv[1:]
                 )
     except OutputPathError as exc:  # e.g. the disk filled up during the run
-        _keep_result(out, exc, args.json)
+        _keep_result(out, exc)
     if args.json:
         _print_json(out)
         return 0
