@@ -16,6 +16,7 @@ import pandas as pd
 
 from placement.io import atomic_write
 
+from .points import apply_sweep, base_scenario
 from .spec import RunSpec, StudyError, StudySpec, load_study, solver_options
 from .store import LogWriteError, RunLog, StoreError, json_ready, read_rows
 
@@ -53,27 +54,6 @@ class StudyInterrupted(KeyboardInterrupt):
 
 
 # ---------------------------------------------------------------------- one run (in a worker)
-@functools.lru_cache(maxsize=16)
-def _base_scenario(source: str):
-    # loading is deterministic and the Scenario is frozen: share it among a worker's runs
-    from placement.scenario import load
-
-    return load(source)
-
-
-def _apply_sweep(scenario, run: RunSpec):
-    from .spec import MODEL_AXES
-
-    model = {k: v for k, v in run.sweep.items() if k in MODEL_AXES}
-    if run.backend is not None and "backend" not in model:
-        model["backend"] = run.backend
-    if model:
-        scenario = scenario.with_model(**model)
-    if "count" in run.sweep:
-        scenario = scenario.with_placement(count=int(run.sweep["count"]))
-    return scenario
-
-
 # Problems (evaluator with its scope and field caches, the candidate set) kept per process for
 # the runs of one sweep point: a study runs several solvers and seeds on each point, and
 # rebuilding J0, J1 and the candidates' scopes for every run was most of a short run's time.
@@ -190,7 +170,7 @@ def execute_run(run: dict, imports: tuple[str, ...] = (), *, reuse: bool = True)
         _import_all(imports)
         from solvers import registry
 
-        scenario = _apply_sweep(_base_scenario(spec.scenario_source), spec)
+        scenario = apply_sweep(base_scenario(spec.scenario_source), spec)
         row["model"] = {
             "kind": scenario.model.kind,
             "eta": scenario.model.eta,
@@ -374,6 +354,7 @@ def run_study(
     """
     from . import tables
     from .executors import make_executor
+    from .report import write_report
 
     from placement.io import check_output_dir
 
@@ -437,7 +418,7 @@ def run_study(
             bar.close()
             bar = None
         if report:  # under the lock: no second study writes this folder meanwhile
-            tables.write_report(rows, spec, out, figures=figures)
+            write_report(rows, spec, out, figures=figures)
     finally:
         if bar is not None:
             bar.close()
@@ -494,7 +475,7 @@ def rebuild_report(out_dir, *, figures: bool = True) -> list[Path]:
     list of pathlib.Path
         The files written.
     """
-    from . import tables
+    from .report import write_report
 
     out = Path(out_dir)
     spec, plan = _load_study_file(out)
@@ -507,6 +488,6 @@ def rebuild_report(out_dir, *, figures: bool = True) -> list[Path]:
         raise StudyError(f"{e} (waited {REPORT_LOCK_WAIT:g} s)") from None
     try:
         rows = [log.rows[k] for k in plan if k in log.rows]
-        return tables.write_report(rows, spec, out, figures=figures)
+        return write_report(rows, spec, out, figures=figures)
     finally:
         log.close()

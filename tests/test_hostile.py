@@ -344,10 +344,10 @@ def test_a_bad_middle_row_is_set_aside_and_its_run_redone(tmp_path, capsys, muta
 
 
 def test_the_lock_is_held_through_the_report(tmp_path, monkeypatch):
-    import studies.tables as tables
+    import studies.report as report
 
     seen = []
-    real = tables.write_report
+    real = report.write_report
 
     def spy(rows, spec, out, **kw):
         with pytest.raises(StoreError):
@@ -355,7 +355,7 @@ def test_the_lock_is_held_through_the_report(tmp_path, monkeypatch):
         seen.append(True)
         return real(rows, spec, out, **kw)
 
-    monkeypatch.setattr(tables, "write_report", spy)
+    monkeypatch.setattr(report, "write_report", spy)
     _folder(tmp_path)
     assert seen == [True]
 
