@@ -50,6 +50,7 @@ LIMITS: dict[str, tuple[float, str]] = {
     "candidates": (1_000_000, "generated candidates: stride-kept cells times headings"),
     "seeds": (100_000, "seeds of a study (a count, or the length of a list)"),
     "budget": (10_000_000, "objective evaluations of one run (each keeps a history row)"),
+    "workers": (1_024, "worker processes of a study (--workers)"),
     "runs": (1_000_000, "runs of a study after expansion"),
     "sweep_values": (10_000, "values of one study sweep axis or solver option axis"),
     "file_bytes": (64 * 2**20, "bytes of a scenario or study file"),

@@ -414,6 +414,10 @@ def cmd_study(args) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise _bad(f"--workers must be >= 1, got {args.workers}")
+    if args.workers is not None:
+        from placement.io import check_limit
+
+        check_limit(args.workers, "workers", what="--workers")
     if args.out:
         check_output_dir(args.out, option="--out")
     spec = load_study(args.spec)

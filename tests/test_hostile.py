@@ -125,6 +125,8 @@ CASES: list[tuple[str, dict, list[str], int, tuple[str, ...]]] = [
      2, ("--time-limit",)),
     ("workers-0", {"st.toml": _study()}, ["study", "{tmp}/st.toml", "--workers", "0", "--out",
      "{tmp}/o"], 2, ("--workers",)),
+    ("workers-2^64", {"st.toml": _study()}, ["study", "{tmp}/st.toml", "--workers", str(2**64),
+     "--out", "{tmp}/o"], 2, ("--workers", "PLACEMENT_MAX_WORKERS")),
     # ---- output paths, checked before any work
     ("out-is-dir", {}, ["optimise", "tiny-corridor", "--solver", "random", "--out", "{tmp}"], 2,
      ("--out", "is a directory")),
