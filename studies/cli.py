@@ -525,7 +525,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--headings",
         type=_parse_value,
         metavar="H",
-        help="candidate headings per position, >= 1 (default: placement.headings)",
+        help="candidate headings per position, >= 1, or exact (default: placement.headings)",
     )
     s.add_argument(
         "--mount",
