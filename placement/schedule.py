@@ -19,7 +19,6 @@ import csv
 import io
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
@@ -179,9 +178,7 @@ def write_schedule(schedule: dict, path) -> Path:
         text = json.dumps(clean, indent=2) + "\n"
     else:
         raise ValueError(f"a schedule is written as .csv or .json, not {out.suffix or 'no suffix'}")
-    out.parent.mkdir(parents=True, exist_ok=True)
     # temporary file, then rename: a reader never sees half a schedule
-    tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, out)
-    return out
+    from .io import atomic_write
+
+    return atomic_write(out, text)

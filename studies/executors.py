@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import concurrent.futures as cf
+import math
 import multiprocessing
 import os
 import signal
@@ -18,6 +19,27 @@ __all__ = [
     "SerialExecutor",
     "make_executor",
 ]
+
+SCHEDULER_TIMEOUT = 5.0
+"""Seconds to wait for a ``--scheduler`` to answer (``PLACEMENT_SCHEDULER_TIMEOUT`` overrides)."""
+
+
+def _scheduler_timeout() -> float:
+    from placement.errors import PlacementInputError
+
+    text = os.environ.get("PLACEMENT_SCHEDULER_TIMEOUT")
+    if text is None or not text.strip():
+        return SCHEDULER_TIMEOUT
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (value > 0 and math.isfinite(value)):
+        raise PlacementInputError(
+            f"environment variable PLACEMENT_SCHEDULER_TIMEOUT={text!r} must be a positive "
+            "number of seconds"
+        )
+    return value
 
 EXECUTORS = ("local", "dask", "serial")
 
@@ -215,7 +237,17 @@ class DaskExecutor(Executor):
         from distributed import Client, LocalCluster
 
         if self.scheduler:
-            self._client = Client(self.scheduler)
+            # an address nobody answers is bad input: say so after a short wait, not 30 s
+            timeout = _scheduler_timeout()
+            try:
+                self._client = Client(self.scheduler, timeout=timeout)
+            except Exception as e:  # noqa: BLE001 - OSError, TimeoutError, ValueError...
+                from placement.errors import PlacementInputError
+
+                raise PlacementInputError(
+                    f"--scheduler {self.scheduler}: cannot connect within {timeout:g} s "
+                    f"({type(e).__name__}: {e})"
+                ) from None
         else:
             self._cluster = LocalCluster(
                 n_workers=self.workers,

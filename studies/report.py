@@ -8,8 +8,9 @@ study folder is :func:`studies.report_html.write_study_report`, which reads what
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
+
+from placement.io import atomic_write
 
 from .figures import write_figures
 from .spec import StudySpec
@@ -80,7 +81,4 @@ def _errors_section(rows: list[dict]) -> str:
 
 def _atomic(path: Path, text: str) -> Path:
     # temporary file, then rename: a reader never sees half a summary
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+    return atomic_write(path, text)

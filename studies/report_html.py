@@ -72,11 +72,9 @@ def render(template: str, **context) -> str:
 
 
 def _atomic(path: Path, text: str) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
-    return path
+    from placement.io import atomic_write
+
+    return atomic_write(path, text)
 
 
 # ---------------------------------------------------------------------- cells and tables
