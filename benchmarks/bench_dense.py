@@ -33,17 +33,17 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from placement.objective import Evaluator  # noqa: E402
 from placement.scenario import load  # noqa: E402
-from solvers import registry  # noqa: E402
-from solvers.base import Problem  # noqa: E402
-from solvers.candidates import (  # noqa: E402
+from placement.solvers import registry  # noqa: E402
+from placement.solvers.base import Problem  # noqa: E402
+from placement.solvers.candidates import (  # noqa: E402
     candidate_scopes,
     coverage_matrix,
     free_cells,
     prune,
     prune_fast,
 )
-from solvers.headings import heading_exact_candidates  # noqa: E402
-from solvers.space import generate_candidates  # noqa: E402
+from placement.solvers.headings import heading_exact_candidates  # noqa: E402
+from placement.solvers.space import generate_candidates  # noqa: E402
 
 # best continuous SA values in reports/compare today (None: not in that study)
 SA_BEST = {"office": 3.3916, "gallery": 2.5762, "paper-20": 2.5413, "tiny-corridor": 3.4012}

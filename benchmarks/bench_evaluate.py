@@ -209,7 +209,7 @@ def run_sa(name: str, budget: int, repeats: int, seed: int = 0):
     """``(grid, n_evals, {column: s per evaluation}, kept fraction, same)`` for one SA replay."""
     from placement.objective import Evaluator
     from placement.scenario import load
-    from solvers import Problem, registry
+    from placement.solvers import Problem, registry
 
     sc = load(name)
     log = []

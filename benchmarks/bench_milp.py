@@ -17,10 +17,10 @@ import numpy as np
 from placement.grid import Grid
 from placement.objective import Evaluator
 from placement.scenario import CameraSpec, Model, Pair, PlacementRules, Scenario
-from solvers.base import Problem
-from solvers.exact.milp import MILP
-from solvers.exact.pathbb import PathBB
-from solvers.space import generate_candidates
+from placement.solvers.base import Problem
+from placement.solvers.exact.milp import MILP
+from placement.solvers.exact.pathbb import PathBB
+from placement.solvers.space import generate_candidates
 
 # (size, stride, headings): about 400-600 candidates each
 PLANS = {20: (2, 6), 40: (4, 6), 60: (6, 6)}

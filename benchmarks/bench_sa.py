@@ -22,7 +22,7 @@ import numpy as np
 from placement.coverage import Coverage
 from placement.objective import Evaluator
 from placement.scenario import load
-from solvers import Problem, registry
+from placement.solvers import Problem, registry
 
 __all__ = ["ScratchEvaluator", "main", "run_once"]
 

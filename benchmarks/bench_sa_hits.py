@@ -62,7 +62,7 @@ def run_one(task):
     """One run: ``(scenario, config, seed, budget) -> (scenario, config, seed, J, J0, ev/s)``."""
     name, config, seed, budget, options = task
     from placement.scenario import load
-    from solvers import Problem, registry
+    from placement.solvers import Problem, registry
 
     sc = load(name)
     problem = Problem.from_scenario(sc, count=sc.placement.count, space="continuous")

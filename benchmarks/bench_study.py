@@ -4,10 +4,10 @@ Run ``python benchmarks/bench_study.py [--spec studies/smoke.toml] [--budget N]
 [--mode warm|cold|both] [--repeats R]``.
 
 * ``warm``: in this process, the fork server started and warmed first (imports and compiled
-  kernels loaded once, ``studies.warm``), then one whole study per setting: the pool, its
+  kernels loaded once, ``placement.studies.warm``), then one whole study per setting: the pool, its
   persistent workers and their per-point problems are created and torn down inside the timed
   part. This is the steady state of a long study or of several studies in one process.
-* ``cold``: every setting in a fresh interpreter, ``python -m studies.cli study ...``:
+* ``cold``: every setting in a fresh interpreter, ``python -m placement.studies.cli study ...``:
   everything counted, interpreter start-up and imports included.
 
 The settings alternate (1, 2, 1, 2, ...) so a change in the machine's load hits both; the
@@ -34,7 +34,7 @@ SMOKE = ROOT / "studies" / "smoke.toml"
 
 
 def _warm_one(spec, workers: int) -> tuple[float, int]:
-    from studies.runner import run_study
+    from placement.studies.runner import run_study
 
     out = Path(tempfile.mkdtemp(prefix="bench-study-"))
     try:
@@ -66,7 +66,7 @@ def _cold_one(spec_path: str, budget: int | None, workers: int) -> tuple[float, 
                 text = f"budget = {budget}\n" + text
             path = str(out / "study.toml")
             Path(path).write_text(text, encoding="utf-8")
-        cmd = [sys.executable, "-m", "studies.cli", "study", path, "--out", str(out / "r"),
+        cmd = [sys.executable, "-m", "placement.studies.cli", "study", path, "--out", str(out / "r"),
                "--workers", str(workers), "--no-figures", "--quiet"]
         env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
         t0 = time.perf_counter()
@@ -103,7 +103,7 @@ def main(argv=None) -> int:
     p.add_argument("--budget", type=int, help="override the study's budget (evaluations per run)")
     args = p.parse_args(argv)
 
-    from studies.spec import load_study
+    from placement.studies.spec import load_study
 
     spec = load_study(args.spec)
     if args.budget is not None:
@@ -114,7 +114,7 @@ def main(argv=None) -> int:
     if args.mode in ("warm", "both"):
         from multiprocessing import forkserver
 
-        from studies.executors import _context
+        from placement.studies.executors import _context
 
         _context(warm=True)
         t0 = time.perf_counter()

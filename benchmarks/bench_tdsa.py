@@ -19,8 +19,8 @@ import time
 import numpy as np
 
 from placement.scenario import load
-from solvers import registry
-from solvers.base import Problem
+from placement.solvers import registry
+from placement.solvers.base import Problem
 
 
 def _first_reach(scores: np.ndarray, target: float) -> float:

@@ -1,7 +1,7 @@
 """solvers: interchangeable optimisers behind one interface (``Solver.solve -> SolverResult``).
 
 Importing the package is cheap; the built-in solvers register themselves on the first registry
-lookup (``solvers.registry.get/names/create/describe``).
+lookup (``placement.solvers.registry.get/names/create/describe``).
 """
 
 from .base import (

@@ -227,7 +227,7 @@ class SAOptions(AnnealingOptions):
     have a cell centre exactly on a sector edge, and which of a camera's maximal scopes is
     best depends on how the adversary reroutes. Hence heading-exact kernels (``p_exact``,
     ``polish_exact``) whose poses are pruned and ranked by a pool of the adversary's earlier
-    paths (``solvers.moves.PathPool``), four chains from random layouts (distinct basins)
+    paths (``placement.solvers.moves.PathPool``), four chains from random layouts (distinct basins)
     that each polish their own best (``chain_polish``), then the final polish of the best.
 
     Attributes

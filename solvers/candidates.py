@@ -32,7 +32,7 @@ _BLOCK = 512
 
 
 def generate(scenario) -> tuple[Camera, ...]:
-    """The scenario's candidate cameras (docs/model.md §7), from :mod:`solvers.space`."""
+    """The scenario's candidate cameras (docs/model.md §7), from :mod:`placement.solvers.space`."""
     from .space import generate_candidates
 
     return tuple(generate_candidates(scenario))
@@ -66,7 +66,7 @@ def candidate_scopes(
     """The scope of each candidate as sorted flat cell indices, one visibility pass per point.
 
     Candidates sharing a point, aperture and range differ only in heading, so their line of
-    sight is computed once (:func:`solvers.headings.scope_cells_at_headings`, exact against
+    sight is computed once (:func:`placement.solvers.headings.scope_cells_at_headings`, exact against
     ``placement.visibility.scope``). Points are done in order of first appearance.
 
     Parameters
@@ -128,7 +128,7 @@ def coverage_matrix(evaluator, candidates, scopes=None) -> sp.csc_matrix:
         Sequence of :class:`~placement.camera.Camera`.
     scopes
         Their scopes as flat cell indices, when already known (:func:`candidate_scopes`,
-        :func:`solvers.headings.heading_exact_candidates`); computed when ``None``.
+        :func:`placement.solvers.headings.heading_exact_candidates`); computed when ``None``.
 
     Returns
     -------
@@ -282,7 +282,7 @@ def prune_fast(
     Identical coverages are found by hashing each column's cell set (exact comparison within
     equal hashes); a strict superset of a column must see the column's least-seen cells, so
     it is looked for only among the candidates that see them (the inverted index cell ->
-    candidates), with an exact merge test (:mod:`solvers.exact_kernels`). The cost grows
+    candidates), with an exact merge test (:mod:`placement.solvers.exact_kernels`). The cost grows
     with how many candidates overlap near each one, not with ``K^2``.
 
     Parameters

@@ -1,6 +1,6 @@
 """Compiled kernels of the exact solvers' candidate preparation: scope hashes and subset tests.
 
-Loaded lazily by :mod:`solvers.candidates` (numba compiles on first use and caches to disk).
+Loaded lazily by :mod:`placement.solvers.candidates` (numba compiles on first use and caches to disk).
 Matrices come as CSC (column = candidate, sorted row indices) and CSR (row = cell, sorted
 candidate indices) index arrays, so a subset test costs a merge of two short sorted lists and
 the candidates tested against a column are only those that see its least-seen cells: the

@@ -299,7 +299,7 @@ def wall_points(scenario, spacing: float) -> np.ndarray:
     """``(n, 2)`` points on the wall edges at most ``spacing`` metres apart.
 
     The wall edges are the cell sides between a free cell and a blocked cell or the region
-    edge (where :class:`solvers.space.ContinuousSpace` puts ``mount = "walls"`` cameras).
+    edge (where :class:`placement.solvers.space.ContinuousSpace` puts ``mount = "walls"`` cameras).
     Collinear edges that touch are merged into straight runs; each run gets both its ends
     and evenly spaced points between them, no two more than ``spacing`` apart. Points shared
     by runs (corners) appear once. Order: vertical runs by x then y, then horizontal runs.

@@ -1,7 +1,7 @@
 """The mount rule's geometry: which cells and which wall edges a camera may stand on.
 
-Shared by the search spaces (`solvers.space`) and the heading-exact candidate points
-(`solvers.headings`), docs/model.md §7.
+Shared by the search spaces (`placement.solvers.space`) and the heading-exact candidate points
+(`placement.solvers.headings`), docs/model.md §7.
 """
 
 from __future__ import annotations

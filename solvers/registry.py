@@ -16,20 +16,20 @@ __all__ = ["create", "describe", "get", "names", "register"]
 _REGISTRY: dict[str, type[Solver]] = {}
 
 # Modules whose import registers built-in solvers. Loaded on first lookup so that importing
-# ``solvers.registry`` stays cheap; the exact solvers of ``solvers.exact`` are optional and only
+# ``placement.solvers.registry`` stays cheap; the exact solvers of ``placement.solvers.exact`` are optional and only
 # loaded when present; they load highspy and cvxpy only when they solve, keeping heavy back
 # ends lazy (docs/architecture.md).
 _BUILTIN_MODULES = (
-    "solvers.annealing",
-    "solvers.baselines",
-    "solvers.blackbox",
-    "solvers.transdimensional",
+    "placement.solvers.annealing",
+    "placement.solvers.baselines",
+    "placement.solvers.blackbox",
+    "placement.solvers.transdimensional",
 )
 _OPTIONAL_MODULES = (
-    "solvers.exact.milp",
-    "solvers.exact.pathbb",
-    "solvers.exact.coverage",
-    "solvers.exact.polish",
+    "placement.solvers.exact.milp",
+    "placement.solvers.exact.pathbb",
+    "placement.solvers.exact.coverage",
+    "placement.solvers.exact.polish",
 )
 _loaded = False
 

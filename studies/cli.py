@@ -264,8 +264,8 @@ def cmd_optimise(args) -> int:
 
     from placement.errors import PlacementInputError
     from placement.io import OutputPathError
-    from solvers import registry
-    from solvers.base import Problem, check_budget
+    from placement.solvers import registry
+    from placement.solvers.base import Problem, check_budget
 
     _check_seed(args.seed)
     if args.time_limit is not None and not args.time_limit > 0:
@@ -344,7 +344,7 @@ def cmd_optimise(args) -> int:
         ]
     try:
         if args.history:
-            from studies.tables import atomic_csv
+            from placement.studies.tables import atomic_csv
 
             atomic_csv(result.history, args.history)
         if args.out or args.schedule_out or args.report:
@@ -373,7 +373,7 @@ def cmd_optimise(args) -> int:
             if args.schedule_out:
                 write_schedule(schedule, args.schedule_out)
             if args.report:
-                from studies.report_html import write_layout_report
+                from placement.studies.report_html import write_layout_report
 
                 write_layout_report(
                     args.report, scenario, ev, evaluation, schedule, out, argv=sys.argv[1:]
@@ -407,8 +407,8 @@ def cmd_optimise(args) -> int:
 
 
 def cmd_study(args) -> int:
-    from studies.runner import run_study
-    from studies.spec import load_study
+    from placement.studies.runner import run_study
+    from placement.studies.spec import load_study
 
     from placement.io import check_output_dir
 
@@ -434,7 +434,7 @@ def cmd_study(args) -> int:
         figures=not args.no_figures,
         fresh=args.fresh,
     )
-    from studies.report_html import write_study_report
+    from placement.studies.report_html import write_study_report
 
     write_study_report(out, figures=not args.no_figures)
     print(f"wrote {out}")
@@ -443,9 +443,9 @@ def cmd_study(args) -> int:
 
 def cmd_report(args) -> int:
     from placement.io import check_output_dir
-    from studies.runner import rebuild_report
+    from placement.studies.runner import rebuild_report
 
-    from studies.report_html import write_study_report
+    from placement.studies.report_html import write_study_report
 
     folder = Path(args.dir)
     if not folder.is_dir():

@@ -91,7 +91,7 @@ def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-PRELOAD = "studies._forkserver_preload"
+PRELOAD = "placement.studies._forkserver_preload"
 
 
 def _context(*, warm: bool = True):
@@ -122,12 +122,12 @@ class LocalExecutor(Executor):
         cancellation cheap, at no cost to throughput (a queued item is always ready).
     warm
         Start workers from a fork server that has already imported and loaded every compiled
-        kernel (``studies.warm``); ``False`` lets each worker do it on its first run.
+        kernel (``placement.studies.warm``); ``False`` lets each worker do it on its first run.
 
     Notes
     -----
     The pool lives as long as the executor: one per study, its workers persistent, so each
-    keeps its imports, kernels and per-point problems (``studies.runner``) for all its runs.
+    keeps its imports, kernels and per-point problems (``placement.studies.runner``) for all its runs.
     """
 
     def __init__(self, workers: int | None = None, *, window: int = 2, warm: bool = True):
@@ -190,7 +190,7 @@ class LocalExecutor(Executor):
 
 
 def _warm_quietly() -> None:
-    from studies.warm import warm
+    from placement.studies.warm import warm
 
     warm()
 

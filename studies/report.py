@@ -1,9 +1,9 @@
 """The report phase of a study: write ``runs.csv``, the summary tables and ``figures/``.
 
 A pure function of the logged rows and the study (docs/architecture.md): the tables come from
-:mod:`studies.tables`, the figures from :mod:`studies.figures`, so the report can be rebuilt
-at any time from ``runs.jsonl`` (``studies.runner.rebuild_report``). The HTML page over a
-study folder is :func:`studies.report_html.write_study_report`, which reads what this wrote.
+:mod:`placement.studies.tables`, the figures from :mod:`placement.studies.figures`, so the report can be rebuilt
+at any time from ``runs.jsonl`` (``placement.studies.runner.rebuild_report``). The HTML page over a
+study folder is :func:`placement.studies.report_html.write_study_report`, which reads what this wrote.
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ PNG in the same folder referenced by a relative link, so the folder works offlin
 zipped and sent as it is. Tables carry raw numbers in ``data-value`` so sorting a column sorts
 by value, not by the rounded text shown.
 
-``write_study_report(dir)`` reads what ``studies.report.write_report`` wrote (``study.json``,
+``write_study_report(dir)`` reads what ``placement.studies.report.write_report`` wrote (``study.json``,
 ``runs.jsonl``, ``summary.csv``, ``ranks.csv``, ``figures/``), draws each point's best layout
 into ``best/`` and writes ``dir/index.html``. ``write_layout_report(dir, ...)`` writes the page
 of one ``placement optimise`` result with its figure and camera schedule.
@@ -198,7 +198,7 @@ def _best_rows(rows: list[dict]) -> list[dict]:
 
 
 class _Sweep:
-    """What ``studies.points.apply_sweep`` reads from a run: its sweep and backend."""
+    """What ``placement.studies.points.apply_sweep`` reads from a run: its sweep and backend."""
 
     def __init__(self, row: dict):
         self.sweep = dict(row.get("sweep") or {})

@@ -70,7 +70,7 @@ def _problem_for(spec: RunSpec, scenario, space: str):
 
     One evaluator per point, shared by its spaces (``continuous`` and ``candidates``).
     """
-    from solvers.base import Problem
+    from placement.solvers.base import Problem
 
     key = (
         spec.scenario_source,
@@ -139,7 +139,7 @@ def _import_all(imports: Iterable[str]) -> None:
 
 
 def _fresh(scenario, space: str):
-    from solvers.base import Problem
+    from placement.solvers.base import Problem
 
     return Problem.from_scenario(scenario, count=scenario.placement.count, space=space)
 
@@ -169,7 +169,7 @@ def execute_run(run: dict, imports: tuple[str, ...] = (), *, reuse: bool = True)
     row = _row_head(spec)
     try:
         _import_all(imports)
-        from solvers import registry
+        from placement.solvers import registry
 
         scenario = apply_sweep(base_scenario(spec.scenario_source), spec)
         row["model"] = {
@@ -323,7 +323,7 @@ def run_study(
     Returns
     -------
     pandas.DataFrame
-        The flat run table of the plan's logged runs (``studies.tables.runs_frame``).
+        The flat run table of the plan's logged runs (``placement.studies.tables.runs_frame``).
 
     Raises
     ------

@@ -378,7 +378,7 @@ class StudySpec:
 
 # ---------------------------------------------------------------------- registry (lazy)
 def _registry():
-    from solvers import registry
+    from placement.solvers import registry
 
     return registry
 
@@ -409,7 +409,7 @@ def load_study(path, *, check_solvers: bool = True, check_scenarios: bool = True
         The study file. Scenario paths in it are resolved against the file's folder first,
         then the current directory.
     check_solvers
-        Check solver names (and their options) against ``solvers.registry``.
+        Check solver names (and their options) against ``placement.solvers.registry``.
     check_scenarios
         Check that built-in names exist and scenario paths are files.
 

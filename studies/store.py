@@ -65,7 +65,7 @@ def _acquire(path: Path, wait: float, log: Path):
 
 
 STATUSES = ("optimal", "feasible", "time_limit", "infeasible", "error")
-"""Values of a row's ``status`` (``solvers.base.Status``)."""
+"""Values of a row's ``status`` (``placement.solvers.base.Status``)."""
 
 LOCK_FILE = "runs.lock"
 """Beside the log: the folder's lock, held by a study from start to end of its report."""
@@ -107,7 +107,7 @@ ROW_SCHEMA: dict[str, tuple[tuple[type, ...], bool]] = {
     "pareto": ((dict,), False),
     "traceback": ((str,), False),
 }
-"""The fields of a run record (``studies.runner`` writes every one) and their JSON types."""
+"""The fields of a run record (``placement.studies.runner`` writes every one) and their JSON types."""
 
 
 def row_problem(row) -> str | None:

@@ -1,6 +1,6 @@
 """Derived views of a run log: the tables of ``runs.csv``, ``summary.{csv,md,tex}``, ``ranks.csv``.
 
-:func:`studies.report.write_report` writes them (with the figures); this module only computes.
+:func:`placement.studies.report.write_report` writes them (with the figures); this module only computes.
 
 Everything here is a pure function of the logged rows and the study (docs/architecture.md): a report
 can be rebuilt at any time. Aggregates never cross scenarios or sweep points.

@@ -2,7 +2,7 @@
 
 ``warm()`` imports the evaluation stack and calls each compiled kernel once on a tiny problem,
 so numba loads it from its on-disk cache now rather than inside a timed run. The local
-executor runs it once in its fork server (``studies.executors``): every worker forked from
+executor runs it once in its fork server (``placement.studies.executors``): every worker forked from
 there starts with all of it already in memory, instead of paying for it one worker at a time.
 Nothing here changes a result; it only moves work earlier.
 """
@@ -30,11 +30,11 @@ def warm() -> float:
     from placement.hj import solve_exposure, solve_headwind
     from placement.objective import Evaluator
     from placement.scenario import load
-    from solvers import registry  # noqa: F401 - registers the solvers
+    from placement.solvers import registry  # noqa: F401 - registers the solvers
     # what studies.runner (the code a worker executes) loads at import; not runner itself,
     # which reaches the executors that call this: warm would close a loop runner ->
     # executors -> warm -> runner (tests/test_cycles.py), for a module that imports in ms
-    from studies import points, spec, store  # noqa: F401
+    from placement.studies import points, spec, store  # noqa: F401
 
     sc = load("tiny-corridor")
     ev = Evaluator(sc)

@@ -10,8 +10,8 @@ import pytest
 import scipy.stats
 
 from placement.errors import PlacementInputError
-from solvers import Problem, registry
-from solvers.schedules import (
+from placement.solvers import Problem, registry
+from placement.solvers.schedules import (
     SCHEDULES,
     Adaptive,
     acceptance_probability,
@@ -19,7 +19,7 @@ from solvers.schedules import (
     make_schedule,
     metropolis,
 )
-from solvers.space import wall_edges
+from placement.solvers.space import wall_edges
 from tests import cases
 
 

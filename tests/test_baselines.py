@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from solvers import Problem, Status, registry
-from solvers.baselines import polish
+from placement.solvers import Problem, Status, registry
+from placement.solvers.baselines import polish
 from tests import cases
 
 

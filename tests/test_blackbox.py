@@ -10,9 +10,9 @@ import pytest
 
 from placement.errors import PlacementInputError
 from placement.scenario import load
-from solvers import Problem, registry
-from solvers.blackbox import UnitCubeEncoding
-from solvers.space import ContinuousSpace
+from placement.solvers import Problem, registry
+from placement.solvers.blackbox import UnitCubeEncoding
+from placement.solvers.space import ContinuousSpace
 from tests import cases
 
 NAMES = ["ng-cma", "ng-ngopt", "optuna-cmaes", "optuna-tpe"]

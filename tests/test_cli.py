@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from studies.cli import main
+from placement.studies.cli import main
 from tests.bad_scenarios import CASES
 
 
@@ -37,7 +37,7 @@ def test_subprocess_has_no_traceback_on_bad_input(tmp_path):
     path = tmp_path / "broken.toml"
     path.write_text("name = 'x'\n[region\n")
     r = subprocess.run(
-        [sys.executable, "-m", "studies.cli", "evaluate", str(path)],
+        [sys.executable, "-m", "placement.studies.cli", "evaluate", str(path)],
         capture_output=True,
         text=True,
     )

@@ -9,8 +9,8 @@ import pytest
 
 from placement.scenario import load
 from placement.scenarios import builtin_path
-from solvers.space import generate_candidates
-from studies.cli import main
+from placement.solvers.space import generate_candidates
+from placement.studies.cli import main
 
 BASE = builtin_path("tiny-corridor").read_text(encoding="utf-8")
 # tiny-corridor's own rules: stride 1, 4 headings, on the walls

@@ -8,7 +8,7 @@ import io
 
 import pytest
 
-from studies.cli import build_parser, main
+from placement.studies.cli import build_parser, main
 
 
 def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:

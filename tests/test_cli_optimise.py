@@ -10,8 +10,8 @@ import pytest
 from placement.camera import Camera
 from placement.objective import Evaluator
 from placement.scenario import load
-from solvers import registry
-from studies.cli import main
+from placement.solvers import registry
+from placement.studies.cli import main
 
 SMALL_BUDGET = 40
 
@@ -28,7 +28,7 @@ def _json(capsys, *argv):
     return json.loads(out.out)
 
 
-SHIPPED = [n for n in registry.names() if registry.get(n).__module__.startswith("solvers.")]
+SHIPPED = [n for n in registry.names() if registry.get(n).__module__.startswith("placement.solvers.")]
 
 
 @pytest.mark.parametrize("solver", SHIPPED)

@@ -4,9 +4,9 @@ Every expected number here comes from a small reference written from docs/model.
 file (grid arithmetic, even-odd rasterisation, exact-rational line of sight, a plain heapq
 Dijkstra with guard cells derived from the geometry of the moves). Nothing below calls the
 code under test to get an expected value; the toolkit is driven through its command line
-(``studies.cli.main`` in-process, plus a few real subprocesses for the exit-status contract)
+(``placement.studies.cli.main`` in-process, plus a few real subprocesses for the exit-status contract)
 and, for the scope masks and the docs/model.md §7 candidate set, through the documented functions
-``placement.objective.Evaluator.coverage_mask`` and ``solvers.space.generate_candidates``.
+``placement.objective.Evaluator.coverage_mask`` and ``placement.solvers.space.generate_candidates``.
 """
 
 from __future__ import annotations
@@ -118,7 +118,7 @@ def base_doc(xmax=6.0, ymax=4.0, cell=1.0, xmin=0.0, ymin=0.0, **extra):
 
 def cli(*args):
     """Run the ``placement`` entry point in-process: ``(exit status, stdout, stderr)``."""
-    from studies.cli import main
+    from placement.studies.cli import main
 
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
@@ -137,7 +137,7 @@ def cli_json(*args):
 
 def cli_subprocess(*args):
     r = subprocess.run(
-        [sys.executable, "-m", "studies.cli", *[str(a) for a in args]],
+        [sys.executable, "-m", "placement.studies.cli", *[str(a) for a in args]],
         capture_output=True,
         text=True,
         cwd=ROOT,
@@ -1105,7 +1105,7 @@ def _candidate_doc(mount, stride=2, headings=3):
 @pytest.mark.parametrize("mount,ncells", [("walls", 14), ("free", 16)])
 def test_generated_candidates_by_hand(tmp_path, mount, ncells, glass):
     from placement.scenario_io import load_scenario
-    from solvers.space import generate_candidates
+    from placement.solvers.space import generate_candidates
 
     doc = _candidate_doc(mount)
     if glass:  # a glass cell is blocked too: walls-mount adjacency is the same
@@ -1129,7 +1129,7 @@ def test_generated_candidates_by_hand(tmp_path, mount, ncells, glass):
 @pytest.mark.parametrize("stride,headings", [(1, 1), (1, 8), (3, 5)])
 def test_generated_candidates_other_strides(tmp_path, stride, headings):
     from placement.scenario_io import load_scenario
-    from solvers.space import generate_candidates
+    from placement.solvers.space import generate_candidates
 
     for mount in ("walls", "free"):
         doc = _candidate_doc(mount, stride, headings)
@@ -1148,7 +1148,7 @@ def test_generated_candidates_other_strides(tmp_path, stride, headings):
 
 def test_explicit_candidates_take_defaults_unless_given(tmp_path):
     from placement.scenario_io import load_scenario
-    from solvers.space import generate_candidates
+    from placement.solvers.space import generate_candidates
 
     doc = _candidate_doc("free")
     doc["placement"]["candidates"] = [

@@ -152,10 +152,10 @@ def test_the_graph_sees_the_project():
     assert "placement.hj.oum" in graph["placement.hj.randers"]
     assert "placement.hj.characteristics" in graph["placement.hj.oum"]
     assert "placement.hj.nearfront" in graph["placement.hj.characteristics"]
-    assert "studies.report" in graph["studies.runner"]  # a function-level import
+    assert "placement.studies.report" in graph["placement.studies.runner"]  # a function-level import
     assert "placement.hj.graph" in graph["placement.hj"]  # a lazy one inside a function
-    assert "studies.figures" not in graph["studies.tables"]
-    assert "studies.runner" not in graph["studies.figures"]
+    assert "placement.studies.figures" not in graph["placement.studies.tables"]
+    assert "placement.studies.runner" not in graph["placement.studies.figures"]
 
 
 # ---------------------------------------------------------------------- the walker itself

@@ -17,10 +17,10 @@ import pytest
 from placement.errors import ScenarioError
 from placement.objective import Evaluator
 from placement.scenario_io import parse_scenario
-from solvers import registry
-from studies.cli import main
-from studies.runner import run_study
-from studies.spec import SWEEP_AXES, TOP_KEYS, StudyError, parse_study
+from placement.solvers import registry
+from placement.studies.cli import main
+from placement.studies.runner import run_study
+from placement.studies.spec import SWEEP_AXES, TOP_KEYS, StudyError, parse_study
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
@@ -280,7 +280,7 @@ def test_the_json_keys_of_evaluate_and_optimise_are_documented():
 def test_every_solver_and_option_is_documented():
     text = _text("solvers")
     for d in registry.describe():
-        if not registry.get(d["name"]).__module__.startswith("solvers."):
+        if not registry.get(d["name"]).__module__.startswith("placement.solvers."):
             continue  # a fake that another test module registered, not a shipped solver
         head = f"## `{d['name']}`"
         assert head in text, f"no section for solver {d['name']}"

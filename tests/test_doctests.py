@@ -13,9 +13,9 @@ ENTRY_POINTS = (
     ("placement.paths", "polyline_pieces"),
     ("placement.paths", "segment_pieces"),
     ("placement.scenario", "load"),
-    ("solvers.registry", "create"),
-    ("solvers.base", "Solver.solve"),
-    ("studies.runner", "run_study"),
+    ("placement.solvers.registry", "create"),
+    ("placement.solvers.base", "Solver.solve"),
+    ("placement.studies.runner", "run_study"),
 )
 MODULES = tuple(dict.fromkeys(m for m, _ in ENTRY_POINTS))
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE

@@ -11,7 +11,7 @@ import pytest
 
 from placement.dxf import region_around, thick_polyline, thick_segment
 from placement.scenario import load
-from studies.cli import main
+from placement.studies.cli import main
 
 PAIRS = """
 [[pairs]]

@@ -11,11 +11,11 @@ import scipy.sparse as sp
 
 from placement.objective import Evaluator
 from placement.scenario import load
-from solvers import registry
-from solvers.base import Problem, Status
-from solvers.candidates import coverage_matrix, free_cells, prepare, prune, prune_fast
-from solvers.headings import heading_exact_candidates
-from solvers.space import generate_candidates
+from placement.solvers import registry
+from placement.solvers.base import Problem, Status
+from placement.solvers.candidates import coverage_matrix, free_cells, prepare, prune, prune_fast
+from placement.solvers.headings import heading_exact_candidates
+from placement.solvers.space import generate_candidates
 from tests.test_milp import random_scenario
 
 

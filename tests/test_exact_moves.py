@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from solvers import Problem
-from solvers.annealing import SAOptions, make_context
-from solvers.moves import PathPool, _windows, critical_headings, heading_choices
+from placement.solvers import Problem
+from placement.solvers.annealing import SAOptions, make_context
+from placement.solvers.moves import PathPool, _windows, critical_headings, heading_choices
 from tests import cases
 
 
@@ -116,7 +116,7 @@ def test_choices_never_drop_an_improving_heading(walls):
 def test_critical_headings_agree_with_the_exact_candidate_generator(walls):
     """The kernels' own windows and solvers.headings.exact_headings give the same maximal
     scopes (two independent constructions of the same set)."""
-    from solvers.headings import exact_headings
+    from placement.solvers.headings import exact_headings
 
     ev, space = walls.evaluator, walls.space
     rng = np.random.default_rng(4)

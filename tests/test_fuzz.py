@@ -24,7 +24,7 @@ from hypothesis import strategies as st
 
 from placement.errors import PlacementInputError
 from placement.scenario_io import load_scenario
-from studies.spec import load_study
+from placement.studies.spec import load_study
 from tests.bad_scenarios import BASE, document
 
 MEMORY_CEILING = 768 * 2**20  # bytes traced at peak by one example
@@ -257,7 +257,7 @@ def command_lines(draw) -> list[str]:
 
 
 def _run_main(argv: list[str]) -> tuple[int, str, str]:
-    from studies.cli import main
+    from placement.studies.cli import main
 
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):

@@ -277,7 +277,7 @@ def test_goal_directed_must_be_a_bool():
 
 
 def test_annealing_is_the_same_bit_for_bit_with_and_without_goal_directed_solves():
-    from solvers import Problem, registry
+    from placement.solvers import Problem, registry
 
     rng = np.random.default_rng(9)
     sc = _plan(rng, 18, 24, 0.5, "dijkstra8", 2.0, n_fixed=1)
@@ -369,7 +369,7 @@ def test_incremental_must_be_a_bool():
 
 @pytest.mark.parametrize("move", ["mixed", "resample"])
 def test_annealing_is_the_same_bit_for_bit_with_and_without_the_incremental_path(move):
-    from solvers import Problem, registry
+    from placement.solvers import Problem, registry
 
     rng = np.random.default_rng(12)
     sc = _plan(rng, 18, 24, 0.5, "dijkstra16", 1.5, n_fixed=2)

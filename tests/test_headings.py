@@ -13,7 +13,7 @@ from placement.errors import ScenarioError
 from placement.grid import Grid
 from placement.scenario_io import parse_scenario
 from placement.visibility import scope
-from solvers.headings import (
+from placement.solvers.headings import (
     cells_to_mask,
     dense_points,
     exact_heading_cells,
@@ -21,7 +21,7 @@ from solvers.headings import (
     heading_exact_candidates,
     wall_points,
 )
-from solvers.space import generate_candidates, wall_edges
+from placement.solvers.space import generate_candidates, wall_edges
 from tests.cases import ROOM, WALLS
 
 

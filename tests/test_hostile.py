@@ -2,7 +2,7 @@
 
 ``CASES`` is a table ``(id, files, argv, exit, stderr_words)``: the files are written into a
 temporary folder (``{tmp}`` in a path or argument is that folder), the command line runs
-in this process through ``studies.cli.main``, and the exit status and the words of the
+in this process through ``placement.studies.cli.main``, and the exit status and the words of the
 message are checked, with nothing on stdout for an exit 2. The cases that used to take
 gigabytes run again in a subprocess under an address-space ceiling
 (``test_memory_hogs_are_refused_under_a_ceiling``).
@@ -27,10 +27,10 @@ from placement.floorplan import (
     polygon_self_intersects_bruteforce,
 )
 from placement.io import atomic_write, json_ready, limit
-from studies.cli import main
-from studies.runner import rebuild_report, run_study
-from studies.spec import parse_study
-from studies.store import REJECTED_FILE, RunLog, StoreError, read_rows
+from placement.studies.cli import main
+from placement.studies.runner import rebuild_report, run_study
+from placement.studies.spec import parse_study
+from placement.studies.store import REJECTED_FILE, RunLog, StoreError, read_rows
 from tests.bad_scenarios import document
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -281,7 +281,7 @@ def test_full_disk_on_history_names_the_file_and_keeps_the_result(tmp_path, caps
 
 
 def test_full_disk_in_a_study_names_the_log_and_prints_the_row(tmp_path, capsys, monkeypatch):
-    import studies.store
+    import placement.studies.store
 
     (tmp_path / "st.toml").write_text(_study())
     real = os.fsync
@@ -346,7 +346,7 @@ def test_a_bad_middle_row_is_set_aside_and_its_run_redone(tmp_path, capsys, muta
 
 
 def test_the_lock_is_held_through_the_report(tmp_path, monkeypatch):
-    import studies.report as report
+    import placement.studies.report as report
 
     seen = []
     real = report.write_report
@@ -404,7 +404,7 @@ def test_atomic_writes_of_one_path_never_share_a_temporary(tmp_path):
 
 def test_json_ready_is_one_cleaner_for_numpy_enums_and_nonfinite():
     from placement.camera import Camera
-    from solvers.base import Status
+    from placement.solvers.base import Status
 
     got = json_ready(
         {1: np.float64("nan"), "a": (np.int64(3), np.bool_(True)), "s": Status.OPTIMAL,
@@ -528,7 +528,7 @@ def test_read_only_folder_is_refused_before_any_work(tmp_path, capsys, monkeypat
     # the folder refuses new files (as a read-only mount would, even for root); the check
     # must come before the solver is even built, so the optimisation is never thrown away
     import placement.io
-    import solvers.registry
+    import placement.solvers.registry
 
     def refuse(*_a, **_k):
         raise OSError(errno.EROFS, "Read-only file system")

@@ -22,7 +22,7 @@ def _loaded_after_import(module: str, watch=HEAVY, then: str = "") -> list[str]:
 
 
 @pytest.mark.parametrize(
-    "module", ["placement.objective", "placement.scenario", "studies.cli", "solvers.registry"]
+    "module", ["placement.objective", "placement.scenario", "placement.studies.cli", "placement.solvers.registry"]
 )
 def test_import_pulls_no_heavy_back_end(module):
     assert _loaded_after_import(module) == []
@@ -33,7 +33,7 @@ def test_creating_an_exact_solver_pulls_no_mip_back_end(name):
     # the registry imports every solver module on first lookup and the exact ones build
     # their options: neither may load cvxpy or highspy before a model is solved
     then = f"import solvers.registry as r; r.create({name!r})"
-    assert _loaded_after_import("solvers.registry", (*HEAVY, "highspy"), then) == []
+    assert _loaded_after_import("placement.solvers.registry", (*HEAVY, "highspy"), then) == []
 
 
 def test_the_check_sees_a_heavy_import():
@@ -45,4 +45,4 @@ def test_the_check_sees_a_heavy_import():
 def test_the_check_sees_a_mip_back_end_once_a_cvxpy_solver_is_checked():
     # asking for a cvxpy MIP solver by name does load cvxpy: the probe above can see it
     then = "import solvers.registry as r; r.create('milp', mip_solver='cvxpy:HIGHS')"
-    assert _loaded_after_import("solvers.registry", ("cvxpy",), then) == ["cvxpy"]
+    assert _loaded_after_import("placement.solvers.registry", ("cvxpy",), then) == ["cvxpy"]

@@ -14,13 +14,13 @@ from placement.errors import PlacementInputError, UnreachableError
 from placement.grid import Grid
 from placement.objective import Evaluator
 from placement.scenario import CameraSpec, Model, Pair, PlacementRules, Scenario
-from solvers import registry
-from solvers.base import Problem, Status
-from solvers.candidates import coverage_matrix, free_cells, prepare, prune
-from solvers.exact.coverage import CoverageIP
-from solvers.exact.milp import MILP
-from solvers.exact.pathbb import PathBB
-from solvers.space import generate_candidates
+from placement.solvers import registry
+from placement.solvers.base import Problem, Status
+from placement.solvers.candidates import coverage_matrix, free_cells, prepare, prune
+from placement.solvers.exact.coverage import CoverageIP
+from placement.solvers.exact.milp import MILP
+from placement.solvers.exact.pathbb import PathBB
+from placement.solvers.space import generate_candidates
 
 CORNERS = ((0.5, 0.5), (-0.5, -0.5), (-0.5, 0.5), (0.5, -0.5))  # offsets from the edges
 
@@ -112,9 +112,9 @@ HARD = CASES[-4:]
 
 
 def greedy_value(ev, cands, count):
-    from solvers.base import Recorder
-    from solvers.exact.common import Tracker, greedy
-    from solvers.exact.network import Network
+    from placement.solvers.base import Recorder
+    from placement.solvers.exact.common import Tracker, greedy
+    from placement.solvers.exact.network import Network
 
     cset = prepare(ev, cands)
     tr = Tracker(

@@ -21,7 +21,7 @@ import html5lib
 import numpy as np
 import pytest
 
-from studies.cli import main
+from placement.studies.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -131,7 +131,7 @@ def study_page(tmp_path_factory) -> Path:
     assert code == 0
     page = out / "index.html"
     assert "best/" not in page.read_text(encoding="utf-8")  # tables only, as asked
-    from studies.report_html import write_study_report
+    from placement.studies.report_html import write_study_report
 
     assert write_study_report(out, figures=True) == page  # now with the best layouts drawn
     return page

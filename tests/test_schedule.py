@@ -12,7 +12,7 @@ import pytest
 from placement.objective import Evaluator
 from placement.paths import polyline_length
 from placement.scenario import load
-from studies.cli import main
+from placement.studies.cli import main
 
 
 def _optimise(capsys, tmp_path, *argv):

@@ -8,15 +8,15 @@ import math
 import numpy as np
 import pytest
 
-import solvers
+import placement.solvers
 from placement.errors import PlacementInputError
 from placement.scenario import load
-from solvers import Problem, Solver, Status, registry
-from studies.cli import main
-from studies.spec import StudyError, parse_study
+from placement.solvers import Problem, Solver, Status, registry
+from placement.studies.cli import main
+from placement.studies.spec import StudyError, parse_study
 from tests import cases
 
-SHIPPED = [n for n in registry.names() if registry.get(n).__module__.startswith("solvers.")]
+SHIPPED = [n for n in registry.names() if registry.get(n).__module__.startswith("placement.solvers.")]
 SPACES = ("continuous", "candidates")
 
 
@@ -133,7 +133,7 @@ def test_budget_0_in_a_study_is_a_spec_error():
 
 # ------------------------------------------------------------------ stop signals
 def test_the_stop_signals_are_public_and_shared():
-    from solvers import base
+    from placement.solvers import base
 
     for name in ("BudgetExhausted", "StopRequested", "TimeLimitReached"):
         assert getattr(solvers, name) is getattr(base, name)

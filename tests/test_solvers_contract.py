@@ -12,13 +12,13 @@ import pytest
 
 from placement.camera import Camera
 from placement.errors import PlacementInputError
-from solvers import HISTORY_COLUMNS, Problem, Solver, SolverResult, Status, registry
-from solvers.base import Outcome
+from placement.solvers import HISTORY_COLUMNS, Problem, Solver, SolverResult, Status, registry
+from placement.solvers.base import Outcome
 from tests import cases
 
 # The solvers the package ships (test modules may register fakes of their own, e.g. the
 # study runner's tests; those live outside the ``solvers`` package and are not the subject).
-NAMES = [n for n in registry.names() if registry.get(n).__module__.startswith("solvers.")]
+NAMES = [n for n in registry.names() if registry.get(n).__module__.startswith("placement.solvers.")]
 BUDGET = 60
 
 
@@ -182,7 +182,7 @@ def test_describe_lists_capabilities_and_defaults():
     d = {
         e["name"]: e
         for e in registry.describe()
-        if e["name"] in NAMES or registry.get(e["name"]).__module__.startswith("solvers.")
+        if e["name"] in NAMES or registry.get(e["name"]).__module__.startswith("placement.solvers.")
     }
     assert set(d) == set(NAMES)
     assert d["greedy"]["is_stochastic"] is False and d["greedy"]["needs_candidates"] is True

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from studies.cli import main
+from placement.studies.cli import main
 from tests import spec_reference as ref
 
 

@@ -15,11 +15,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from solvers import registry
-from solvers.base import Outcome, Solver
-from studies.runner import execute_run, rebuild_report, run_study
-from studies.spec import StudyError, parse_study
-from studies.store import RunLog, StoreError, read_rows
+from placement.solvers import registry
+from placement.solvers.base import Outcome, Solver
+from placement.studies.runner import execute_run, rebuild_report, run_study
+from placement.studies.spec import StudyError, parse_study
+from placement.studies.store import RunLog, StoreError, read_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 THIS = "tests.test_study_runner"  # workers import it to register the test solver
@@ -120,8 +120,8 @@ SCRIPT = textwrap.dedent(
     """
     import json, sys
     import tests.test_study_runner  # registers the test solver here and in the workers
-    from studies.runner import StudyInterrupted, run_study
-    from studies.spec import parse_study
+    from placement.studies.runner import StudyInterrupted, run_study
+    from placement.studies.spec import parse_study
 
     if __name__ == "__main__":
         spec = parse_study(json.loads(sys.argv[1]))
@@ -411,7 +411,7 @@ def test_local_processes_and_dask_give_identical_rows(tmp_path):
 
 
 def test_fresh_redoes_every_run_and_keeps_the_old_log(tmp_path):
-    from studies.store import RunLog
+    from placement.studies.store import RunLog
 
     spec = study(seeds=2, budget=5, solvers=[{"name": "random"}])
     run_study(spec, tmp_path, executor="serial", figures=False)

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from placement.errors import PlacementInputError
-from studies.spec import RunSpec, StudyError, load_study, parse_study
+from placement.studies.spec import RunSpec, StudyError, load_study, parse_study
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ("smoke", "paper", "compare", "tune-eta", "tune-schedule")
@@ -233,7 +233,7 @@ def test_keys_and_generators_are_the_same_in_another_process():
     code = textwrap.dedent(
         """
         import json, sys
-        from studies.spec import parse_study
+        from placement.studies.spec import parse_study
         d = json.loads(sys.argv[1])
         print(json.dumps([(r.key, r.rng().integers(0, 2**62, 3).tolist())
                           for r in parse_study(d).expand()]))
@@ -262,7 +262,7 @@ def test_generator_depends_on_the_key_only():
 
 
 def test_exact_solvers_get_no_evaluation_budget_unless_their_entry_sets_one():
-    from studies.spec import parse_study
+    from placement.studies.spec import parse_study
 
     spec = parse_study(
         {

@@ -9,10 +9,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from studies import figures, tables
-from studies.runner import run_study
-from studies.spec import load_study, parse_study
-from studies.store import read_rows
+from placement.studies import figures, tables
+from placement.studies.runner import run_study
+from placement.studies.spec import load_study, parse_study
+from placement.studies.store import read_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -355,8 +355,8 @@ def test_spec_without_sweep_has_one_point():
 def test_eta_tradeoff_keeps_one_layout_and_the_adversary_trades_exposure_for_length():
     """With the cameras held, raising eta never lengthens the exposed part of the best path
     nor shortens the path (parametric shortest paths); the figure's data must show that."""
-    from studies.figures import eta_tradeoff_data
-    from studies.spec import parse_study
+    from placement.studies.figures import eta_tradeoff_data
+    from placement.studies.spec import parse_study
 
     spec = parse_study(
         {

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from studies import runner
-from studies.executors import LocalExecutor, SerialExecutor
-from studies.runner import clear_problem_cache, execute_run, run_study
-from studies.spec import parse_study
-from studies.store import read_rows
+from placement.studies import runner
+from placement.studies.executors import LocalExecutor, SerialExecutor
+from placement.studies.runner import clear_problem_cache, execute_run, run_study
+from placement.studies.spec import parse_study
+from placement.studies.store import read_rows
 
 TIMING = ("wall_time_s", "run_time_s")
 
@@ -73,7 +73,7 @@ def test_a_failed_run_drops_the_shared_problems():
 
 
 def _warm_state(_item):
-    from studies import warm
+    from placement.studies import warm
 
     return warm._done
 
@@ -98,7 +98,7 @@ def test_local_workers_start_warm_and_match_serial(tmp_path):
 
 
 def test_warm_is_idempotent():
-    from studies.warm import warm
+    from placement.studies.warm import warm
 
     first = warm()
     assert first >= 0.0

@@ -12,8 +12,8 @@ import pytest
 import scipy.stats
 
 from placement.errors import PlacementInputError
-from solvers import Problem, registry
-from solvers.transdimensional import jump_probabilities
+from placement.solvers import Problem, registry
+from placement.solvers.transdimensional import jump_probabilities
 from tests import cases
 
 

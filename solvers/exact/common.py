@@ -1,6 +1,6 @@
 """What the exact solvers share: candidates, tracker, greedy start, bounds, padding, the clock.
 
-Used by ``milp`` (:mod:`solvers.exact.milp`), ``pathbb`` (:mod:`solvers.exact.pathbb`),
+Used by ``milp`` (:mod:`placement.solvers.exact.milp`), ``pathbb`` (:mod:`placement.solvers.exact.pathbb`),
 ``coverage`` and ``exactpolish`` (docs/solvers.md).
 """
 
@@ -299,7 +299,7 @@ def exact_candidates(problem, *, deadline: float | None = None, opts=None):
     ``wall_spacing`` for generating the candidates (options of the same names; ``None``
     keeps the scenario's; ignored when the problem or the scenario lists candidates). With
     ``headings = "exact"`` the heading-exact generator
-    (:func:`solvers.headings.heading_exact_candidates`) runs here under the deadline and
+    (:func:`placement.solvers.headings.heading_exact_candidates`) runs here under the deadline and
     hands its scopes on, so they are not computed twice. Returns
     ``(cameras, scopes or None, complete)``.
     """

@@ -2,7 +2,7 @@
 
 highspy and cvxpy load only when a model is solved or a cvxpy solver name is checked, so
 importing this module (and creating a solver) stays cheap. HiGHS is driven directly by
-default; why, and what the cvxpy route cannot do, is in :mod:`solvers.exact.milp`.
+default; why, and what the cvxpy route cannot do, is in :mod:`placement.solvers.exact.milp`.
 """
 
 from __future__ import annotations

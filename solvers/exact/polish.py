@@ -226,7 +226,7 @@ def polish_layout(
     """Polish ``layout`` by pattern search; returns ``(layout, J, evaluations used)``.
 
     Each sweep re-aims every camera at its point (the heading-exact headings of
-    :mod:`solvers.headings` that hold most cells of the current escape paths, ``aims`` of
+    :mod:`placement.solvers.headings` that hold most cells of the current escape paths, ``aims`` of
     them) and then tries its neighbouring points (a step along its wall, or within its cell)
     at its heading and re-aimed; the first strict improvement is taken. A sweep without one
     halves the step; the search ends below ``min_step`` cells or out of evaluations. The
