@@ -50,6 +50,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import KeyedInputError
+from .floorplan import polygon_self_intersects
+from .scenario import Obstacle
 
 __all__ = [
     "UNITS",
@@ -280,8 +282,6 @@ def read_dxf(
     import ezdxf
     from ezdxf import path as dxfpath
 
-    from .floorplan import polygon_self_intersects
-    from .scenario import Obstacle
 
     file = Path(path)
     if not file.is_file():

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from .grid import Grid
+from .io import check_memory
 
 __all__ = [
     "load_image_mask",
@@ -383,7 +384,6 @@ def load_image_mask(path, grid: Grid, threshold: float = 0.5) -> np.ndarray:
     """
     from PIL import Image  # lazily: only image floor plans need Pillow
 
-    from .io import check_memory
 
     source = path if hasattr(path, "read") else Path(path)
     with Image.open(source) as img:

@@ -22,6 +22,9 @@ from .hj import EXPOSURE_BACKENDS, solve_exposure, solve_headwind
 from .hj.stencils import GRAPH_BACKENDS
 from .scenario import Pair, Scenario
 from .visibility import ScopeCache
+from .wind import headwind_drift
+from .hj.field import ValueField
+from .wind import full_drift
 
 __all__ = ["Evaluation", "Evaluator", "EXPOSURE_BACKENDS", "HEADWIND_BACKENDS"]
 
@@ -163,7 +166,6 @@ class _LazyFields(Sequence):
     def _get(self) -> tuple:
         if self._tuple is None:
             from .hj.graph import canonical_predecessors, solve_graph
-            from .hj.field import ValueField
 
             free, v, eta, grid, backend, keys, targets, stop, plan = self._args
             solved = {}
@@ -478,7 +480,6 @@ class Evaluator:
         return values, normalised
 
     def _drift_for(self, layout: Layout):
-        from .wind import headwind_drift
 
         cams = self.fixed + layout
         scopes = [self._scopes.get(c) for c in cams]
@@ -579,7 +580,6 @@ class Evaluator:
             if self.model.kind == "exposure":
                 ev = self._evaluate_v(self.free.copy(), ())
             else:
-                from .wind import full_drift
 
                 def make(point):
                     return full_drift(self.grid, self.free, point, self.model)

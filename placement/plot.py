@@ -16,6 +16,7 @@ from matplotlib.path import Path as MplPath
 from .camera import Camera
 from .grid import Grid
 from .paths import piece_v, polyline_pieces, walk_v
+from .io import atomic_write
 
 __all__ = [
     "COLOURS",
@@ -953,7 +954,6 @@ def save_figure(fig_or_ax, path, dpi: int = 150, *, close: bool = False) -> Path
         The written path. A reader never sees a half-written file; on failure nothing is left.
     """
     fig = fig_or_ax if hasattr(fig_or_ax, "savefig") else fig_or_ax.figure
-    from .io import atomic_write
 
     path = Path(path)
     fmt = path.suffix[1:].lower() or "png"

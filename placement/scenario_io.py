@@ -95,6 +95,11 @@ from .scenario import (
     PlacementRules,
     Scenario,
 )
+from . import scenarios as builtins
+from .floorplan import polygon_self_intersects
+from .floorplan import load_image_mask, rasterize_polygons
+from .dxf import DxfError, read_dxf
+from .dxf import region_around
 
 __all__ = [
     "BACKENDS_FOR_KIND",
@@ -393,7 +398,6 @@ def validate_scenario(scenario: Scenario) -> Scenario:
 
 # --------------------------------------------------------------------------- internals
 def _resolve_source(source) -> Path:
-    from . import scenarios as builtins
 
     if isinstance(source, Path):
         return source
@@ -493,7 +497,6 @@ class _Checker:
         return (x, y)
 
     def polygon_ok(self, polygon, key: str, grid: Grid) -> None:
-        from .floorplan import polygon_self_intersects
 
         v = np.asarray(polygon)
         numeric = np.issubdtype(v.dtype, np.number) and v.dtype != np.bool_
@@ -728,7 +731,6 @@ class _Parser(_Checker):
         if plan is not None:
             self.dxf_inside(plan, grid, data["floorplan"]["dxf"])
             obstacles += plan.obstacles
-        from .floorplan import load_image_mask, rasterize_polygons
 
         blocked, opaque = rasterize_polygons(grid, obstacles)
         if "floorplan" in data and plan is None:
@@ -775,7 +777,6 @@ class _Parser(_Checker):
         t = self.table(value, "region")
         if plan is not None and set(t) == {"cell"}:
             # bounds omitted next to a DXF plan: the drawing's extent plus the margin
-            from .dxf import region_around
 
             cell = self.number(t["cell"], "region.cell")
             if not cell > 0:
@@ -821,7 +822,6 @@ class _Parser(_Checker):
 
     def dxf_plan(self, value: dict, region, base_dir: Path):
         """Read ``[floorplan] dxf``; returns the plan and the region margin (metres)."""
-        from .dxf import DxfError, read_dxf
 
         t = value
         self.keys(t, _DXF_KEYS, "floorplan", required=("dxf", "walls"))

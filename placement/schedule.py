@@ -22,6 +22,8 @@ import math
 from pathlib import Path
 
 import numpy as np
+from .paths import exposure_split, polyline_length
+from .io import atomic_write
 
 __all__ = ["camera_schedule", "schedule_csv", "write_schedule"]
 
@@ -72,7 +74,6 @@ def camera_schedule(
         ``objective`` (J), ``gain``, ``status`` and ``bound``.
     """
     from .objective import Evaluator
-    from .paths import exposure_split, polyline_length
 
     layout = tuple(layout)
     if evaluator is None:
@@ -179,6 +180,5 @@ def write_schedule(schedule: dict, path) -> Path:
     else:
         raise ValueError(f"a schedule is written as .csv or .json, not {out.suffix or 'no suffix'}")
     # temporary file, then rename: a reader never sees half a schedule
-    from .io import atomic_write
 
     return atomic_write(out, text)

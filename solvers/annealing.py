@@ -13,6 +13,7 @@ from .base import BudgetExhausted, Outcome, Problem, Recorder, Solver
 from .moves import MOVES, MoveContext, propose
 from .registry import register
 from .schedules import SCHEDULES, calibrate_t0, make_schedule, metropolis
+from placement.hj.stencils import GRAPH_BACKENDS
 
 __all__ = [
     "SAOptions",
@@ -147,7 +148,6 @@ def make_context(problem: Problem, space, opts) -> MoveContext:
 
 def _graph_exposure(problem) -> bool:
     """Whether pooled path costs are exact upper bounds: exposure model, graph backend."""
-    from placement.hj.stencils import GRAPH_BACKENDS
 
     ev = problem.evaluator
     return problem.scenario.model.kind == "exposure" and getattr(ev, "backend", None) in (
@@ -417,7 +417,7 @@ def _exact_polish_kernels(ctx):
     on sector edges, and which maximal scope is best is decided by the adversary's rerouting,
     which only the objective knows.
     """
-    from .moves import _c_exact_aim, _c_exact_slide, exact_sweep
+    from .moves import c_exact_aim, c_exact_slide, exact_sweep
     from .space import CandidateSpace
 
     if isinstance(ctx.space, CandidateSpace):
@@ -431,8 +431,8 @@ def _exact_polish_kernels(ctx):
 
     return [
         (0.6, sweep),
-        (0.2, lambda lay, ev, rng: _c_exact_aim(lay, ev, ctx, rng)),
-        (0.2, lambda lay, ev, rng: _c_exact_slide(lay, ev, ctx, rng)),
+        (0.2, lambda lay, ev, rng: c_exact_aim(lay, ev, ctx, rng)),
+        (0.2, lambda lay, ev, rng: c_exact_slide(lay, ev, ctx, rng)),
     ]
 
 
@@ -461,17 +461,17 @@ def _polish_kernels(ctx, exact_share: float = 0.0):
 
 
 def _fixed_size_polish_kernels(ctx, sp):
-    from .moves import _CONTINUOUS, _DISCRETE, MoveContext
+    from .moves import CONTINUOUS_KERNELS, DISCRETE_KERNELS, MoveContext
     from .space import CandidateSpace
 
     if isinstance(sp, CandidateSpace):
-        t = _DISCRETE
+        t = DISCRETE_KERNELS
         return [
             (0.4, lambda lay, ev, rng: t["path_guided"](lay, ev, ctx, rng)),
             (0.3, lambda lay, ev, rng: t["perturb"](lay, ev, ctx, rng)),
             (0.3, lambda lay, ev, rng: t["rotate"](lay, ev, ctx, rng)),
         ]
-    t = _CONTINUOUS
+    t = CONTINUOUS_KERNELS
     h = sp.grid.h
 
     def scaled(sxy, shd):
@@ -487,7 +487,7 @@ def _fixed_size_polish_kernels(ctx, sp):
         only by such coupled moves from the nearby local optima."""
         if len(lay) < 2:
             return None
-        from .moves import _edge_step
+        from .moves import edge_step
 
         out = list(lay)
         for i in rng.choice(len(lay), size=2, replace=False):
@@ -495,7 +495,7 @@ def _fixed_size_polish_kernels(ctx, sp):
             if cam is None:
                 return None
             if rng.random() < 0.5:
-                cam = _edge_step(sp, cam, rng) or cam
+                cam = edge_step(sp, cam, rng) or cam
             out[int(i)] = cam
         from .moves import Proposal
 

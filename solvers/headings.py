@@ -31,6 +31,7 @@ from placement.camera import Camera
 from placement.visibility import ANGLE_TOL, ScopeCache, scope
 
 from .mounts import mount_cells
+from placement.errors import ScenarioError
 
 __all__ = [
     "HeadingCandidates",
@@ -488,7 +489,6 @@ def heading_exact_candidates(
 
 
 def _too_big(scenario, entries, done, n_points, max_entries):
-    from placement.errors import ScenarioError
 
     projected = entries / max(done, 1) * n_points
     return ScenarioError(

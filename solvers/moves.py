@@ -154,7 +154,7 @@ def _c_aim(layout, evaluation, ctx, rng):
     return Proposal(_replace(layout, i, cam.moved(heading=float(heading))), "aim")
 
 
-def _edge_step(space, cam, rng):
+def edge_step(space, cam, rng):
     """Turn ``cam`` to the next heading breakpoint: a sector edge exactly on a cell centre.
 
     ``J`` is piecewise constant in a camera's heading and changes only where an edge of
@@ -194,7 +194,7 @@ def _edge_step(space, cam, rng):
 def _c_snap(layout, evaluation, ctx, rng):
     """Snap one camera: to a heading breakpoint, or to the candidate lattice.
 
-    Half the time the heading goes to the next breakpoint (``_edge_step``); otherwise the
+    Half the time the heading goes to the next breakpoint (``edge_step``); otherwise the
     pose is snapped to the lattice:
     headings go to the nearest multiple of ``360 / placement.headings`` (or a neighbouring
     one when already there); positions to the nearest point of the half-cell lattice (cell
@@ -209,7 +209,7 @@ def _c_snap(layout, evaluation, ctx, rng):
     i = int(rng.integers(len(layout)))
     cam = layout[i]
     if rng.random() < 0.5:
-        new = _edge_step(sp, cam, rng)
+        new = edge_step(sp, cam, rng)
         return None if new is None else Proposal(_replace(layout, i, new), "snap")
     what = int(rng.integers(3))  # 0 heading, 1 position, 2 both
     heading, x, y = float(cam.heading), float(cam.x), float(cam.y)
@@ -645,7 +645,7 @@ def _pick(scores: np.ndarray, rng, top: int = EXACT_TOP) -> int:
     return int(pick[int(rng.integers(pick.size))])
 
 
-def _c_exact_aim(layout, evaluation, ctx, rng):
+def c_exact_aim(layout, evaluation, ctx, rng):
     """Keep one camera's position and turn it to a heading-exact maximal scope that could
     raise ``J`` (``heading_choices``). The optima of the built-ins have a cell centre exactly
     on a sector edge, a needle in heading that a continuous draw never hits; this kernel
@@ -657,7 +657,7 @@ def _c_exact_aim(layout, evaluation, ctx, rng):
     return Proposal(_replace(layout, i, cams[_pick(scores, rng)]), "exact_aim")
 
 
-def _c_exact_slide(layout, evaluation, ctx, rng):
+def c_exact_slide(layout, evaluation, ctx, rng):
     """Move one camera a small step (along its wall for ``mount = "walls"``), then turn it to
     a heading-exact maximal scope (as ``exact_aim``)."""
     i = int(rng.integers(len(layout)))
@@ -670,7 +670,7 @@ def _c_exact_slide(layout, evaluation, ctx, rng):
     return Proposal(_replace(layout, i, cams[_pick(scores, rng)]), "exact_slide")
 
 
-def _c_exact_cover(layout, evaluation, ctx, rng):
+def c_exact_cover(layout, evaluation, ctx, rng):
     """``path_cover`` with every draw turned to a heavy heading-exact scope before the draws
     are compared (by the uncovered path cells each sees)."""
     prop = _c_path_cover(layout, evaluation, ctx, rng, exact=True)
@@ -808,7 +808,7 @@ def _resample_all(layout, evaluation, ctx, rng):
     return Proposal(ctx.space.sample_layout(len(layout), rng), "resample_all")
 
 
-_CONTINUOUS = {
+CONTINUOUS_KERNELS = {
     "resample": _c_resample,
     "resample_all": _resample_all,
     "perturb": _c_perturb,
@@ -817,11 +817,11 @@ _CONTINUOUS = {
     "aim": _c_aim,
     "path_cover": _c_path_cover,
     "snap": _c_snap,
-    "exact_aim": _c_exact_aim,
-    "exact_slide": _c_exact_slide,
-    "exact_cover": _c_exact_cover,
+    "exact_aim": c_exact_aim,
+    "exact_slide": c_exact_slide,
+    "exact_cover": c_exact_cover,
 }
-_DISCRETE = {
+DISCRETE_KERNELS = {
     "resample": _d_resample,
     "resample_all": _resample_all,
     "perturb": _d_perturb,
@@ -850,7 +850,7 @@ def propose(
     ``None`` and ``propose`` falls back to ``resample``; that fallback is state-dependent,
     so in those rare states the chain is a heuristic.
     """
-    table = _DISCRETE if isinstance(ctx.space, CandidateSpace) else _CONTINUOUS
+    table = DISCRETE_KERNELS if isinstance(ctx.space, CandidateSpace) else CONTINUOUS_KERNELS
     if move == "mixed":
         names = list(ctx.weights)
         w = np.array([ctx.weights[m] for m in names], dtype=float)

@@ -285,7 +285,7 @@ class TransdimensionalSA(Solver):
         a uniform one), deaths drop one; like the fixed-size steps they are kept when the
         score ``J - price * count`` does not fall. Returns the last state.
         """
-        from .moves import _DISCRETE
+        from .moves import DISCRETE_KERNELS
 
         discrete = isinstance(space, CandidateSpace)
 
@@ -298,7 +298,7 @@ class TransdimensionalSA(Solver):
                     return None
                 cam = space.candidates[j]
                 if lay and rng.random() < 0.5:
-                    prop = _DISCRETE["path_guided"](lay, ev, ctx, rng)
+                    prop = DISCRETE_KERNELS["path_guided"](lay, ev, ctx, rng)
                     if prop is not None:  # the path-guided camera, added instead of swapped
                         cam = next(c for c in prop.layout if c not in lay)
             else:

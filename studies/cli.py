@@ -15,6 +15,25 @@ import time
 import tomllib
 import traceback
 from pathlib import Path
+from placement.io import dumps_strict
+from placement.scenario import load
+from placement.scenarios import describe
+from placement.io import check_output_file
+from placement.errors import PlacementInputError
+from placement.io import check_output_dir, check_output_file
+from placement.errors import ScenarioError
+from placement.io import OutputPathError
+from placement.solvers import registry
+from placement.solvers.base import Problem, check_budget
+from placement.studies.runner import run_study
+from placement.studies.spec import load_study
+from placement.io import check_output_dir
+from placement.studies.report_html import write_study_report
+from placement.studies.runner import rebuild_report
+from placement.io import check_limit
+from placement.studies.tables import atomic_csv
+from placement.schedule import camera_schedule, write_schedule
+from placement.studies.report_html import write_layout_report
 
 __all__ = ["main"]
 
@@ -30,13 +49,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _print_json(obj) -> None:
-    from placement.io import dumps_strict
 
     sys.stdout.write(dumps_strict(obj, indent=2) + "\n")
 
 
 def _load(name_or_path: str):
-    from placement.scenario import load
 
     return load(name_or_path)
 
@@ -47,7 +64,6 @@ def _camera_rows(cameras) -> list[dict]:
 
 # ---------------------------------------------------------------------- subcommands
 def cmd_scenarios(args) -> int:
-    from placement.scenarios import describe
 
     rows = describe()
     if args.json:
@@ -142,7 +158,6 @@ def _check_figure_path(path) -> None:
 def cmd_show(args) -> int:
     import matplotlib
 
-    from placement.io import check_output_file
 
     matplotlib.use("Agg")
     check_output_file(args.out, option="--out")
@@ -194,7 +209,6 @@ def _solver_options(args) -> dict:
 
 
 def _bad(msg):
-    from placement.errors import PlacementInputError
 
     return PlacementInputError(msg)
 
@@ -210,7 +224,6 @@ def _check_seed(seed, option: str = "--seed") -> None:
 
 def _check_outputs(args) -> None:
     """Check every output path of ``optimise`` before any work is done (exit 2)."""
-    from placement.io import check_output_dir, check_output_file
 
     if args.out:
         check_output_file(args.out, option="--out")
@@ -243,7 +256,6 @@ def _candidate_rules(scenario, args):
     Validated by the scenario loader's own rules (``Scenario.with_placement``), so a flag is
     the same as the key in the file; a bad value is exit 2 naming the flag.
     """
-    from placement.errors import ScenarioError
 
     changes = {
         k: getattr(args, k) for k in ("stride", "headings", "mount") if getattr(args, k) is not None
@@ -262,10 +274,6 @@ def _candidate_rules(scenario, args):
 def cmd_optimise(args) -> int:
     import numpy as np
 
-    from placement.errors import PlacementInputError
-    from placement.io import OutputPathError
-    from placement.solvers import registry
-    from placement.solvers.base import Problem, check_budget
 
     _check_seed(args.seed)
     if args.time_limit is not None and not args.time_limit > 0:
@@ -277,7 +285,6 @@ def cmd_optimise(args) -> int:
     except PlacementInputError as e:
         raise _bad(f"--budget: {e}") from None
     if args.budget is not None:
-        from placement.io import check_limit
 
         check_limit(args.budget, "budget", what="--budget")
     if args.cameras is not None and args.cameras < 0:
@@ -344,7 +351,6 @@ def cmd_optimise(args) -> int:
         ]
     try:
         if args.history:
-            from placement.studies.tables import atomic_csv
 
             atomic_csv(result.history, args.history)
         if args.out or args.schedule_out or args.report:
@@ -360,7 +366,6 @@ def cmd_optimise(args) -> int:
 
             save_figure(plot_evaluation(scenario, evaluation, ev), args.out)
         if args.schedule_out or args.report:
-            from placement.schedule import camera_schedule, write_schedule
 
             schedule = camera_schedule(
                 scenario,
@@ -373,7 +378,6 @@ def cmd_optimise(args) -> int:
             if args.schedule_out:
                 write_schedule(schedule, args.schedule_out)
             if args.report:
-                from placement.studies.report_html import write_layout_report
 
                 write_layout_report(
                     args.report, scenario, ev, evaluation, schedule, out, argv=sys.argv[1:]
@@ -407,15 +411,11 @@ def cmd_optimise(args) -> int:
 
 
 def cmd_study(args) -> int:
-    from placement.studies.runner import run_study
-    from placement.studies.spec import load_study
 
-    from placement.io import check_output_dir
 
     if args.workers is not None and args.workers < 1:
         raise _bad(f"--workers must be >= 1, got {args.workers}")
     if args.workers is not None:
-        from placement.io import check_limit
 
         check_limit(args.workers, "workers", what="--workers")
     if args.out:
@@ -434,7 +434,6 @@ def cmd_study(args) -> int:
         figures=not args.no_figures,
         fresh=args.fresh,
     )
-    from placement.studies.report_html import write_study_report
 
     write_study_report(out, figures=not args.no_figures)
     print(f"wrote {out}")
@@ -442,10 +441,7 @@ def cmd_study(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from placement.io import check_output_dir
-    from placement.studies.runner import rebuild_report
 
-    from placement.studies.report_html import write_study_report
 
     folder = Path(args.dir)
     if not folder.is_dir():
@@ -614,7 +610,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """Entry point of the ``placement`` console script."""
-    from placement.errors import PlacementInputError
 
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -10,6 +10,8 @@ import signal
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
+from placement.errors import PlacementInputError
+from placement.studies.warm import warm
 
 __all__ = [
     "EXECUTORS",
@@ -25,7 +27,6 @@ SCHEDULER_TIMEOUT = 5.0
 
 
 def _scheduler_timeout() -> float:
-    from placement.errors import PlacementInputError
 
     text = os.environ.get("PLACEMENT_SCHEDULER_TIMEOUT")
     if text is None or not text.strip():
@@ -190,7 +191,6 @@ class LocalExecutor(Executor):
 
 
 def _warm_quietly() -> None:
-    from placement.studies.warm import warm
 
     warm()
 
@@ -242,7 +242,6 @@ class DaskExecutor(Executor):
             try:
                 self._client = Client(self.scheduler, timeout=timeout)
             except Exception as e:  # noqa: BLE001 - OSError, TimeoutError, ValueError...
-                from placement.errors import PlacementInputError
 
                 raise PlacementInputError(
                     f"--scheduler {self.scheduler}: cannot connect within {timeout:g} s "

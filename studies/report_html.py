@@ -20,6 +20,14 @@ import re
 import shlex
 from pathlib import Path
 from urllib.parse import quote
+from placement.io import atomic_write
+from placement.camera import Camera
+from placement.schedule import camera_schedule
+from .points import apply_sweep, base_scenario
+from .tables import point_label
+from .runner import LOG_FILE, load_study_file
+from .store import read_rows
+from placement.schedule import write_schedule
 
 __all__ = ["render", "schedule_table", "write_layout_report", "write_study_report"]
 
@@ -72,7 +80,6 @@ def render(template: str, **context) -> str:
 
 
 def _atomic(path: Path, text: str) -> Path:
-    from placement.io import atomic_write
 
     return atomic_write(path, text)
 
@@ -206,12 +213,8 @@ class _Sweep:
 
 
 def _point_section(out: Path, row: dict, spec, index: int, figures: bool) -> dict:
-    from placement.camera import Camera
     from placement.objective import Evaluator
-    from placement.schedule import camera_schedule
 
-    from .points import apply_sweep, base_scenario
-    from .tables import point_label
 
     label = point_label(row["scenario"], row.get("sweep") or {})
     section = {
@@ -280,8 +283,6 @@ def write_study_report(out_dir, *, figures: bool | None = None) -> Path:
     pathlib.Path
         The page.
     """
-    from .runner import LOG_FILE, load_study_file
-    from .store import read_rows
 
     out = Path(out_dir)
     spec, plan = load_study_file(out)
@@ -363,7 +364,6 @@ def write_layout_report(
 
     matplotlib.use("Agg")
     from placement.plot import plot_evaluation, save_figure
-    from placement.schedule import write_schedule
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -19,6 +19,12 @@ from placement.io import atomic_write
 from .points import apply_sweep, base_scenario
 from .spec import RunSpec, StudyError, StudySpec, load_study, solver_options
 from .store import LogWriteError, RunLog, StoreError, json_ready, read_rows
+from placement.solvers.base import Problem
+from . import tables
+from .executors import make_executor
+from placement.io import check_output_dir
+from placement.io import limit, read_bytes_limited
+from placement.solvers import registry
 
 __all__ = [
     "StudyInterrupted",
@@ -70,7 +76,6 @@ def _problem_for(spec: RunSpec, scenario, space: str):
 
     One evaluator per point, shared by its spaces (``continuous`` and ``candidates``).
     """
-    from placement.solvers.base import Problem
 
     key = (
         spec.scenario_source,
@@ -139,7 +144,6 @@ def _import_all(imports: Iterable[str]) -> None:
 
 
 def _fresh(scenario, space: str):
-    from placement.solvers.base import Problem
 
     return Problem.from_scenario(scenario, count=scenario.placement.count, space=space)
 
@@ -169,7 +173,6 @@ def execute_run(run: dict, imports: tuple[str, ...] = (), *, reuse: bool = True)
     row = _row_head(spec)
     try:
         _import_all(imports)
-        from placement.solvers import registry
 
         scenario = apply_sweep(base_scenario(spec.scenario_source), spec)
         row["model"] = {
@@ -353,11 +356,8 @@ def run_study(
     >>> [round(j, 4) for j in df["objective"]], again["objective"].equals(df["objective"])
     ([2.1786, 2.1786, 1.8205], True)
     """
-    from . import tables
-    from .executors import make_executor
     from .report import write_report
 
-    from placement.io import check_output_dir
 
     if not isinstance(spec, StudySpec):
         spec = load_study(spec)
@@ -432,7 +432,6 @@ def load_study_file(out: Path) -> tuple[StudySpec, list[str]]:
 
     Raises ``StudyError`` naming the file when it is missing, too large or not JSON.
     """
-    from placement.io import limit, read_bytes_limited
 
     path = out / STUDY_FILE
     if out.exists() and not out.is_dir():

@@ -17,6 +17,9 @@ import numpy as np
 
 from placement.errors import KeyedInputError, PlacementInputError
 from placement.io import limit
+from placement.solvers import registry
+from placement.io import read_bytes_limited
+from placement.scenario import load
 
 __all__ = [
     "MODEL_AXES",
@@ -378,7 +381,6 @@ class StudySpec:
 
 # ---------------------------------------------------------------------- registry (lazy)
 def _registry():
-    from placement.solvers import registry
 
     return registry
 
@@ -418,7 +420,6 @@ def load_study(path, *, check_solvers: bool = True, check_scenarios: bool = True
     StudyError
         Naming the file and the key.
     """
-    from placement.io import read_bytes_limited
 
     path = Path(path)
     src = str(path)
@@ -656,7 +657,6 @@ def _check_run_count(n_scenarios: int, sweep: dict, entries, n_seeds: int, err) 
 
 @functools.lru_cache(maxsize=32)
 def _load_scenario_cached(source: str):
-    from placement.scenario import load
 
     return load(source)
 
@@ -885,8 +885,4 @@ def _looks_like_path(ident: str) -> bool:
 
 
 def _builtin_names() -> list[str] | None:
-    try:
-        from placement.scenarios import builtin_names
-    except ImportError:
-        return None  # the built-in catalogue is not there yet: the run will say so
     return list(builtin_names())

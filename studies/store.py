@@ -9,6 +9,7 @@ from pathlib import Path
 
 from placement.errors import KeyedInputError
 from placement.io import atomic_write, json_ready
+from placement.io import read_bytes_limited
 
 __all__ = [
     "ROW_SCHEMA",
@@ -215,7 +216,6 @@ def read_rows(path) -> list[dict]:
     path = Path(path)
     if not path.exists():
         return []
-    from placement.io import read_bytes_limited
 
     data = read_bytes_limited(path, max_bytes=2**40, what="run log", error=StoreInputError)
     rows, _kept, _bad, _good = _scan(data, path)

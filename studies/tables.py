@@ -37,6 +37,7 @@ import numpy as np
 import pandas as pd
 
 from .spec import StudySpec, canonical_json
+from placement.io import atomic_write
 
 __all__ = [
     "atomic_csv",
@@ -691,6 +692,5 @@ def to_latex(summary: pd.DataFrame, spec: StudySpec | None = None) -> str:
 # ---------------------------------------------------------------------- writing
 def atomic_csv(df: pd.DataFrame, path) -> Path:
     """Write ``df`` as CSV so a reader never sees half a file (temporary, then rename)."""
-    from placement.io import atomic_write
 
     return atomic_write(Path(path), lambda fh: df.to_csv(fh, index=False))

@@ -34,6 +34,9 @@ HEAVY = {
 # The one known import loop (docs/architecture.md): Scenario's validating constructors call
 # the loader, which builds Scenario objects; the loader is imported where it is called.
 KNOWN_LOOP = {("placement.scenario", "placement.scenario_io")}
+# Modules whose job is to import: the study workers' warm-up imports the whole stack inside
+# the function the fork server calls, so that importing the module itself stays cheap.
+IMPORTS_ON_PURPOSE = {"placement.studies.warm", "placement.studies._forkserver_preload"}
 
 
 def source_files() -> dict[str, Path]:
@@ -179,6 +182,8 @@ def test_project_imports_are_at_the_top_unless_they_wrap_a_heavy_back_end():
     files = source_files()
     offences = []
     for name, path in files.items():
+        if name in IMPORTS_ON_PURPOSE:
+            continue
         tree = ast.parse(path.read_text(encoding="utf-8"))
         for node, at_top in _imports(tree):
             if at_top:

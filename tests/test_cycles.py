@@ -17,6 +17,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("placement", "solvers", "studies")
+MAPPED = ("solvers", "studies")  # source folders installed as placement.solvers, .studies
 
 # The one known cycle, named by its back edge: placement.scenario's load() and validation
 # delegate to placement.scenario_io (function-level imports), which itself builds
@@ -32,6 +33,8 @@ def module_name(path: Path, root: Path) -> str:
     parts = list(path.relative_to(root).with_suffix("").parts)
     if parts[-1] == "__init__":
         parts.pop()
+    if parts and parts[0] in MAPPED:  # installed under placement (pyproject's package-dir)
+        parts.insert(0, "placement")
     return ".".join(parts)
 
 

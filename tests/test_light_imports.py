@@ -32,7 +32,7 @@ def test_import_pulls_no_heavy_back_end(module):
 def test_creating_an_exact_solver_pulls_no_mip_back_end(name):
     # the registry imports every solver module on first lookup and the exact ones build
     # their options: neither may load cvxpy or highspy before a model is solved
-    then = f"import solvers.registry as r; r.create({name!r})"
+    then = f"import placement.solvers.registry as r; r.create({name!r})"
     assert _loaded_after_import("placement.solvers.registry", (*HEAVY, "highspy"), then) == []
 
 
@@ -44,5 +44,5 @@ def test_the_check_sees_a_heavy_import():
 
 def test_the_check_sees_a_mip_back_end_once_a_cvxpy_solver_is_checked():
     # asking for a cvxpy MIP solver by name does load cvxpy: the probe above can see it
-    then = "import solvers.registry as r; r.create('milp', mip_solver='cvxpy:HIGHS')"
+    then = "import placement.solvers.registry as r; r.create('milp', mip_solver='cvxpy:HIGHS')"
     assert _loaded_after_import("placement.solvers.registry", ("cvxpy",), then) == ["cvxpy"]

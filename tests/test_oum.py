@@ -10,7 +10,7 @@ import pytest
 from placement.camera import Camera
 from placement.grid import Grid
 from placement.hj.characteristics import characteristic_path, time_gradient
-from placement.hj.oum import _two_point, solve_drift, solve_oum, travel_time_constant
+from placement.hj.oum import two_point_update, solve_drift, solve_oum, travel_time_constant
 from placement.scenario import Model
 from placement.wind import full_drift, headwind_drift
 
@@ -68,7 +68,7 @@ def test_two_point_update_matches_brute_force_minimisation():
         ty, tz = rng.random(2) * 2
         pts = a[None, :] + lam[:, None] * (b - a)[None, :]
         brute = np.min((1 - lam) * ty + lam * tz + travel_time_constant(pts, w, 1.0))
-        got = _two_point(a[0], a[1], ty, b[0], b[1], tz, w[0], w[1], alpha)
+        got = two_point_update(a[0], a[1], ty, b[0], b[1], tz, w[0], w[1], alpha)
         assert got <= brute + 1e-12
         assert got == pytest.approx(brute, abs=1e-7)
 
@@ -86,7 +86,7 @@ def test_two_point_update_solves_the_papers_upwind_quadratic():
         w = rng.normal(size=2)
         w *= 0.9 * rng.random() / np.linalg.norm(w)
         ty, tz = rng.random(2)
-        u = _two_point(a[0], a[1], ty, b[0], b[1], tz, w[0], w[1], 1.0 - w @ w)
+        u = two_point_update(a[0], a[1], ty, b[0], b[1], tz, w[0], w[1], 1.0 - w @ w)
         # is the minimiser interior? compare with both one-point updates
         one = min(ty + travel_time_constant(a, w, 1.0), tz + travel_time_constant(b, w, 1.0))
         if u > one - 1e-9:

@@ -38,14 +38,14 @@ def _zermelo_error(solver, n, w, target_frac=(0.5, 0.5)):
     return float(err.max() / exact.max()), float(np.max(err[far] / exact[far]))
 
 
-def _tau(p, w, speed=1.0):
+def edge_tau(p, w, speed=1.0):
     return float(travel_time_constant(np.asarray(p, dtype=float), w, speed))
 
 
 def _grad_tau(p, w, eps=1e-6):
     p = np.asarray(p, dtype=float)
     steps = (np.array([eps, 0.0]), np.array([0.0, eps]))
-    return np.array([(_tau(p + e, w) - _tau(p - e, w)) / (2 * eps) for e in steps])
+    return np.array([(edge_tau(p + e, w) - edge_tau(p - e, w)) / (2 * eps) for e in steps])
 
 
 # ----------------------------------------------------------------------------- the stencils
@@ -95,7 +95,7 @@ def test_causality_no_value_below_a_neighbour_it_came_from():
             if (iy, ix) == (20, 20):
                 continue
             nb = [
-                (v[iy + dy, ix + dx], _tau((dx * g.h, dy * g.h), w))
+                (v[iy + dy, ix + dx], edge_tau((dx * g.h, dy * g.h), w))
                 for dx, dy in st
                 if 0 <= iy + dy < 40 and 0 <= ix + dx < 40
             ]
@@ -363,7 +363,7 @@ def _reference_march(free, drift, speed, h, tgt):
     # on the fly, a lazy-deletion heap; no shape tables, reverse lists or precomputed flags
     import heapq
 
-    from placement.hj.oum import _los, _tau, _two_point
+    from placement.hj.oum import segment_clear, edge_tau, two_point_update
 
     ny, nx = free.shape
     pad = 12
@@ -376,7 +376,7 @@ def _reference_march(free, drift, speed, h, tgt):
         (py, px), (qy, qx) = p, q
         if not (0 <= qy < ny and 0 <= qx < nx) or not free[q]:
             return False
-        return bool(_los(flat, nxp, (py + pad) * nxp + px + pad, (qy + pad) * nxp + qx + pad))
+        return bool(segment_clear(flat, nxp, (py + pad) * nxp + px + pad, (qy + pad) * nxp + qx + pad))
 
     st = {}
     for c in zip(*np.nonzero(free), strict=True):
@@ -401,17 +401,17 @@ def _reference_march(free, drift, speed, h, tgt):
             k = int(hit[0])
             wx, wy = drift[x]
             al = speed * speed - wx * wx - wy * wy
-            v = t[y] + _tau(u[0] * h, u[1] * h, wx, wy, al)
+            v = t[y] + edge_tau(u[0] * h, u[1] * h, wx, wy, al)
             for k2 in ((k + 1) % len(s), (k - 1) % len(s)):
                 z = (x[0] + s[k2][1], x[1] + s[k2][0])
                 if not vis(x, z) or not done[z]:
                     continue
                 ya = (pad + y[0]) * nxp + pad + y[1]
                 za = (pad + z[0]) * nxp + pad + z[1]
-                if not _los(flat, nxp, ya, za):
+                if not segment_clear(flat, nxp, ya, za):
                     continue
                 bx, by = s[k2][0] * h, s[k2][1] * h
-                v = min(v, _two_point(u[0] * h, u[1] * h, t[y], bx, by, t[z], wx, wy, al))
+                v = min(v, two_point_update(u[0] * h, u[1] * h, t[y], bx, by, t[z], wx, wy, al))
             if v < t[x]:
                 t[x] = v
                 heapq.heappush(heap, (v, x))

@@ -9,6 +9,7 @@ import numpy as np
 from numba import njit
 
 from .stencils import GRAPH_BACKENDS, MOVES
+from .field import ValueField
 
 __all__ = [
     "GoalSolver",
@@ -567,7 +568,6 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
     ValueField
         With ``predecessors`` set, so ``path`` and ``path_cells`` follow the chain.
     """
-    from .field import ValueField
 
     free = np.asarray(free, dtype=bool)
     if free.shape != grid.shape:

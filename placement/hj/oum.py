@@ -10,6 +10,7 @@ from numba import njit
 from .characteristics import characteristic_path
 from .field import ValueField
 from .nearfront import oum_radius
+from placement.io import check_memory
 
 __all__ = ["oum_radius", "solve_drift", "solve_oum", "travel_time_constant"]
 
@@ -55,14 +56,14 @@ def travel_time_constant(d, wind, speed):
 
 # --------------------------------------------------------------------------- compiled kernel
 @njit(cache=True, inline="always")
-def _tau(ax, ay, wx, wy, alpha):
+def edge_tau(ax, ay, wx, wy, alpha):
     # Zermelo time for displacement (ax, ay) under the frozen drift (wx, wy); alpha = V^2-|W|^2.
     dw = ax * wx + ay * wy
     return (math.sqrt(dw * dw + alpha * (ax * ax + ay * ay)) - dw) / alpha
 
 
 @njit(cache=True, inline="always")
-def _two_point(ax, ay, ty, bx, by, tz, wx, wy, alpha):
+def two_point_update(ax, ay, ty, bx, by, tz, wx, wy, alpha):
     # Semi-Lagrangian update from the segment [y, z]: minimise over lam in [0, 1]
     #   tau(a + lam (b - a)) + (1 - lam) ty + lam tz,     a = y - x, b = z - x,
     # with tau the Zermelo time (a Randers norm). tau(a + lam e) = (sqrt(q(lam)) - <a + lam e, W>)
@@ -95,11 +96,11 @@ def _two_point(ax, ay, ty, bx, by, tz, wx, wy, alpha):
             lam = 1.0
     px = ax + lam * ex
     py = ay + lam * ey
-    return (1.0 - lam) * ty + lam * tz + _tau(px, py, wx, wy, alpha)
+    return (1.0 - lam) * ty + lam * tz + edge_tau(px, py, wx, wy, alpha)
 
 
 @njit(cache=True)
-def _los(free, nxp, p0, p1):
+def segment_clear(free, nxp, p0, p1):
     # Supercover walk from cell centre p0 to cell centre p1 (padded flat indices): every cell
     # the closed segment touches must be free. Passing exactly through a grid corner counts as
     # touching all four cells there, so the adversary never squeezes between diagonally
@@ -139,7 +140,7 @@ def _los(free, nxp, p0, p1):
 
 
 @njit(cache=True, inline="always")
-def _sift_up(heap, pos, key, i):
+def heap_up(heap, pos, key, i):
     node = heap[i]
     kv = key[node]
     while i > 0:
@@ -155,7 +156,7 @@ def _sift_up(heap, pos, key, i):
 
 
 @njit(cache=True, inline="always")
-def _sift_down(heap, pos, key, i, n):
+def heap_down(heap, pos, key, i, n):
     node = heap[i]
     kv = key[node]
     while True:
@@ -231,12 +232,12 @@ def _oum_kernel(free, wx, wy, nl, src, nxp, h, speed, odx, ody, r2):
                 y = x + doff[k]
                 if af[y] == 0:
                     continue
-                if chk and not _los(free, nxp, x, y):
+                if chk and not segment_clear(free, nxp, x, y):
                     continue
                 ax = odx[k] * h
                 ay = ody[k] * h
                 ty = tval[y]
-                v = ty + _tau(ax, ay, ux, uy, al)
+                v = ty + edge_tau(ax, ay, ux, uy, al)
                 if v < best:
                     best = v
                 for jj in range(8):
@@ -251,16 +252,16 @@ def _oum_kernel(free, wx, wy, nl, src, nxp, h, speed, odx, ody, r2):
                         continue
                     if jj >= 4 and (free[y + _NBX[jj]] == 0 or free[y + _NBY[jj] * nxp] == 0):
                         continue
-                    if chk and not _los(free, nxp, x, z):
+                    if chk and not segment_clear(free, nxp, x, z):
                         continue
-                    v = _two_point(ax, ay, ty, zx * h, zy * h, tval[z], ux, uy, al)
+                    v = two_point_update(ax, ay, ty, zx * h, zy * h, tval[z], ux, uy, al)
                     if v < best:
                         best = v
             tval[x] = best
             heap[hn] = x
             pos[x] = hn
             hn += 1
-            _sift_up(heap, pos, tval, hn - 1)
+            heap_up(heap, pos, tval, hn - 1)
         # ---- Considered nodes with xb in their near front: updates through xb only
         if af[xb]:
             tb = tval[xb]
@@ -269,30 +270,30 @@ def _oum_kernel(free, wx, wy, nl, src, nxp, h, speed, odx, ody, r2):
                 if state[x] != _CONSIDERED or stamp[x] == it:
                     continue
                 chk = nl[x] != 0
-                if chk and not _los(free, nxp, x, xb):
+                if chk and not segment_clear(free, nxp, x, xb):
                     continue
                 ux = wx[x]
                 uy = wy[x]
                 al = alpha[x]
                 ax = -odx[k] * h
                 ay = -ody[k] * h
-                v = tb + _tau(ax, ay, ux, uy, al)
+                v = tb + edge_tau(ax, ay, ux, uy, al)
                 for jj in range(8):
                     z = xb + dnb[jj]
                     if af[z] == 0:
                         continue
                     if jj >= 4 and (free[xb + _NBX[jj]] == 0 or free[xb + _NBY[jj] * nxp] == 0):
                         continue
-                    if chk and not _los(free, nxp, x, z):
+                    if chk and not segment_clear(free, nxp, x, z):
                         continue
                     bx = ax + _NBX[jj] * h
                     by = ay + _NBY[jj] * h
-                    v2 = _two_point(ax, ay, tb, bx, by, tval[z], ux, uy, al)
+                    v2 = two_point_update(ax, ay, tb, bx, by, tval[z], ux, uy, al)
                     if v2 < v:
                         v = v2
                 if v < tval[x]:
                     tval[x] = v
-                    _sift_up(heap, pos, tval, pos[x])
+                    heap_up(heap, pos, tval, pos[x])
         # ---- next node
         if hn == 0:
             break
@@ -302,7 +303,7 @@ def _oum_kernel(free, wx, wy, nl, src, nxp, h, speed, odx, ody, r2):
             last = heap[hn]
             heap[0] = last
             pos[last] = 0
-            _sift_down(heap, pos, tval, 0, hn)
+            heap_down(heap, pos, tval, 0, hn)
         pos[xb] = -1
         it += 1
     return tval
@@ -317,7 +318,7 @@ def _oum_tracer(field, start_cell):
     return pts
 
 
-def _make_field(values, source, grid, drift, speed):
+def make_field(values, source, grid, drift, speed):
     # the drift and speed travel as private data: path() follows the characteristics
     return ValueField(
         values,
@@ -427,7 +428,7 @@ def solve_oum(free, drift, speed, grid, target_cell, *, radius_factor=1.0):
     )
     values = np.ascontiguousarray(t.reshape(nyp, nxp)[pad : pad + ny, pad : pad + nx])
     values[~free] = np.inf
-    return _make_field(values, (iy, ix), grid, drift, speed)
+    return make_field(values, (iy, ix), grid, drift, speed)
 
 
 def _check_near_front_memory(ny: int, nx: int, rc: int) -> None:
@@ -437,7 +438,6 @@ def _check_near_front_memory(ny: int, nx: int, rc: int) -> None:
     (masks, drift, values, heap); the disc of offsets takes about 40 bytes per square cell.
     ``rc`` grows like ``sqrt(2) (1 + cap) / (1 - cap)`` with the wind cap.
     """
-    from placement.io import check_memory
 
     side = 2.0 * rc + 1.0
     padded = (ny + 2.0 * (rc + 2)) * (nx + 2.0 * (rc + 2))

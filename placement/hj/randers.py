@@ -19,7 +19,7 @@ its own metric, as in Mirebeau's fast marching with adaptive stencils:
   stencil; only cells inside scopes pay for anisotropy, and only as much as their own
   ``|W|/V`` needs (the local ratio, not the global cap).
 * The update is the same closed-form semi-Lagrangian two-point rule as the OUM's
-  (:func:`placement.hj.oum._two_point`); when ``y`` is accepted only the nodes whose stencil
+  (:func:`placement.hj.oum.two_point_update`); when ``y`` is accepted only the nodes whose stencil
   holds ``y`` are updated, through the two simplices that have ``y`` as a vertex (reverse
   stencils, built once per solve).
 * Obstacles: consecutive stencil vectors have determinant 1, so the triangle ``(x, x+u, x+v)``
@@ -36,7 +36,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .oum import _los, _make_field, _sift_down, _sift_up, _tau, _two_point
+from .oum import segment_clear, make_field, heap_down, heap_up, edge_tau, two_point_update
 
 __all__ = ["RANDERS_DEFAULTS", "solve_randers", "stencil_of"]
 
@@ -158,14 +158,14 @@ def _nl_flags(free, shape, nlidx, nxp, tstart, tsx, tsy, nflag):
         c = tstart[s + 1] - s0
         for k in range(c):
             y = p + tsy[s0 + k] * nxp + tsx[s0 + k]
-            if free[y] and _los(free, nxp, p, y):
+            if free[y] and segment_clear(free, nxp, p, y):
                 vis[f0 + k] = 1
         for k in range(c):
             k2 = k + 1 if k + 1 < c else 0
             if vis[f0 + k] and vis[f0 + k2]:
                 y = p + tsy[s0 + k] * nxp + tsx[s0 + k]
                 z = p + tsy[s0 + k2] * nxp + tsx[s0 + k2]
-                if _los(free, nxp, y, z):
+                if segment_clear(free, nxp, y, z):
                     seg[f0 + k] = 1
     return vis, seg
 
@@ -242,19 +242,19 @@ def _relax(x, k, y, ty, tval, state, wx, wy, speed, h, nxp, s0, c, tsx, tsy, f0,
     al = speed * speed - ux * ux - uy * uy
     ax = tsx[s0 + k] * h
     ay = tsy[s0 + k] * h
-    v = ty + _tau(ax, ay, ux, uy, al)
+    v = ty + edge_tau(ax, ay, ux, uy, al)
     k2 = k + 1 if k + 1 < c else 0
     if f0 < 0 or seg[f0 + k]:
         z = x + tsy[s0 + k2] * nxp + tsx[s0 + k2]
         if state[z] == 2:
-            v2 = _two_point(ax, ay, ty, tsx[s0 + k2] * h, tsy[s0 + k2] * h, tval[z], ux, uy, al)
+            v2 = two_point_update(ax, ay, ty, tsx[s0 + k2] * h, tsy[s0 + k2] * h, tval[z], ux, uy, al)
             if v2 < v:
                 v = v2
     k0 = k - 1 if k > 0 else c - 1
     if f0 < 0 or seg[f0 + k0]:
         z = x + tsy[s0 + k0] * nxp + tsx[s0 + k0]
         if state[z] == 2:
-            v2 = _two_point(ax, ay, ty, tsx[s0 + k0] * h, tsy[s0 + k0] * h, tval[z], ux, uy, al)
+            v2 = two_point_update(ax, ay, ty, tsx[s0 + k0] * h, tsy[s0 + k0] * h, tval[z], ux, uy, al)
             if v2 < v:
                 v = v2
     return v
@@ -281,7 +281,7 @@ def _march(free, wx, wy, src, nxp, h, speed, shape, uni, nlidx, vis, seg, tstart
             last = heap[hn]
             heap[0] = last
             pos[last] = 0
-            _sift_down(heap, pos, tval, 0, hn)
+            heap_down(heap, pos, tval, 0, hn)
         pos[y] = -1
         state[y] = 2
         ty = tval[y]
@@ -307,9 +307,9 @@ def _march(free, wx, wy, src, nxp, h, speed, shape, uni, nlidx, vis, seg, tstart
                         heap[hn] = x
                         pos[x] = hn
                         hn += 1
-                        _sift_up(heap, pos, tval, hn - 1)
+                        heap_up(heap, pos, tval, hn - 1)
                     else:
-                        _sift_up(heap, pos, tval, pos[x])
+                        heap_up(heap, pos, tval, pos[x])
         else:
             for r in range(rstart[y], rstart[y + 1]):
                 x = rnode[r]
@@ -328,9 +328,9 @@ def _march(free, wx, wy, src, nxp, h, speed, shape, uni, nlidx, vis, seg, tstart
                         heap[hn] = x
                         pos[x] = hn
                         hn += 1
-                        _sift_up(heap, pos, tval, hn - 1)
+                        heap_up(heap, pos, tval, hn - 1)
                     else:
-                        _sift_up(heap, pos, tval, pos[x])
+                        heap_up(heap, pos, tval, pos[x])
     return tval
 
 
@@ -489,6 +489,6 @@ def solve_randers(
     )
     values = np.ascontiguousarray(t.reshape(nyp, nxp)[pad : pad + ny, pad : pad + nx])
     values[~free] = np.inf
-    f = _make_field(values, (iy, ix), grid, drift, speed)
+    f = make_field(values, (iy, ix), grid, drift, speed)
     f.backend = "randers"
     return f
