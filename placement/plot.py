@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -18,6 +16,7 @@ from matplotlib.path import Path as MplPath
 from .camera import Camera
 from .grid import Grid
 from .paths import piece_v, polyline_pieces, walk_v
+from .io import atomic_write
 
 __all__ = [
     "COLOURS",
@@ -1097,24 +1096,10 @@ def save_figure(fig_or_ax, path, dpi: int = 150, *, close: bool = False) -> Path
         The written path. A reader never sees a half-written file; on failure nothing is left.
     """
     fig = fig_or_ax if hasattr(fig_or_ax, "savefig") else fig_or_ax.figure
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     fmt = path.suffix[1:].lower() or "png"
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, dpi=dpi, format=fmt, bbox_inches="tight")
-        # mkstemp creates the file 0600; give the figure the mode an ordinary write would
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
+    atomic_write(path, lambda fh: fig.savefig(fh, dpi=dpi, format=fmt, bbox_inches="tight"))
     if close:
         import matplotlib.pyplot as plt
 

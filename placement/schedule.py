@@ -19,10 +19,11 @@ import csv
 import io
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
+from .paths import exposure_split, polyline_length
+from .io import atomic_write
 
 __all__ = ["camera_schedule", "schedule_csv", "write_schedule"]
 
@@ -73,7 +74,6 @@ def camera_schedule(
         ``objective`` (J), ``gain``, ``status`` and ``bound``.
     """
     from .objective import Evaluator
-    from .paths import exposure_split, polyline_length
 
     layout = tuple(layout)
     if evaluator is None:
@@ -179,9 +179,6 @@ def write_schedule(schedule: dict, path) -> Path:
         text = json.dumps(clean, indent=2) + "\n"
     else:
         raise ValueError(f"a schedule is written as .csv or .json, not {out.suffix or 'no suffix'}")
-    out.parent.mkdir(parents=True, exist_ok=True)
     # temporary file, then rename: a reader never sees half a schedule
-    tmp = out.with_name(f".{out.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, out)
-    return out
+
+    return atomic_write(out, text)

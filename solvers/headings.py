@@ -30,6 +30,9 @@ import numpy as np
 from placement.camera import Camera
 from placement.visibility import ANGLE_TOL, ScopeCache, scope
 
+from .mounts import mount_cells
+from placement.errors import ScenarioError
+
 __all__ = [
     "HeadingCandidates",
     "cells_to_mask",
@@ -297,7 +300,7 @@ def wall_points(scenario, spacing: float) -> np.ndarray:
     """``(n, 2)`` points on the wall edges at most ``spacing`` metres apart.
 
     The wall edges are the cell sides between a free cell and a blocked cell or the region
-    edge (where :class:`solvers.space.ContinuousSpace` puts ``mount = "walls"`` cameras).
+    edge (where :class:`placement.solvers.space.ContinuousSpace` puts ``mount = "walls"`` cameras).
     Collinear edges that touch are merged into straight runs; each run gets both its ends
     and evenly spaced points between them, no two more than ``spacing`` apart. Points shared
     by runs (corners) appear once. Order: vertical runs by x then y, then horizontal runs.
@@ -359,8 +362,6 @@ def dense_points(
     ``iy % stride == 0`` (row-major), then, for ``mount = "walls"`` with ``wall_spacing``
     set, :func:`wall_points` at that spacing (metres).
     """
-    from .space import mount_cells
-
     mount = scenario.placement.mount if mount is None else mount
     cells = mount_cells(scenario, mount)
     keep = (cells[:, 0] % stride == 0) & (cells[:, 1] % stride == 0)
@@ -488,7 +489,6 @@ def heading_exact_candidates(
 
 
 def _too_big(scenario, entries, done, n_points, max_entries):
-    from placement.errors import ScenarioError
 
     projected = entries / max(done, 1) * n_points
     return ScenarioError(

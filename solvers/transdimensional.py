@@ -10,6 +10,7 @@ import numpy as np
 from placement.errors import PlacementInputError
 
 from .annealing import (
+    AnnealingOptions,
     T_FINAL_QUANTA,
     calibrate,
     check_choice,
@@ -61,7 +62,7 @@ def jump_probabilities(
 
 
 @dataclass(frozen=True, kw_only=True)
-class TDSAOptions:
+class TDSAOptions(AnnealingOptions):
     """Options of ``tdsa``.
 
     Attributes
@@ -96,23 +97,6 @@ class TDSAOptions:
     p_death: float = 1.0 / 3.0
     p_move: float = 1.0 / 3.0
     move: str | None = None
-    t0: float | None = None
-    accept0: float = 0.8
-    schedule: str = "geometric"
-    t_final: float | None = None
-    sigma_xy: float | None = None
-    sigma_heading: float = 30.0
-    p_resample: float = 0.2
-    p_perturb: float = 0.4
-    p_rotate: float = 0.3
-    p_path: float = 0.7
-    p_aim: float = 0.3
-    p_cover: float = 0.4
-    p_snap: float = 0.5
-    polish: float | None = None
-    space: str | None = None
-    n_calibration: int = 30
-    hastings: bool = True
 
     def validate(self) -> None:
         validate_annealing_options("tdsa", self)
@@ -301,7 +285,7 @@ class TransdimensionalSA(Solver):
         a uniform one), deaths drop one; like the fixed-size steps they are kept when the
         score ``J - price * count`` does not fall. Returns the last state.
         """
-        from .moves import _DISCRETE
+        from .moves import DISCRETE_KERNELS
 
         discrete = isinstance(space, CandidateSpace)
 
@@ -314,7 +298,7 @@ class TransdimensionalSA(Solver):
                     return None
                 cam = space.candidates[j]
                 if lay and rng.random() < 0.5:
-                    prop = _DISCRETE["path_guided"](lay, ev, ctx, rng)
+                    prop = DISCRETE_KERNELS["path_guided"](lay, ev, ctx, rng)
                     if prop is not None:  # the path-guided camera, added instead of swapped
                         cam = next(c for c in prop.layout if c not in lay)
             else:

@@ -8,7 +8,6 @@ subcommands that need them.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -16,6 +15,25 @@ import time
 import tomllib
 import traceback
 from pathlib import Path
+from placement.io import dumps_strict
+from placement.scenario import load
+from placement.scenarios import describe
+from placement.io import check_output_file
+from placement.errors import PlacementInputError
+from placement.io import check_output_dir, check_output_file
+from placement.errors import ScenarioError
+from placement.io import OutputPathError
+from placement.solvers import registry
+from placement.solvers.base import Problem, check_budget
+from placement.studies.runner import run_study
+from placement.studies.spec import load_study
+from placement.io import check_output_dir
+from placement.studies.report_html import write_study_report
+from placement.studies.runner import rebuild_report
+from placement.io import check_limit
+from placement.studies.tables import atomic_csv
+from placement.schedule import camera_schedule, write_schedule
+from placement.studies.report_html import write_layout_report
 
 __all__ = ["main"]
 
@@ -30,38 +48,12 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"placement: error: {message}\n")
 
 
-def _json_default(o):
-    import numpy as np
-
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.floating):
-        return float(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if hasattr(o, "value"):  # enums
-        return o.value
-    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
-
-
-def _clean(o):
-    """Replace non-finite floats by None so the JSON we print is standard JSON."""
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    if isinstance(o, dict):
-        return {k: _clean(v) for k, v in o.items()}
-    if isinstance(o, list | tuple):
-        return [_clean(v) for v in o]
-    return o
-
-
 def _print_json(obj) -> None:
-    text = json.dumps(_clean(json.loads(json.dumps(obj, default=_json_default))), indent=2)
-    sys.stdout.write(text + "\n")
+
+    sys.stdout.write(dumps_strict(obj, indent=2) + "\n")
 
 
 def _load(name_or_path: str):
-    from placement.scenario import load
 
     return load(name_or_path)
 
@@ -72,7 +64,6 @@ def _camera_rows(cameras) -> list[dict]:
 
 # ---------------------------------------------------------------------- subcommands
 def cmd_scenarios(args) -> int:
-    from placement.scenarios import describe
 
     rows = describe()
     if args.json:
@@ -167,7 +158,9 @@ def _check_figure_path(path) -> None:
 def cmd_show(args) -> int:
     import matplotlib
 
+
     matplotlib.use("Agg")
+    check_output_file(args.out, option="--out")
     _check_figure_path(args.out)
     from placement.plot import plot_evaluation, plot_refined, save_figure
 
@@ -216,9 +209,45 @@ def _solver_options(args) -> dict:
 
 
 def _bad(msg):
-    from placement.errors import PlacementInputError
 
     return PlacementInputError(msg)
+
+
+MAX_SEED = 2**63 - 1
+"""Largest seed: seeds are logged and tabulated as signed 64-bit integers."""
+
+
+def _check_seed(seed, option: str = "--seed") -> None:
+    if seed is not None and not 0 <= seed <= MAX_SEED:
+        raise _bad(f"{option} must be an integer in [0, 2**63 - 1], got {seed}")
+
+
+def _check_outputs(args) -> None:
+    """Check every output path of ``optimise`` before any work is done (exit 2)."""
+
+    if args.out:
+        check_output_file(args.out, option="--out")
+        _check_figure_path(args.out)
+    if args.history:
+        check_output_file(args.history, option="--history")
+    schedule_out = getattr(args, "schedule_out", None)
+    if schedule_out:
+        if Path(schedule_out).suffix.lower() not in (".csv", ".json"):
+            raise _bad(f"--schedule-out must end in .csv or .json, got {schedule_out!r}")
+        check_output_file(schedule_out, option="--schedule-out")
+    report = getattr(args, "report", None)
+    if report:
+        if Path(report).exists() and not Path(report).is_dir():
+            raise _bad(f"--report names a folder, but {report!r} is a file")
+        check_output_dir(report, option="--report")
+    if args.out and args.history and Path(args.out).resolve() == Path(args.history).resolve():
+        raise _bad(f"--out and --history name the same file {args.out}")
+
+
+def _keep_result(out: dict, exc) -> None:
+    """An output could not be written after the work was done: keep the result on stdout."""
+    _print_json(out)
+    raise _bad(f"{exc} (the computed result is printed on stdout as JSON)") from exc
 
 
 def _candidate_rules(scenario, args):
@@ -227,7 +256,6 @@ def _candidate_rules(scenario, args):
     Validated by the scenario loader's own rules (``Scenario.with_placement``), so a flag is
     the same as the key in the file; a bad value is exit 2 naming the flag.
     """
-    from placement.errors import ScenarioError
 
     changes = {
         k: getattr(args, k) for k in ("stride", "headings", "mount") if getattr(args, k) is not None
@@ -246,21 +274,19 @@ def _candidate_rules(scenario, args):
 def cmd_optimise(args) -> int:
     import numpy as np
 
-    from placement.errors import PlacementInputError
-    from solvers import registry
-    from solvers.base import Problem, check_budget
 
+    _check_seed(args.seed)
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise _bad(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
+    _check_outputs(args)
     scenario = _candidate_rules(_load(args.scenario), args)
-    if args.out:
-        _check_figure_path(args.out)
-    if args.schedule_out and Path(args.schedule_out).suffix.lower() not in (".csv", ".json"):
-        raise _bad(f"--schedule-out must end in .csv or .json, got {args.schedule_out!r}")
-    if args.report and Path(args.report).exists() and not Path(args.report).is_dir():
-        raise _bad(f"--report names a folder, but {args.report!r} is a file")
     try:
         check_budget(args.budget)  # the solvers' own rule: >= 1 evaluation
     except PlacementInputError as e:
         raise _bad(f"--budget: {e}") from None
+    if args.budget is not None:
+
+        check_limit(args.budget, "budget", what="--budget")
     if args.cameras is not None and args.cameras < 0:
         raise _bad(f"--cameras must be >= 0, got {args.cameras}")
     try:
@@ -323,41 +349,41 @@ def cmd_optimise(args) -> int:
         out["pareto"] = [
             {"count": int(k), "objective": float(v)} for k, v in sorted(pareto.items())
         ]
-    if args.history:
-        from studies.tables import atomic_csv
+    try:
+        if args.history:
 
-        atomic_csv(result.history, args.history)
-    if args.out or args.schedule_out or args.report:
-        from placement.objective import Evaluator
+            atomic_csv(result.history, args.history)
+        if args.out or args.schedule_out or args.report:
+            from placement.objective import Evaluator
 
-        ev = Evaluator(scenario, backend=args.backend, full_fields=True)
-        evaluation = ev.evaluate(result.layout)
-    if args.out:
-        import matplotlib
+            ev = Evaluator(scenario, backend=args.backend, full_fields=True)
+            evaluation = ev.evaluate(result.layout)
+        if args.out:
+            import matplotlib
 
-        matplotlib.use("Agg")
-        from placement.plot import plot_evaluation, save_figure
+            matplotlib.use("Agg")
+            from placement.plot import plot_evaluation, save_figure
 
-        save_figure(plot_evaluation(scenario, evaluation, ev), args.out)
-    if args.schedule_out or args.report:
-        from placement.schedule import camera_schedule, write_schedule
+            save_figure(plot_evaluation(scenario, evaluation, ev), args.out)
+        if args.schedule_out or args.report:
 
-        schedule = camera_schedule(
-            scenario,
-            result.layout,
-            evaluator=ev,
-            evaluation=evaluation,
-            status=out["status"],
-            bound=out.get("bound"),
-        )
-        if args.schedule_out:
-            write_schedule(schedule, args.schedule_out)
-        if args.report:
-            from studies.report_html import write_layout_report
-
-            write_layout_report(
-                args.report, scenario, ev, evaluation, schedule, out, argv=sys.argv[1:]
+            schedule = camera_schedule(
+                scenario,
+                result.layout,
+                evaluator=ev,
+                evaluation=evaluation,
+                status=out["status"],
+                bound=out.get("bound"),
             )
+            if args.schedule_out:
+                write_schedule(schedule, args.schedule_out)
+            if args.report:
+
+                write_layout_report(
+                    args.report, scenario, ev, evaluation, schedule, out, argv=sys.argv[1:]
+                )
+    except OutputPathError as exc:  # e.g. the disk filled up during the run
+        _keep_result(out, exc)
     if args.json:
         _print_json(out)
         return 0
@@ -385,11 +411,18 @@ def cmd_optimise(args) -> int:
 
 
 def cmd_study(args) -> int:
-    from studies.runner import run_study
-    from studies.spec import load_study
 
+
+    if args.workers is not None and args.workers < 1:
+        raise _bad(f"--workers must be >= 1, got {args.workers}")
+    if args.workers is not None:
+
+        check_limit(args.workers, "workers", what="--workers")
+    if args.out:
+        check_output_dir(args.out, option="--out")
     spec = load_study(args.spec)
     out = Path(args.out) if args.out else Path("reports") / spec.name
+    check_output_dir(out, option="--out")
     run_study(
         spec,
         out,
@@ -401,7 +434,6 @@ def cmd_study(args) -> int:
         figures=not args.no_figures,
         fresh=args.fresh,
     )
-    from studies.report_html import write_study_report
 
     write_study_report(out, figures=not args.no_figures)
     print(f"wrote {out}")
@@ -409,10 +441,13 @@ def cmd_study(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from studies.runner import rebuild_report
 
-    from studies.report_html import write_study_report
 
+    folder = Path(args.dir)
+    if not folder.is_dir():
+        what = "does not exist" if not folder.exists() else "is not a folder"
+        raise _bad(f"{args.dir}: {what}; give a study output folder (it holds study.json)")
+    check_output_dir(folder, option="report")
     rebuild_report(Path(args.dir), figures=not args.no_figures)
     write_study_report(Path(args.dir), figures=not args.no_figures)
     print(f"rebuilt {args.dir}")
@@ -575,7 +610,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """Entry point of the ``placement`` console script."""
-    from placement.errors import PlacementInputError
 
     parser = build_parser()
     args = parser.parse_args(argv)

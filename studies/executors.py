@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import concurrent.futures as cf
+import math
 import multiprocessing
 import os
 import signal
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
+from placement.errors import PlacementInputError
+from placement.studies.warm import warm
 
 __all__ = [
     "EXECUTORS",
@@ -18,6 +21,26 @@ __all__ = [
     "SerialExecutor",
     "make_executor",
 ]
+
+SCHEDULER_TIMEOUT = 5.0
+"""Seconds to wait for a ``--scheduler`` to answer (``PLACEMENT_SCHEDULER_TIMEOUT`` overrides)."""
+
+
+def _scheduler_timeout() -> float:
+
+    text = os.environ.get("PLACEMENT_SCHEDULER_TIMEOUT")
+    if text is None or not text.strip():
+        return SCHEDULER_TIMEOUT
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (value > 0 and math.isfinite(value)):
+        raise PlacementInputError(
+            f"environment variable PLACEMENT_SCHEDULER_TIMEOUT={text!r} must be a positive "
+            "number of seconds"
+        )
+    return value
 
 EXECUTORS = ("local", "dask", "serial")
 
@@ -69,7 +92,7 @@ def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-PRELOAD = "studies._forkserver_preload"
+PRELOAD = "placement.studies._forkserver_preload"
 
 
 def _context(*, warm: bool = True):
@@ -100,12 +123,12 @@ class LocalExecutor(Executor):
         cancellation cheap, at no cost to throughput (a queued item is always ready).
     warm
         Start workers from a fork server that has already imported and loaded every compiled
-        kernel (``studies.warm``); ``False`` lets each worker do it on its first run.
+        kernel (``placement.studies.warm``); ``False`` lets each worker do it on its first run.
 
     Notes
     -----
     The pool lives as long as the executor: one per study, its workers persistent, so each
-    keeps its imports, kernels and per-point problems (``studies.runner``) for all its runs.
+    keeps its imports, kernels and per-point problems (``placement.studies.runner``) for all its runs.
     """
 
     def __init__(self, workers: int | None = None, *, window: int = 2, warm: bool = True):
@@ -168,7 +191,6 @@ class LocalExecutor(Executor):
 
 
 def _warm_quietly() -> None:
-    from studies.warm import warm
 
     warm()
 
@@ -215,7 +237,16 @@ class DaskExecutor(Executor):
         from distributed import Client, LocalCluster
 
         if self.scheduler:
-            self._client = Client(self.scheduler)
+            # an address nobody answers is bad input: say so after a short wait, not 30 s
+            timeout = _scheduler_timeout()
+            try:
+                self._client = Client(self.scheduler, timeout=timeout)
+            except Exception as e:  # noqa: BLE001 - OSError, TimeoutError, ValueError...
+
+                raise PlacementInputError(
+                    f"--scheduler {self.scheduler}: cannot connect within {timeout:g} s "
+                    f"({type(e).__name__}: {e})"
+                ) from None
         else:
             self._cluster = LocalCluster(
                 n_workers=self.workers,

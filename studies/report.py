@@ -1,15 +1,16 @@
 """The report phase of a study: write ``runs.csv``, the summary tables and ``figures/``.
 
 A pure function of the logged rows and the study (docs/architecture.md): the tables come from
-:mod:`studies.tables`, the figures from :mod:`studies.figures`, so the report can be rebuilt
-at any time from ``runs.jsonl`` (``studies.runner.rebuild_report``). The HTML page over a
-study folder is :func:`studies.report_html.write_study_report`, which reads what this wrote.
+:mod:`placement.studies.tables`, the figures from :mod:`placement.studies.figures`, so the report can be rebuilt
+at any time from ``runs.jsonl`` (``placement.studies.runner.rebuild_report``). The HTML page over a
+study folder is :func:`placement.studies.report_html.write_study_report`, which reads what this wrote.
 """
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
+
+from placement.io import atomic_write
 
 from .figures import write_figures
 from .spec import StudySpec
@@ -80,7 +81,4 @@ def _errors_section(rows: list[dict]) -> str:
 
 def _atomic(path: Path, text: str) -> Path:
     # temporary file, then rename: a reader never sees half a summary
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+    return atomic_write(path, text)

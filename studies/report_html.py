@@ -6,7 +6,7 @@ PNG in the same folder referenced by a relative link, so the folder works offlin
 zipped and sent as it is. Tables carry raw numbers in ``data-value`` so sorting a column sorts
 by value, not by the rounded text shown.
 
-``write_study_report(dir)`` reads what ``studies.report.write_report`` wrote (``study.json``,
+``write_study_report(dir)`` reads what ``placement.studies.report.write_report`` wrote (``study.json``,
 ``runs.jsonl``, ``summary.csv``, ``ranks.csv``, ``figures/``), draws each point's best layout
 into ``best/`` and writes ``dir/index.html``. ``write_layout_report(dir, ...)`` writes the page
 of one ``placement optimise`` result with its figure and camera schedule.
@@ -20,6 +20,14 @@ import re
 import shlex
 from pathlib import Path
 from urllib.parse import quote
+from placement.io import atomic_write
+from placement.camera import Camera
+from placement.schedule import camera_schedule
+from .points import apply_sweep, base_scenario
+from .tables import point_label
+from .runner import LOG_FILE, load_study_file
+from .store import read_rows
+from placement.schedule import write_schedule
 
 __all__ = ["render", "schedule_table", "write_layout_report", "write_study_report"]
 
@@ -72,11 +80,8 @@ def render(template: str, **context) -> str:
 
 
 def _atomic(path: Path, text: str) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
-    return path
+
+    return atomic_write(path, text)
 
 
 # ---------------------------------------------------------------------- cells and tables
@@ -200,7 +205,7 @@ def _best_rows(rows: list[dict]) -> list[dict]:
 
 
 class _Sweep:
-    """What ``studies.points.apply_sweep`` reads from a run: its sweep and backend."""
+    """What ``placement.studies.points.apply_sweep`` reads from a run: its sweep and backend."""
 
     def __init__(self, row: dict):
         self.sweep = dict(row.get("sweep") or {})
@@ -208,12 +213,8 @@ class _Sweep:
 
 
 def _point_section(out: Path, row: dict, spec, index: int, figures: bool) -> dict:
-    from placement.camera import Camera
     from placement.objective import Evaluator
-    from placement.schedule import camera_schedule
 
-    from .points import apply_sweep, base_scenario
-    from .tables import point_label
 
     label = point_label(row["scenario"], row.get("sweep") or {})
     section = {
@@ -275,11 +276,9 @@ def write_study_report(out_dir, *, figures: bool | None = None) -> Path:
     pathlib.Path
         The page.
     """
-    from .runner import LOG_FILE, _load_study_file
-    from .store import read_rows
 
     out = Path(out_dir)
-    spec, plan = _load_study_file(out)
+    spec, plan = load_study_file(out)
     doc = json.loads((out / "study.json").read_text(encoding="utf-8"))
     by_key = {r["key"]: r for r in read_rows(out / LOG_FILE)}
     rows = [by_key[k] for k in plan if k in by_key]
@@ -358,7 +357,6 @@ def write_layout_report(
 
     matplotlib.use("Agg")
     from placement.plot import plot_evaluation, save_figure
-    from placement.schedule import write_schedule
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import functools
 import hashlib
 import itertools
 import json
@@ -15,6 +16,10 @@ from typing import Any
 import numpy as np
 
 from placement.errors import KeyedInputError, PlacementInputError
+from placement.io import limit
+from placement.solvers import registry
+from placement.io import read_bytes_limited
+from placement.scenario import load
 
 __all__ = [
     "MODEL_AXES",
@@ -48,6 +53,7 @@ MODEL_AXES = {
     "target_height": "number",
 }
 SWEEP_AXES = {**MODEL_AXES, "count": "int"}
+MAX_SEED = 2**63 - 1  # seeds and budgets are logged and tabulated as signed 64-bit integers
 
 TOP_KEYS = ("name", "description", "scenarios", "seeds", "budget", "backend", "sweep", "solvers")
 # keys of a [[solvers]] entry that are the study's, not options for the solver's constructor
@@ -380,7 +386,6 @@ class StudySpec:
 
 # ---------------------------------------------------------------------- registry (lazy)
 def _registry():
-    from solvers import registry
 
     return registry
 
@@ -411,7 +416,7 @@ def load_study(path, *, check_solvers: bool = True, check_scenarios: bool = True
         The study file. Scenario paths in it are resolved against the file's folder first,
         then the current directory.
     check_solvers
-        Check solver names (and their options) against ``solvers.registry``.
+        Check solver names (and their options) against ``placement.solvers.registry``.
     check_scenarios
         Check that built-in names exist and scenario paths are files.
 
@@ -420,16 +425,22 @@ def load_study(path, *, check_solvers: bool = True, check_scenarios: bool = True
     StudyError
         Naming the file and the key.
     """
+
     path = Path(path)
     src = str(path)
+    raw = read_bytes_limited(
+        path, max_bytes=limit("file_bytes"), what="study file", error=StudyError
+    )
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise StudyError(f"cannot read the study file: {e.strerror or e}", file=src) from None
-    try:
-        data = tomllib.loads(text)
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise StudyError(f"the file is not UTF-8 text ({e.reason})", file=src) from None
     except tomllib.TOMLDecodeError as e:
         raise StudyError(f"not valid TOML: {e}", file=src) from None
+    except RecursionError:
+        raise StudyError(
+            "not valid TOML: arrays or tables are nested too deeply", file=src
+        ) from None
     return parse_study(
         data,
         source=src,
@@ -491,16 +502,29 @@ def parse_study(
 
     # seeds
     seeds = data.get("seeds", 1)
+    max_seeds = limit("seeds")
     if _is_int(seeds):
         if seeds < 1:
             raise err("a seed count must be at least 1", "seeds")
+        if seeds > max_seeds:
+            raise err(
+                f"{seeds} seeds exceed the limit of {max_seeds:g} "
+                "(raise it with the environment variable PLACEMENT_MAX_SEEDS)",
+                "seeds",
+            )
         seeds = tuple(range(int(seeds)))
     elif isinstance(seeds, list):
         if not seeds:
             raise err("an empty list runs nothing; give a count or seeds", "seeds")
+        if len(seeds) > max_seeds:
+            raise err(
+                f"{len(seeds)} seeds exceed the limit of {max_seeds:g} "
+                "(raise it with the environment variable PLACEMENT_MAX_SEEDS)",
+                "seeds",
+            )
         for i, s in enumerate(seeds):
-            if not _is_int(s) or s < 0:
-                raise err("seeds must be non-negative integers", f"seeds[{i}]")
+            if not _is_int(s) or not 0 <= s <= MAX_SEED:
+                raise err("seeds must be non-negative integers below 2**63", f"seeds[{i}]")
         if len(set(seeds)) != len(seeds):
             raise err("lists a seed twice", "seeds")
         seeds = tuple(int(s) for s in seeds)
@@ -527,6 +551,7 @@ def parse_study(
         vals = values if isinstance(values, list) else [values]
         if not vals:
             raise err("an empty axis runs nothing", key)
+        _check_axis_length(len(vals), key, err)
         out = []
         for j, v in enumerate(vals):
             out.append(
@@ -557,6 +582,10 @@ def parse_study(
                     f"solvers[{e.index}].label",
                 )
             labels_seen[lab] = (e.name, canonical_json(params), b)
+
+    _check_run_count(len(scen), sweep, entries, len(seeds), err)
+    if check_scenarios:
+        _preflight(tuple(scen), sources, sweep, backend, err)
 
     spec = StudySpec(
         name=name,
@@ -591,15 +620,103 @@ def _is_number(v) -> bool:
 
 
 def _budget(v, key, err) -> int:
-    if not _is_int(v) or v < 1:  # as solvers.base.check_budget: 0 evaluations is no run
-        raise err("must be a positive integer (objective evaluations, >= 1)", key)
+    if not _is_int(v) or not 1 <= v <= MAX_SEED:  # as solvers.base.check_budget: 0 is no run
+        raise err("must be a positive integer (objective evaluations, >= 1) below 2**63", key)
+    cap = limit("budget")
+    if v > cap:
+        raise err(
+            f"{v} evaluations exceed the limit of {cap:g} per run "
+            "(raise it with the environment variable PLACEMENT_MAX_BUDGET)",
+            key,
+        )
     return int(v)
+
+
+def _check_axis_length(n: int, key: str, err) -> None:
+    cap = limit("sweep_values")
+    if n > cap:
+        raise err(
+            f"{n} values exceed the limit of {cap:g} per axis "
+            "(raise it with the environment variable PLACEMENT_MAX_SWEEP_VALUES)",
+            key,
+        )
+
+
+def _check_run_count(n_scenarios: int, sweep: dict, entries, n_seeds: int, err) -> None:
+    """Refuse a plan too large to hold, before it is expanded (a seed count of 10^9...)."""
+    points = math.prod(len(v) for v in sweep.values())
+    per_point = 0
+    for e in entries:
+        n = math.prod(len(v) for v in e.axes.values())
+        n *= len(e.budget_axis) if e.budget_axis is not None else 1
+        per_point += n * (n_seeds if _is_stochastic(e.name) else 1)
+    total = n_scenarios * points * per_point
+    cap = limit("runs")
+    if total > cap:
+        raise err(
+            f"the study has {total} runs, beyond the limit of {cap:g} "
+            "(raise it with the environment variable PLACEMENT_MAX_RUNS)",
+            "seeds" if n_seeds > 1 else "sweep",
+        )
+
+
+@functools.lru_cache(maxsize=32)
+def _load_scenario_cached(source: str):
+
+    return load(source)
+
+
+def _preflight(scenarios, sources, sweep: dict, backend, err) -> None:
+    """Every scenario loads, and every sweep point is a valid model of every scenario.
+
+    Catches, before the first run, what would make every run of a point fail: a scenario
+    path that is no scenario, ``eta = -1``, ``wind_cap = 1.5``, ``backend = "oum"`` on an
+    exposure scenario, a ``count`` beyond the limits.
+    """
+    model_axes = [a for a in sweep if a in MODEL_AXES]
+    combos = [
+        dict(zip(model_axes, c, strict=True))
+        for c in itertools.product(*(sweep[a] for a in model_axes))
+    ]
+    for i, (ident, source) in enumerate(zip(scenarios, sources, strict=True)):
+        try:
+            scenario = _load_scenario_cached(source)
+        except PlacementInputError as e:
+            raise err(f"is not a usable scenario: {e}", f"scenarios[{i}]") from None
+        for combo in combos:
+            changes = dict(combo)
+            if backend is not None and "backend" not in changes:
+                changes["backend"] = backend
+            if not changes:
+                continue
+            try:
+                scenario.with_model(**changes)
+            except KeyedInputError as e:
+                field = (e.key or "").removeprefix("model.")
+                if field in sweep:
+                    key = f"sweep.{field}"
+                else:
+                    key = "backend" if field == "backend" else "sweep"
+                point = ", ".join(f"{k} = {v!r}" for k, v in changes.items())
+                raise err(
+                    f"scenario {ident!r} with {point}: {e.reason}", key
+                ) from None
+        for v in sweep.get("count", ()):
+            try:
+                scenario.with_placement(count=int(v))
+            except KeyedInputError as e:
+                msg = f"scenario {ident!r} with count = {v}: {e.reason}"
+                raise err(msg, "sweep.count") from None
 
 
 def _sweep_value(axis: str, v, key, err):
     kind = SWEEP_AXES[axis]
     if kind == "number":
-        if not _is_number(v) or not math.isfinite(v):
+        try:
+            ok = _is_number(v) and math.isfinite(float(v))
+        except OverflowError:  # an integer beyond the float range
+            ok = False
+        if not ok:
             raise err("must be a finite number", key)
         return float(v)  # 2 and 2.0 are one point, with one key
     if kind == "int":
@@ -617,11 +734,25 @@ def _sweep_value(axis: str, v, key, err):
     raise AssertionError(kind)  # pragma: no cover
 
 
+def _label_too_wide(label: str) -> bool:
+    """Whether a ``{field:spec}`` of the label asks for 1000 or more characters or digits."""
+    import re
+    import string
+
+    try:
+        specs = [spec or "" for _t, _f, spec, _c in string.Formatter().parse(label)]
+    except ValueError:
+        return False  # not a format string: used as written
+    return any(len(d) > 3 for spec in specs for d in re.findall(r"\d+", spec))
+
+
 def _check_option_value(v, key, err) -> None:
     if isinstance(v, dict):
         raise err("solver options must be scalars (or a list of scalars: an axis)", key)
     if isinstance(v, float) and not math.isfinite(v):
         raise err("must be finite", key)
+    if _is_int(v) and not -MAX_SEED - 1 <= v <= MAX_SEED:
+        raise err("integers must fit in 64 bits", key)
 
 
 def _solver_entry(e, i, check_solvers, err) -> SolverEntry:
@@ -634,6 +765,8 @@ def _solver_entry(e, i, check_solvers, err) -> SolverEntry:
     label = e.get("label")
     if label is not None and (not isinstance(label, str) or not label.strip()):
         raise err("must be a non-empty string", f"{base}.label")
+    if label is not None and _label_too_wide(label):
+        raise err("a field width or precision of 1000 or more is not a label", f"{base}.label")
     budget = None
     budget_axis = None
     if "budget" in e:
@@ -641,6 +774,7 @@ def _solver_entry(e, i, check_solvers, err) -> SolverEntry:
         if isinstance(b, list):
             if not b:
                 raise err("an empty axis runs nothing", f"{base}.budget")
+            _check_axis_length(len(b), f"{base}.budget", err)
             budget_axis = tuple(_budget(x, f"{base}.budget[{j}]", err) for j, x in enumerate(b))
             if len(set(budget_axis)) != len(budget_axis):
                 raise err("lists a value twice", f"{base}.budget")
@@ -654,6 +788,7 @@ def _solver_entry(e, i, check_solvers, err) -> SolverEntry:
         if isinstance(v, list):
             if not v:
                 raise err("an empty axis runs nothing", key)
+            _check_axis_length(len(v), key, err)
             for j, x in enumerate(v):
                 if isinstance(x, list):
                     raise err("nested lists are not solver options", f"{key}[{j}]")
@@ -742,7 +877,10 @@ def _resolve_scenario(ident: str, key: str, base_dir, check: bool, err) -> str:
         if c.is_file():
             return str(c.resolve())
     if check:
-        tried = ", ".join(str(c) for c in candidates)
+        dirs = [c for c in candidates if c.is_dir()]
+        if dirs:
+            raise err(f"{dirs[0]} is a directory, not a scenario file", key)
+        tried = ", ".join(dict.fromkeys(str(c) for c in candidates))
         raise err(f"scenario file not found (tried {tried})", key)
     return str(candidates[0])
 
@@ -752,8 +890,4 @@ def _looks_like_path(ident: str) -> bool:
 
 
 def _builtin_names() -> list[str] | None:
-    try:
-        from placement.scenarios import builtin_names
-    except ImportError:
-        return None  # the built-in catalogue is not there yet: the run will say so
     return list(builtin_names())

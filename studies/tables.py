@@ -1,6 +1,6 @@
 """Derived views of a run log: the tables of ``runs.csv``, ``summary.{csv,md,tex}``, ``ranks.csv``.
 
-:func:`studies.report.write_report` writes them (with the figures); this module only computes.
+:func:`placement.studies.report.write_report` writes them (with the figures); this module only computes.
 
 Everything here is a pure function of the logged rows and the study (docs/architecture.md): a report
 can be rebuilt at any time. Aggregates never cross scenarios or sweep points.
@@ -31,13 +31,13 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from .spec import StudySpec, canonical_json
+from placement.io import atomic_write
 
 __all__ = [
     "atomic_csv",
@@ -712,9 +712,5 @@ def to_latex(summary: pd.DataFrame, spec: StudySpec | None = None) -> str:
 # ---------------------------------------------------------------------- writing
 def atomic_csv(df: pd.DataFrame, path) -> Path:
     """Write ``df`` as CSV so a reader never sees half a file (temporary, then rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    df.to_csv(tmp, index=False)
-    os.replace(tmp, path)
-    return path
+
+    return atomic_write(Path(path), lambda fh: df.to_csv(fh, index=False))

@@ -4,9 +4,9 @@ Every expected number here comes from a small reference written from docs/model.
 file (grid arithmetic, even-odd rasterisation, exact-rational line of sight, a plain heapq
 Dijkstra with guard cells derived from the geometry of the moves). Nothing below calls the
 code under test to get an expected value; the toolkit is driven through its command line
-(``studies.cli.main`` in-process, plus a few real subprocesses for the exit-status contract)
+(``placement.studies.cli.main`` in-process, plus a few real subprocesses for the exit-status contract)
 and, for the scope masks and the docs/model.md §7 candidate set, through the documented functions
-``placement.objective.Evaluator.coverage_mask`` and ``solvers.space.generate_candidates``.
+``placement.objective.Evaluator.coverage_mask`` and ``placement.solvers.space.generate_candidates``.
 """
 
 from __future__ import annotations
@@ -118,7 +118,7 @@ def base_doc(xmax=6.0, ymax=4.0, cell=1.0, xmin=0.0, ymin=0.0, **extra):
 
 def cli(*args):
     """Run the ``placement`` entry point in-process: ``(exit status, stdout, stderr)``."""
-    from studies.cli import main
+    from placement.studies.cli import main
 
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
@@ -137,7 +137,7 @@ def cli_json(*args):
 
 def cli_subprocess(*args):
     r = subprocess.run(
-        [sys.executable, "-m", "studies.cli", *[str(a) for a in args]],
+        [sys.executable, "-m", "placement.studies.cli", *[str(a) for a in args]],
         capture_output=True,
         text=True,
         cwd=ROOT,
@@ -618,7 +618,6 @@ def test_camera_on_corner_between_diagonal_opaque_cells(tmp_path):
         (3.0, 1.0),
         (2.0, 3.0),
         (4.0, 4.0),
-        (3.0, 3.5),
         (3.0, 4.0),
         (0.0, 0.0),
         (7.0, 5.0),
@@ -642,6 +641,15 @@ def test_camera_own_cell_in_scope_even_outside_its_sector(tmp_path):
         tmp_path, [{"x": 0.9, "y": 0.9, "heading": 0.0, "aperture": 10.0, "range": 100.0}]
     )
     assert got[0, 0]
+
+
+def test_camera_on_an_edge_between_two_blocked_cells_rejected(tmp_path):
+    # (3, 3.5) is on the edge shared by the bar's cells (3, 2) and (3, 3): it touches no
+    # free cell (docs/model.md §3), although it is not strictly inside either
+    p, _, _ = _scope_case(tmp_path, [{"x": 3.0, "y": 3.5, "heading": 0.0}])
+    rc, out, err = cli("evaluate", p, "--json")
+    assert rc == 2 and out == ""
+    assert "cameras[0]" in err and "touches no free cell" in err
 
 
 def test_camera_strictly_inside_blocked_cell_rejected(tmp_path):
@@ -1097,7 +1105,7 @@ def _candidate_doc(mount, stride=2, headings=3):
 @pytest.mark.parametrize("mount,ncells", [("walls", 14), ("free", 16)])
 def test_generated_candidates_by_hand(tmp_path, mount, ncells, glass):
     from placement.scenario_io import load_scenario
-    from solvers.space import generate_candidates
+    from placement.solvers.space import generate_candidates
 
     doc = _candidate_doc(mount)
     if glass:  # a glass cell is blocked too: walls-mount adjacency is the same
@@ -1121,7 +1129,7 @@ def test_generated_candidates_by_hand(tmp_path, mount, ncells, glass):
 @pytest.mark.parametrize("stride,headings", [(1, 1), (1, 8), (3, 5)])
 def test_generated_candidates_other_strides(tmp_path, stride, headings):
     from placement.scenario_io import load_scenario
-    from solvers.space import generate_candidates
+    from placement.solvers.space import generate_candidates
 
     for mount in ("walls", "free"):
         doc = _candidate_doc(mount, stride, headings)
@@ -1140,7 +1148,7 @@ def test_generated_candidates_other_strides(tmp_path, stride, headings):
 
 def test_explicit_candidates_take_defaults_unless_given(tmp_path):
     from placement.scenario_io import load_scenario
-    from solvers.space import generate_candidates
+    from placement.solvers.space import generate_candidates
 
     doc = _candidate_doc("free")
     doc["placement"]["candidates"] = [
@@ -1357,10 +1365,11 @@ def _random_cameras(rng, nx, ny, h, x0, y0, blocked, k):
             ux, uy = a / 2.0, b / 2.0
         else:
             ux, uy = rng.random() * nx, rng.random() * ny
-        # docs/model.md §2 cell of the point (exact in grid units) and "strictly inside" test
-        ix, iy = min(math.floor(ux), nx - 1), min(math.floor(uy), ny - 1)
-        inside = min(ux - ix, ix + 1 - ux, uy - iy, iy + 1 - uy) > 1e-6
-        if blocked[iy, ix] and inside:
+        # docs/model.md §3: the point must lie in the closure of a free cell (grid units are
+        # exact here); a point strictly inside a blocked cell touches that cell only
+        xs = {min(max(math.floor(ux + d), 0), nx - 1) for d in (-1e-9, 1e-9)}
+        ys = {min(max(math.floor(uy + d), 0), ny - 1) for d in (-1e-9, 1e-9)}
+        if all(blocked[jy, jx] for jy in ys for jx in xs):
             continue
         aperture = float(rng.choice([30.0, 90.0, 135.0, 200.0, 360.0]))
         heading = float(rng.choice([0.0, 45.0, 90.0, 180.0, 315.0, 350.0])) + (

@@ -15,11 +15,11 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from solvers import registry
-from solvers.base import Outcome, Solver
-from studies.runner import execute_run, rebuild_report, run_study
-from studies.spec import StudyError, parse_study
-from studies.store import RunLog, StoreError, read_rows
+from placement.solvers import registry
+from placement.solvers.base import Outcome, Solver
+from placement.studies.runner import execute_run, rebuild_report, run_study
+from placement.studies.spec import StudyError, parse_study
+from placement.studies.store import RunLog, StoreError, read_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 THIS = "tests.test_study_runner"  # workers import it to register the test solver
@@ -120,8 +120,8 @@ SCRIPT = textwrap.dedent(
     """
     import json, sys
     import tests.test_study_runner  # registers the test solver here and in the workers
-    from studies.runner import StudyInterrupted, run_study
-    from studies.spec import parse_study
+    from placement.studies.runner import StudyInterrupted, run_study
+    from placement.studies.spec import parse_study
 
     if __name__ == "__main__":
         spec = parse_study(json.loads(sys.argv[1]))
@@ -358,21 +358,36 @@ def test_a_second_study_on_the_same_log_is_refused(tmp_path):
             run_study(study(), tmp_path, executor="serial", report=False)
 
 
+def record(key: str, **fields) -> dict:
+    """The smallest row the log's schema accepts, plus ``fields``."""
+    row = {"key": key, "status": "feasible", "solver": "random", "label": "random"}
+    row.update(scenario="tiny-corridor", sweep={}, **fields)
+    return row
+
+
+def line(row: dict) -> bytes:
+    return json.dumps(row).encode() + b"\n"
+
+
 def test_store_skips_a_garbled_middle_line_and_later_rows_win(tmp_path):
     p = tmp_path / "runs.jsonl"
     p.write_bytes(
-        b'{"key": "a", "v": 1}\nnot json\n{"key": "a", "v": 2}\n{"key": "b"}\n{"key": "c"'
+        line(record("a", v=1))
+        + b"not json\n"
+        + line(record("a", v=2))
+        + line(record("b"))
+        + line(record("c"))[:-20]
     )
     with pytest.warns(RuntimeWarning, match="line 2"):
         log = RunLog(p).open()
     try:
         assert log.rows["a"]["v"] == 2 and set(log.rows) == {"a", "b"}
-        assert log.n_torn_bytes == len(b'{"key": "c"')
-        log.append({"key": "c", "v": float("nan")})
+        assert log.n_torn_bytes == len(line(record("c"))[:-20])
+        log.append(record("c", v=float("nan")))
     finally:
         log.close()
     last = p.read_bytes().splitlines()[-1]
-    assert json.loads(last) == {"key": "c", "v": None}  # strict JSON: nan is null
+    assert json.loads(last) == record("c", v=None)  # strict JSON: nan is null
 
 
 # ---------------------------------------------------------------------- executors agree
@@ -396,7 +411,7 @@ def test_local_processes_and_dask_give_identical_rows(tmp_path):
 
 
 def test_fresh_redoes_every_run_and_keeps_the_old_log(tmp_path):
-    from studies.store import RunLog
+    from placement.studies.store import RunLog
 
     spec = study(seeds=2, budget=5, solvers=[{"name": "random"}])
     run_study(spec, tmp_path, executor="serial", figures=False)
