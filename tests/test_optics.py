@@ -12,7 +12,7 @@ from placement.grid import Grid
 from placement.objective import Evaluator
 from placement.scenario import QUALITY, load
 from placement.visibility import ScopeCache, footprint, scope
-from studies.cli import main
+from placement.studies.cli import main
 from tests.bad_scenarios import document
 
 GRID = Grid.from_extent(0.0, 40.0, 0.0, 40.0, 0.5)

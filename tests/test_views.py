@@ -12,7 +12,7 @@ from placement.coverage import _distinct_views, watched_mask
 from placement.grid import Grid
 from placement.objective import Evaluator
 from placement.scenario import Model, load
-from studies.cli import main
+from placement.studies.cli import main
 from tests.bad_scenarios import document
 from tests.test_goal_directed import _camera, _plan
 
@@ -180,7 +180,7 @@ def test_headwind_min_views_two_with_one_camera_gives_j0():
 @pytest.mark.parametrize("name", ["milp", "pathbb", "coverage", "exactpolish"])
 def test_formulation_solvers_refuse_min_views_rather_than_prove_another_model(name):
     from placement.errors import PlacementInputError
-    from solvers import Problem, registry
+    from placement.solvers import Problem, registry
 
     cls = registry.get(name)
     assert cls.models_views is False
@@ -215,7 +215,7 @@ def test_doorway_views_triangulation_changes_the_best_layout():
     w = ev2.coverage_mask(two)
     assert w.any() and np.all(w <= (ev2.scope(two[0]) & ev2.scope(two[1])))
     # and the greedy baseline, which scores through the evaluator, finds a crossing pair
-    from solvers import Problem, registry
+    from placement.solvers import Problem, registry
 
     res = registry.create("greedy").solve(Problem.from_scenario(sc2, space="candidates"),
                                           budget=2000)  # fmt: skip
@@ -223,7 +223,7 @@ def test_doorway_views_triangulation_changes_the_best_layout():
 
 
 def test_tables_show_each_points_view_model():
-    from studies import tables
+    from placement.studies import tables
     from tests.test_study_tables import row
 
     def with_model(r, **m):
@@ -249,8 +249,8 @@ def test_triangulation_study_tables_and_views_figure(tmp_path):
     # figure and a model line, the k = 1 point neither; SA scores through the view model
     from pathlib import Path
 
-    from studies.runner import run_study
-    from studies.spec import load_study, parse_study
+    from placement.studies.runner import run_study
+    from placement.studies.spec import load_study, parse_study
 
     root = Path(__file__).resolve().parents[1]
     spec = load_study(root / "studies" / "triangulation.toml")
