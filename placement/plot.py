@@ -17,6 +17,7 @@ from .camera import Camera
 from .grid import Grid
 from .paths import piece_v, polyline_pieces, walk_v
 from .io import atomic_write
+from .scenario import QUALITY
 
 __all__ = [
     "COLOURS",
@@ -864,7 +865,6 @@ def dori_classes(scenario, cameras) -> np.ndarray:
         ``int8 (ny, nx)``: 0 (no camera with ``pixels`` reaches ``detect``, or none sees the
         cell) to 4 (``identify``); ``-1`` on blocked cells.
     """
-    from .scenario import QUALITY
     from .visibility import scope
 
     grid = scenario.grid

@@ -20,6 +20,7 @@ from placement.io import limit
 from placement.solvers import registry
 from placement.io import read_bytes_limited
 from placement.scenario import load
+from placement.scenarios import builtin_names
 
 __all__ = [
     "MODEL_AXES",
