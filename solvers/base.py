@@ -510,9 +510,6 @@ class NoOptions:
     """A solver without options."""
 
 
-_NO_VIEWS_YET = ("milp", "pathbb", "coverage", "exactpolish")
-
-
 class Solver(ABC):
     """Base class of every optimiser: the template method ``solve`` plus a ``_run`` hook.
 
@@ -547,14 +544,6 @@ class Solver(ABC):
     needs_candidates: ClassVar[bool] = False
     models_views: ClassVar[bool] = True
     Options: ClassVar[type] = NoOptions
-
-    def __init_subclass__(cls, **kwargs: Any):
-        super().__init_subclass__(**kwargs)
-        # Transitional: the exact formulations (interdiction MILP, path branch and bound,
-        # coverage IP) do not model k views yet and their modules are being rewritten
-        # elsewhere; until each declares ``models_views`` itself, their names say it here.
-        if "models_views" not in cls.__dict__ and cls.name in _NO_VIEWS_YET:
-            cls.models_views = False
 
     @classmethod
     def check_model(cls, model: Any) -> None:

@@ -105,6 +105,7 @@ class CoverageIP(Solver):
     is_exact = False  # exact for coverage, not for J: it proves nothing about the adversary
     is_stochastic = False
     needs_candidates = True
+    models_views = False  # its own formulation has no k-view coverage yet (docs/solvers.md)
     Options = CoverageOptions
 
     def _run(self, problem, budget, rng, recorder) -> Outcome:

@@ -634,6 +634,7 @@ class MILP(Solver):
     is_exact = True
     is_stochastic = False
     needs_candidates = True
+    models_views = False  # its own formulation has no k-view coverage yet (docs/solvers.md)
     Options = MilpOptions
 
     def _run(self, problem, budget, rng, recorder) -> Outcome:

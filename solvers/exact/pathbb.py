@@ -219,6 +219,7 @@ class PathBB(Solver):
     is_exact = True
     is_stochastic = False
     needs_candidates = True
+    models_views = False  # its own formulation has no k-view coverage yet (docs/solvers.md)
     Options = PathBBOptions
 
     def _run(self, problem, budget, rng, recorder) -> Outcome:
