@@ -19,12 +19,11 @@ from .camera import Camera, Layout, as_layout
 from .coverage import Coverage
 from .errors import PlacementInputError, UnreachableError
 from .hj import EXPOSURE_BACKENDS, solve_exposure, solve_headwind
+from .hj.field import ValueField
 from .hj.stencils import GRAPH_BACKENDS
 from .scenario import Pair, Scenario
 from .visibility import ScopeCache
-from .wind import headwind_drift
-from .hj.field import ValueField
-from .wind import full_drift
+from .wind import full_drift, headwind_drift
 
 __all__ = ["Evaluation", "Evaluator", "EXPOSURE_BACKENDS", "HEADWIND_BACKENDS"]
 

@@ -15,8 +15,8 @@ from matplotlib.path import Path as MplPath
 
 from .camera import Camera
 from .grid import Grid
-from .paths import piece_v, polyline_pieces, walk_v
 from .io import atomic_write
+from .paths import piece_v, polyline_pieces, walk_v
 
 __all__ = [
     "COLOURS",

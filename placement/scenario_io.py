@@ -71,8 +71,11 @@ from typing import Any
 
 import numpy as np
 
+from . import scenarios as builtins
 from .camera import Camera
+from .dxf import DxfError, read_dxf, region_around
 from .errors import ScenarioError
+from .floorplan import load_image_mask, polygon_self_intersects, rasterize_polygons
 from .grid import Grid
 from .io import (
     LimitError,
@@ -95,11 +98,6 @@ from .scenario import (
     PlacementRules,
     Scenario,
 )
-from . import scenarios as builtins
-from .floorplan import polygon_self_intersects
-from .floorplan import load_image_mask, rasterize_polygons
-from .dxf import DxfError, read_dxf
-from .dxf import region_around
 
 __all__ = [
     "BACKENDS_FOR_KIND",

@@ -22,8 +22,9 @@ import math
 from pathlib import Path
 
 import numpy as np
-from .paths import exposure_split, polyline_length
+
 from .io import atomic_write
+from .paths import exposure_split, polyline_length
 
 __all__ = ["camera_schedule", "schedule_csv", "write_schedule"]
 

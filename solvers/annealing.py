@@ -8,12 +8,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from placement.errors import PlacementInputError
+from placement.hj.stencils import GRAPH_BACKENDS
 
 from .base import BudgetExhausted, Outcome, Problem, Recorder, Solver
 from .moves import MOVES, MoveContext, propose
 from .registry import register
 from .schedules import SCHEDULES, calibrate_t0, make_schedule, metropolis
-from placement.hj.stencils import GRAPH_BACKENDS
 
 __all__ = [
     "SAOptions",

@@ -28,10 +28,10 @@ import time
 import numpy as np
 
 from placement.camera import Camera
+from placement.errors import ScenarioError
 from placement.visibility import ANGLE_TOL, ScopeCache, scope
 
 from .mounts import mount_cells
-from placement.errors import ScenarioError
 
 __all__ = [
     "HeadingCandidates",

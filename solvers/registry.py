@@ -116,7 +116,7 @@ def create(name: str, **options: Any) -> Solver:
 
     Examples
     --------
-    >>> from solvers import registry
+    >>> from placement.solvers import registry
     >>> sa = registry.create("sa", schedule="linear", move="resample")
     >>> sa.name, sa.options.schedule, sa.is_stochastic
     ('sa', 'linear', True)

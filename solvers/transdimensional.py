@@ -10,8 +10,8 @@ import numpy as np
 from placement.errors import PlacementInputError
 
 from .annealing import (
-    AnnealingOptions,
     T_FINAL_QUANTA,
+    AnnealingOptions,
     calibrate,
     check_choice,
     check_number,

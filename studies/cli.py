@@ -15,25 +15,24 @@ import time
 import tomllib
 import traceback
 from pathlib import Path
-from placement.io import dumps_strict
+
+from placement.errors import PlacementInputError, ScenarioError
+from placement.io import (
+    OutputPathError,
+    check_limit,
+    check_output_dir,
+    check_output_file,
+    dumps_strict,
+)
 from placement.scenario import load
 from placement.scenarios import describe
-from placement.io import check_output_file
-from placement.errors import PlacementInputError
-from placement.io import check_output_dir, check_output_file
-from placement.errors import ScenarioError
-from placement.io import OutputPathError
+from placement.schedule import camera_schedule, write_schedule
 from placement.solvers import registry
 from placement.solvers.base import Problem, check_budget
-from placement.studies.runner import run_study
+from placement.studies.report_html import write_layout_report, write_study_report
+from placement.studies.runner import rebuild_report, run_study
 from placement.studies.spec import load_study
-from placement.io import check_output_dir
-from placement.studies.report_html import write_study_report
-from placement.studies.runner import rebuild_report
-from placement.io import check_limit
 from placement.studies.tables import atomic_csv
-from placement.schedule import camera_schedule, write_schedule
-from placement.studies.report_html import write_layout_report
 
 __all__ = ["main"]
 

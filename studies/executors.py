@@ -10,6 +10,7 @@ import signal
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
+
 from placement.errors import PlacementInputError
 from placement.studies.warm import warm
 

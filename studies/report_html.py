@@ -20,14 +20,15 @@ import re
 import shlex
 from pathlib import Path
 from urllib.parse import quote
-from placement.io import atomic_write
+
 from placement.camera import Camera
-from placement.schedule import camera_schedule
+from placement.io import atomic_write
+from placement.schedule import camera_schedule, write_schedule
+
 from .points import apply_sweep, base_scenario
-from .tables import point_label
 from .runner import LOG_FILE, load_study_file
 from .store import read_rows
-from placement.schedule import write_schedule
+from .tables import point_label
 
 __all__ = ["render", "schedule_table", "write_layout_report", "write_study_report"]
 

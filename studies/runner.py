@@ -14,17 +14,15 @@ from pathlib import Path
 
 import pandas as pd
 
-from placement.io import atomic_write
+from placement.io import atomic_write, check_output_dir, limit, read_bytes_limited
+from placement.solvers import registry
+from placement.solvers.base import Problem
 
+from . import tables
+from .executors import make_executor
 from .points import apply_sweep, base_scenario
 from .spec import RunSpec, StudyError, StudySpec, load_study, solver_options
 from .store import LogWriteError, RunLog, StoreError, json_ready, read_rows
-from placement.solvers.base import Problem
-from . import tables
-from .executors import make_executor
-from placement.io import check_output_dir
-from placement.io import limit, read_bytes_limited
-from placement.solvers import registry
 
 __all__ = [
     "StudyInterrupted",
@@ -341,8 +339,8 @@ def run_study(
     20 evaluations each, in this process; a rerun into the same folder skips all three:
 
     >>> import tempfile
-    >>> from studies.runner import run_study
-    >>> from studies.spec import parse_study
+    >>> from placement.studies.runner import run_study
+    >>> from placement.studies.spec import parse_study
     >>> spec = parse_study({"name": "demo", "scenarios": ["tiny-corridor"], "seeds": 2,
     ...                     "budget": 20, "solvers": [{"name": "random"}, {"name": "greedy"}]})
     >>> with tempfile.TemporaryDirectory() as out:

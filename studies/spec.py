@@ -16,10 +16,10 @@ from typing import Any
 import numpy as np
 
 from placement.errors import KeyedInputError, PlacementInputError
-from placement.io import limit
-from placement.solvers import registry
-from placement.io import read_bytes_limited
+from placement.io import limit, read_bytes_limited
 from placement.scenario import load
+from placement.scenarios import builtin_names
+from placement.solvers import registry
 
 __all__ = [
     "MODEL_AXES",

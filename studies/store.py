@@ -8,8 +8,7 @@ import warnings
 from pathlib import Path
 
 from placement.errors import KeyedInputError
-from placement.io import atomic_write, json_ready
-from placement.io import read_bytes_limited
+from placement.io import atomic_write, json_ready, read_bytes_limited
 
 __all__ = [
     "ROW_SCHEMA",

@@ -36,8 +36,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .spec import StudySpec, canonical_json
 from placement.io import atomic_write
+
+from .spec import StudySpec, canonical_json
 
 __all__ = [
     "atomic_csv",

@@ -31,6 +31,7 @@ def warm() -> float:
     from placement.objective import Evaluator
     from placement.scenario import load
     from placement.solvers import registry  # noqa: F401 - registers the solvers
+
     # what studies.runner (the code a worker executes) loads at import; not runner itself,
     # which reaches the executors that call this: warm would close a loop runner ->
     # executors -> warm -> runner (tests/test_cycles.py), for a module that imports in ms

@@ -196,3 +196,21 @@ def test_project_imports_are_at_the_top_unless_they_wrap_a_heavy_back_end():
                     continue
                 offences.append(f"{path.relative_to(ROOT)}:{node.lineno} {project}")
     assert not offences, sorted(set(offences))
+
+
+def test_nothing_imports_the_source_folders_as_top_level_packages():
+    # From the repository root `import solvers` would load a second copy of the package
+    # beside placement.solvers (two registries, two Status enums); code, tests, benchmarks
+    # and docstring examples must all use the installed names.
+    import re
+
+    pattern = re.compile(r"^\s*(>>>\s*|\.\.\.\s*)?(from|import)\s+(solvers|studies)\b", re.M)
+    offences = []
+    for folder in ("placement", "solvers", "studies", "tests", "benchmarks", "docs"):
+        for path in sorted((ROOT / folder).rglob("*")):
+            if path.suffix not in (".py", ".md") or "__pycache__" in path.parts:
+                continue
+            for m in pattern.finditer(path.read_text(encoding="utf-8")):
+                line = path.read_text(encoding="utf-8")[: m.start()].count("\n") + 1
+                offences.append(f"{path.relative_to(ROOT)}:{line}")
+    assert not offences, offences

@@ -18,7 +18,6 @@ from placement.solvers.headings import heading_exact_candidates
 from placement.solvers.space import generate_candidates
 from tests.test_milp import random_scenario
 
-
 _BRUTE: dict = {}
 
 

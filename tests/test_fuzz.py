@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 from placement.errors import PlacementInputError
 from placement.scenario_io import load_scenario
 from placement.studies.spec import load_study
-from tests.bad_scenarios import BASE, document
+from tests.bad_scenarios import document
 
 MEMORY_CEILING = 768 * 2**20  # bytes traced at peak by one example
 TIME_CEILING = 60  # seconds one example may take

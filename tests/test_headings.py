@@ -12,7 +12,6 @@ from placement.camera import Camera
 from placement.errors import ScenarioError
 from placement.grid import Grid
 from placement.scenario_io import parse_scenario
-from placement.visibility import scope
 from placement.solvers.headings import (
     cells_to_mask,
     dense_points,
@@ -22,6 +21,7 @@ from placement.solvers.headings import (
     wall_points,
 )
 from placement.solvers.space import generate_candidates, wall_edges
+from placement.visibility import scope
 from tests.cases import ROOM, WALLS
 
 

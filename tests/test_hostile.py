@@ -250,10 +250,11 @@ def test_wind_cap_just_under_the_ceiling_is_evaluated(tmp_path, capsys):
 
 def test_oum_refuses_a_near_front_beyond_the_memory_limit(monkeypatch):
     # the ceiling raised, the memory estimate still stops 0.9999 before any allocation
+    import tomllib
+
     from placement.errors import PlacementInputError
     from placement.objective import Evaluator
     from placement.scenario_io import parse_scenario
-    import tomllib
 
     monkeypatch.setenv("PLACEMENT_MAX_WIND_CAP", "0.99999")
     scenario = parse_scenario(tomllib.loads(SMALL_HW))
@@ -291,7 +292,7 @@ def test_full_disk_in_a_study_names_the_log_and_prints_the_row(tmp_path, capsys,
             _enospc()
         real(fd)
 
-    monkeypatch.setattr(studies.store.os, "fsync", fsync)
+    monkeypatch.setattr(placement.studies.store.os, "fsync", fsync)
     argv = ["study", str(tmp_path / "st.toml"), "--out", str(tmp_path / "o"), "--quiet"]
     assert main(argv + ["--executor", "serial"]) == 2
     out, err = capsys.readouterr()
@@ -469,7 +470,7 @@ def test_memory_hogs_are_refused_under_a_ceiling(tmp_path):
         "import resource, sys\n"
         "lim = int(3 * 2**30)\n"
         "resource.setrlimit(resource.RLIMIT_AS, (lim, lim))\n"
-        "from studies.cli import main\n"
+        "from placement.studies.cli import main\n"
         f"print([main(a) for a in {argv_all!r}])\n"
     )
     proc = subprocess.run(
@@ -537,7 +538,7 @@ def test_read_only_folder_is_refused_before_any_work(tmp_path, capsys, monkeypat
         raise AssertionError("the solver was built before the output path was checked")
 
     monkeypatch.setattr(placement.io.tempfile, "mkstemp", refuse)
-    monkeypatch.setattr(solvers.registry, "create", no_work)
+    monkeypatch.setattr(placement.solvers.registry, "create", no_work)
     name = "o.png" if flag == "--out" else "h.csv"
     argv = ["optimise", "tiny-corridor", "--solver", "random", flag, str(tmp_path / name)]
     assert main(argv) == 2

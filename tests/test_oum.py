@@ -10,7 +10,7 @@ import pytest
 from placement.camera import Camera
 from placement.grid import Grid
 from placement.hj.characteristics import characteristic_path, time_gradient
-from placement.hj.oum import two_point_update, solve_drift, solve_oum, travel_time_constant
+from placement.hj.oum import solve_drift, solve_oum, travel_time_constant, two_point_update
 from placement.scenario import Model
 from placement.wind import full_drift, headwind_drift
 

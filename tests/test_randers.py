@@ -363,7 +363,7 @@ def _reference_march(free, drift, speed, h, tgt):
     # on the fly, a lazy-deletion heap; no shape tables, reverse lists or precomputed flags
     import heapq
 
-    from placement.hj.oum import segment_clear, edge_tau, two_point_update
+    from placement.hj.oum import edge_tau, segment_clear, two_point_update
 
     ny, nx = free.shape
     pad = 12

@@ -136,8 +136,8 @@ def test_the_stop_signals_are_public_and_shared():
     from placement.solvers import base
 
     for name in ("BudgetExhausted", "StopRequested", "TimeLimitReached"):
-        assert getattr(solvers, name) is getattr(base, name)
-        assert name in solvers.__all__ and name in base.__all__
+        assert getattr(placement.solvers, name) is getattr(base, name)
+        assert name in placement.solvers.__all__ and name in base.__all__
 
 
 class _Timed(Solver):
@@ -153,7 +153,7 @@ class _Timed(Solver):
     def _run(self, problem, budget, rng, recorder):
         for layout in self.layouts:
             recorder.evaluate(layout)
-        raise solvers.TimeLimitReached(self.limit_s, bound=self.bound)
+        raise placement.solvers.TimeLimitReached(self.limit_s, bound=self.bound)
 
 
 def test_time_limit_reached_ends_with_the_best_layout_and_the_bound(scenario):

@@ -8,8 +8,8 @@ import threading
 import numpy as np
 from numba import njit
 
-from .stencils import GRAPH_BACKENDS, MOVES
 from .field import ValueField
+from .stencils import GRAPH_BACKENDS, MOVES
 
 __all__ = [
     "GoalSolver",

@@ -7,10 +7,11 @@ import math
 import numpy as np
 from numba import njit
 
+from placement.io import check_memory
+
 from .characteristics import characteristic_path
 from .field import ValueField
 from .nearfront import oum_radius
-from placement.io import check_memory
 
 __all__ = ["oum_radius", "solve_drift", "solve_oum", "travel_time_constant"]
 

@@ -36,7 +36,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .oum import segment_clear, make_field, heap_down, heap_up, edge_tau, two_point_update
+from .oum import edge_tau, heap_down, heap_up, make_field, segment_clear, two_point_update
 
 __all__ = ["RANDERS_DEFAULTS", "solve_randers", "stencil_of"]
 

@@ -8,11 +8,10 @@ default; why, and what the cvxpy route cannot do, is in :mod:`placement.solvers.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import sys
 from dataclasses import dataclass, field
-
-import math
 
 import numpy as np
 import scipy.sparse as sp

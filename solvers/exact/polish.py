@@ -26,8 +26,8 @@ from placement.visibility import ScopeCache
 
 from ..base import BudgetExhausted, Outcome, Solver, Status
 from ..headings import exact_heading_cells
-from ..registry import register
 from ..mounts import wall_edges
+from ..registry import register
 from .common import MAX_SCOPE_ENTRIES, check_candidate_options
 from .milp import MilpOptions, solve_interdiction
 from .pathbb import PathBBOptions, solve_pathbb
