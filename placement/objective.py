@@ -18,7 +18,7 @@ import numpy as np
 from .camera import Camera, Layout, as_layout
 from .coverage import Coverage
 from .errors import PlacementInputError, UnreachableError
-from .hj import EXPOSURE_BACKENDS, solve_exposure, solve_headwind
+from .hj import EXPOSURE_BACKENDS, HEADWIND_BACKENDS, solve_exposure, solve_headwind
 from .hj.field import ValueField
 from .hj.stencils import GRAPH_BACKENDS
 from .scenario import Pair, Scenario
@@ -27,7 +27,6 @@ from .wind import full_drift, headwind_drift
 
 __all__ = ["Evaluation", "Evaluator", "EXPOSURE_BACKENDS", "HEADWIND_BACKENDS"]
 
-HEADWIND_BACKENDS = ("oum", "randers")
 
 
 @dataclass(frozen=True, eq=False)

@@ -25,8 +25,6 @@ __all__ = [
     "Scenario",
 ]
 
-BACKENDS = ("dijkstra4", "dijkstra8", "dijkstra16", "fmm", "oum", "randers")
-MODEL_KINDS = ("exposure", "headwind")
 WIND_LAWS = ("inverse_square", "constant")
 MOUNTS = ("free", "walls")
 

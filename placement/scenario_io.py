@@ -77,6 +77,7 @@ from .dxf import DxfError, read_dxf, region_around
 from .errors import ScenarioError
 from .floorplan import load_image_mask, polygon_self_intersects, rasterize_polygons
 from .grid import Grid
+from .hj import BACKENDS, BACKENDS_FOR_KIND, MODEL_KINDS
 from .io import (
     LimitError,
     check_input_file,
@@ -86,8 +87,6 @@ from .io import (
     read_bytes_limited,
 )
 from .scenario import (
-    BACKENDS,
-    MODEL_KINDS,
     MOUNTS,
     WIND_LAWS,
     CameraSpec,
@@ -109,11 +108,6 @@ __all__ = [
     "validate_scenario",
 ]
 
-BACKENDS_FOR_KIND = {
-    "exposure": ("dijkstra4", "dijkstra8", "dijkstra16", "fmm"),
-    "headwind": ("oum", "randers"),
-}
-"""Backends that can solve each model kind (docs/model.md §4 and §5)."""
 
 DEFAULT_BACKEND = {"exposure": "dijkstra8", "headwind": "oum"}
 """Backend used when ``[model] backend`` is not given."""

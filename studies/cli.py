@@ -17,6 +17,7 @@ import traceback
 from pathlib import Path
 
 from placement.errors import PlacementInputError, ScenarioError
+from placement.hj import BACKENDS
 from placement.io import (
     OutputPathError,
     check_limit,
@@ -36,7 +37,7 @@ from placement.studies.tables import atomic_csv
 
 __all__ = ["main"]
 
-BACKEND_CHOICES = ("dijkstra4", "dijkstra8", "dijkstra16", "fmm", "oum", "randers")  # docs/model.md §4, §5
+BACKEND_CHOICES = BACKENDS  # docs/model.md §4, §5
 
 
 class _Parser(argparse.ArgumentParser):

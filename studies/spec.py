@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from placement.errors import KeyedInputError, PlacementInputError
+from placement.hj import BACKENDS
 from placement.io import limit, read_bytes_limited
 from placement.scenario import load
 from placement.scenarios import builtin_names
@@ -35,7 +36,6 @@ __all__ = [
     "solver_options",
 ]
 
-BACKENDS = ("dijkstra4", "dijkstra8", "dijkstra16", "fmm", "oum", "randers")
 WIND_LAWS = ("inverse_square", "constant")
 
 # [sweep] axes and the type each value must have; model fields go through Scenario.with_model

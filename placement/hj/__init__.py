@@ -10,9 +10,25 @@ from .field import ValueField
 from .fmm import solve_fmm
 from .stencils import GRAPH_BACKENDS
 
-__all__ = ["EXPOSURE_BACKENDS", "GRAPH_BACKENDS", "ValueField", "solve_exposure", "solve_headwind"]
+__all__ = [
+    "BACKENDS",
+    "BACKENDS_FOR_KIND",
+    "EXPOSURE_BACKENDS",
+    "GRAPH_BACKENDS",
+    "HEADWIND_BACKENDS",
+    "MODEL_KINDS",
+    "ValueField",
+    "solve_exposure",
+    "solve_headwind",
+]
 
 EXPOSURE_BACKENDS = (*GRAPH_BACKENDS, "fmm")
+HEADWIND_BACKENDS = ("oum", "randers")
+BACKENDS_FOR_KIND = {"exposure": EXPOSURE_BACKENDS, "headwind": HEADWIND_BACKENDS}
+"""Backends that can solve each model kind (docs/model.md §4 and §5): the one home of the
+backend and model names, which the loader, the study spec and the command line read."""
+BACKENDS = (*EXPOSURE_BACKENDS, *HEADWIND_BACKENDS)
+MODEL_KINDS = tuple(BACKENDS_FOR_KIND)
 """Backends of the exposure model (docs/model.md §4)."""
 
 
