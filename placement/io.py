@@ -210,17 +210,13 @@ def read_bytes_limited(
     KeyedInputError
         Naming the file and, when given, the key.
     """
+    path = check_input_file(path, max_bytes=max_bytes, what=what, key=key, file=file, error=error)
     error = error or KeyedInputError
-    path = Path(path)
-    if key is None:
-        file, shown = str(path), what
-    else:
-        shown = f"{what} {str(path)!r}"
+    file, shown = (str(path), what) if key is None else (file, f"{what} {str(path)!r}")
 
     def fail(msg):
         return error(msg, file=file, key=key)
 
-    _check_regular(path, max_bytes, fail, shown)
     try:
         with open(path, "rb") as fh:
             # in chunks: read(n) would reserve n bytes at once, whatever the file's size

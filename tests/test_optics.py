@@ -11,8 +11,8 @@ from placement.camera import Camera
 from placement.grid import Grid
 from placement.objective import Evaluator
 from placement.scenario import QUALITY, load
-from placement.visibility import ScopeCache, footprint, scope
 from placement.studies.cli import main
+from placement.visibility import ScopeCache, footprint, scope
 from tests.bad_scenarios import document
 
 GRID = Grid.from_extent(0.0, 40.0, 0.0, 40.0, 0.5)

@@ -332,6 +332,40 @@ def make_field(values, source, grid, drift, speed):
 
 
 # --------------------------------------------------------------------------- public API
+def check_headwind_inputs(free, drift, speed, grid, target_cell):
+    """Validate and normalise the inputs every headwind solver takes (docs/model.md §5).
+
+    Returns ``(free, drift, speed, (iy, ix), wmax)``: contiguous arrays, the speed as a float,
+    the target cell, and the largest drift magnitude on free cells (below ``speed``).
+
+    Raises
+    ------
+    ValueError
+        For mismatched shapes, a non-positive speed, a blocked or outside target, a
+        non-finite drift or a drift not below the own speed.
+    """
+    free = np.ascontiguousarray(free, dtype=bool)
+    ny, nx = free.shape
+    if (ny, nx) != (grid.ny, grid.nx):
+        raise ValueError(f"free has shape {free.shape}, the grid is {(grid.ny, grid.nx)}")
+    drift = np.ascontiguousarray(drift, dtype=np.float64)
+    if drift.shape != (ny, nx, 2):
+        raise ValueError(f"drift must have shape {(ny, nx, 2)}, got {drift.shape}")
+    speed = float(speed)
+    if not (speed > 0 and math.isfinite(speed)):
+        raise ValueError(f"speed must be positive and finite, got {speed!r}")
+    iy, ix = int(target_cell[0]), int(target_cell[1])
+    if not (0 <= iy < ny and 0 <= ix < nx) or not free[iy, ix]:
+        raise ValueError(f"target cell {(iy, ix)} is outside the grid or blocked")
+    mag = np.hypot(drift[..., 0], drift[..., 1])
+    if not np.all(np.isfinite(mag[free])):
+        raise ValueError("drift must be finite on free cells")
+    wmax = float(mag[free].max()) if free.any() else 0.0
+    if wmax >= speed:
+        raise ValueError(f"max |W| = {wmax:g} must be below the own speed V = {speed:g}")
+    return free, drift, speed, (iy, ix), wmax
+
+
 def solve_oum(free, drift, speed, grid, target_cell, *, radius_factor=1.0):
     """Minimum arrival time at ``target_cell`` under ``dx/dt = V a + W(x)``, ``|a| = 1``.
 
@@ -366,25 +400,8 @@ def solve_oum(free, drift, speed, grid, target_cell, *, radius_factor=1.0):
         ``values`` (ny, nx) float64 with ``inf`` where blocked or unreachable, ``backend="oum"``,
         ``source=target_cell``; the drift and speed travel with it for path extraction.
     """
-    free = np.ascontiguousarray(free, dtype=bool)
+    free, drift, speed, (iy, ix), wmax = check_headwind_inputs(free, drift, speed, grid, target_cell)
     ny, nx = free.shape
-    if (ny, nx) != (grid.ny, grid.nx):
-        raise ValueError(f"free has shape {free.shape}, the grid is {(grid.ny, grid.nx)}")
-    drift = np.ascontiguousarray(drift, dtype=np.float64)
-    if drift.shape != (ny, nx, 2):
-        raise ValueError(f"drift must have shape {(ny, nx, 2)}, got {drift.shape}")
-    speed = float(speed)
-    if not (speed > 0 and math.isfinite(speed)):
-        raise ValueError(f"speed must be positive and finite, got {speed!r}")
-    iy, ix = int(target_cell[0]), int(target_cell[1])
-    if not (0 <= iy < ny and 0 <= ix < nx) or not free[iy, ix]:
-        raise ValueError(f"target cell {(iy, ix)} is outside the grid or blocked")
-    mag = np.hypot(drift[..., 0], drift[..., 1])
-    if not np.all(np.isfinite(mag[free])):
-        raise ValueError("drift must be finite on free cells")
-    wmax = float(mag[free].max()) if free.any() else 0.0
-    if wmax >= speed:
-        raise ValueError(f"max |W| = {wmax:g} must be below the own speed V = {speed:g}")
 
     # near front: the disc of radius Gamma*h_max, widened by one edge so every front segment
     # with a point inside the disc has at least one end node in the scanned set

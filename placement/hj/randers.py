@@ -36,7 +36,15 @@ import math
 import numpy as np
 from numba import njit
 
-from .oum import edge_tau, heap_down, heap_up, make_field, segment_clear, two_point_update
+from .oum import (
+    check_headwind_inputs,
+    edge_tau,
+    heap_down,
+    heap_up,
+    make_field,
+    segment_clear,
+    two_point_update,
+)
 
 __all__ = ["RANDERS_DEFAULTS", "solve_randers", "stencil_of"]
 
@@ -381,31 +389,14 @@ def solve_randers(
     -------
     ValueField
     """
-    free = np.ascontiguousarray(free, dtype=bool)
-    ny, nx = free.shape
-    if (ny, nx) != (grid.ny, grid.nx):
-        raise ValueError(f"free has shape {free.shape}, the grid is {(grid.ny, grid.nx)}")
-    drift = np.ascontiguousarray(drift, dtype=np.float64)
-    if drift.shape != (ny, nx, 2):
-        raise ValueError(f"drift must have shape {(ny, nx, 2)}, got {drift.shape}")
-    speed = float(speed)
-    if not (speed > 0 and math.isfinite(speed)):
-        raise ValueError(f"speed must be positive and finite, got {speed!r}")
     order = int(order)
     angle = float(angle)
     if order < 1:
         raise ValueError(f"order must be >= 1, got {order}")
     if not (0.0 < angle <= 180.0):
         raise ValueError(f"angle must lie in (0, 180] degrees, got {angle!r}")
-    iy, ix = int(target_cell[0]), int(target_cell[1])
-    if not (0 <= iy < ny and 0 <= ix < nx) or not free[iy, ix]:
-        raise ValueError(f"target cell {(iy, ix)} is outside the grid or blocked")
-    mag = np.hypot(drift[..., 0], drift[..., 1])
-    if not np.all(np.isfinite(mag[free])):
-        raise ValueError("drift must be finite on free cells")
-    wmax = float(mag[free].max()) if free.any() else 0.0
-    if wmax >= speed:
-        raise ValueError(f"max |W| = {wmax:g} must be below the own speed V = {speed:g}")
+    free, drift, speed, (iy, ix), wmax = check_headwind_inputs(free, drift, speed, grid, target_cell)
+    ny, nx = free.shape
 
     cap = 8 * (_MAXDEPTH + 2) * 4
     cmin = math.cos(math.radians(angle))
