@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["mount_cells", "wall_edges"]
+__all__ = ["mount_cells", "nearest_on_edges", "wall_edges"]
 
 
 def _edge_adjacent(free: np.ndarray) -> np.ndarray:
@@ -66,3 +66,13 @@ def wall_edges(scenario) -> np.ndarray:
     edges[:, [0, 2]] = np.clip(edges[:, [0, 2]], g.xmin, g.xmax)
     edges[:, [1, 3]] = np.clip(edges[:, [1, 3]], g.ymin, g.ymax)
     return edges
+
+
+def nearest_on_edges(edges: np.ndarray, x: float, y: float) -> tuple[float, float]:
+    """The point of the ``(E, 4)`` segments ``edges`` (from `wall_edges`) nearest ``(x, y)``."""
+    ax, ay, bx, by = edges[:, 0], edges[:, 1], edges[:, 2], edges[:, 3]
+    dx, dy = bx - ax, by - ay
+    t = np.clip(((x - ax) * dx + (y - ay) * dy) / (dx * dx + dy * dy), 0.0, 1.0)
+    px, py = ax + t * dx, ay + t * dy
+    k = int(np.argmin((px - x) ** 2 + (py - y) ** 2))
+    return float(px[k]), float(py[k])

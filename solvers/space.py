@@ -11,7 +11,7 @@ from placement.camera import Camera, Layout
 from placement.errors import PlacementInputError
 
 from .headings import heading_exact_candidates
-from .mounts import mount_cells, wall_edges
+from .mounts import mount_cells, nearest_on_edges, wall_edges
 
 __all__ = [
     "CandidateSpace",
@@ -145,13 +145,7 @@ class ContinuousSpace:
 
     def snap_to_wall(self, x: float, y: float) -> tuple[float, float]:
         """The nearest point on a wall edge (walls mount)."""
-        e = self.edges
-        ax, ay, bx, by = e[:, 0], e[:, 1], e[:, 2], e[:, 3]
-        dx, dy = bx - ax, by - ay
-        t = np.clip(((x - ax) * dx + (y - ay) * dy) / (dx * dx + dy * dy), 0.0, 1.0)
-        px, py = ax + t * dx, ay + t * dy
-        k = int(np.argmin((px - x) ** 2 + (py - y) ** 2))
-        return (float(px[k]), float(py[k]))
+        return nearest_on_edges(self.edges, x, y)
 
     def perturb(
         self,

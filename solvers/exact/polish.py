@@ -26,7 +26,7 @@ from placement.visibility import ScopeCache
 
 from ..base import BudgetExhausted, Outcome, Solver, Status
 from ..headings import exact_heading_cells
-from ..mounts import wall_edges
+from ..mounts import nearest_on_edges, wall_edges
 from ..registry import register
 from .common import MAX_SCOPE_ENTRIES, check_candidate_options
 from .milp import MilpOptions, solve_interdiction
@@ -159,13 +159,7 @@ class _Polisher:
 
     # ------------------------------------------------------------ geometry
     def _nearest_on_wall(self, x: float, y: float) -> tuple[float, float]:
-        e = self.edges
-        ax, ay, bx, by = e[:, 0], e[:, 1], e[:, 2], e[:, 3]
-        dx, dy = bx - ax, by - ay
-        t = np.clip(((x - ax) * dx + (y - ay) * dy) / (dx * dx + dy * dy), 0.0, 1.0)
-        px, py = ax + t * dx, ay + t * dy
-        k = int(np.argmin((px - x) ** 2 + (py - y) ** 2))
-        return float(px[k]), float(py[k])
+        return nearest_on_edges(self.edges, x, y)
 
     def on_wall(self, x: float, y: float) -> bool:
         if self.edges.size == 0:
