@@ -390,40 +390,20 @@ def critical_headings(space, evaluator, cam, weight_of=None):
     camera's own cell included), or ``None`` when the camera sees all around or nothing
     besides its own cell.
     """
-    a = float(cam.aperture)
-    if a >= 360.0:
+    win = _windows(space, evaluator, cam)
+    if win is None:
         return None
-    g = space.grid
-    nx = g.nx
-    full = np.asarray(evaluator.scope(cam.moved(aperture=360.0))).ravel()
-    flat = np.flatnonzero(full)
-    own_iy, own_ix = g.cell_of(cam.x, cam.y)
-    own = own_iy * nx + own_ix
-    flat = flat[flat != own]  # the own cell is in every scope (docs/model.md §3)
-    if flat.size == 0:
-        return None
-    cx = g.xmin + (flat % nx + 0.5) * g.h
-    cy = g.ymin + (flat // nx + 0.5) * g.h
-    theta = np.degrees(np.arctan2(cy - cam.y, cx - cam.x)) % 360.0
-    w = np.ones(flat.size) if weight_of is None else np.asarray(weight_of[flat], dtype=float)
-    base = 0.0 if weight_of is None else float(weight_of[own]) * bool(full[own])
-    order = np.argsort(theta, kind="stable")
-    theta, w = theta[order], w[order]
-    n = theta.size
-    # windows [theta_k, theta_k + a] on the circle: prefix sums over the doubled list
-    t2 = np.concatenate([theta, theta + 360.0])
+    if weight_of is None:
+        w, base = np.ones(win.flat.size), 0.0
+    else:
+        w = np.asarray(weight_of[win.flat], dtype=float)
+        # the own cell counts where the scope holds it (the 360-degree scope is cached)
+        full = np.asarray(evaluator.scope(cam.moved(aperture=360.0))).ravel()
+        base = float(weight_of[win.own]) * bool(full[win.own])
+    # window j covers sorted cells start[j]..stop[j] cyclically: prefix sums over the
+    # doubled list give each window's weight
     c2 = np.concatenate([[0.0], np.cumsum(np.concatenate([w, w]))])
-    end = np.searchsorted(t2, theta + a + 4e-8, side="right")  # the test's tolerance
-    end = np.minimum(end, np.arange(n) + n)
-    score = c2[end] - c2[np.arange(n)] + base
-    # window k lies inside window k-1 when both end at the same cell
-    prev_end = np.concatenate([[end[-1] - n], end[:-1]])
-    maximal = end > prev_end
-    if not maximal.any() or (end - np.arange(n) >= n).any():
-        maximal = np.zeros(n, dtype=bool)
-        maximal[int(np.argmax(end - np.arange(n)))] = True
-    headings = (theta + 0.5 * a - HEADING_NUDGE) % 360.0
-    return headings[maximal], score[maximal]
+    return win.headings, c2[win.stop] - c2[win.start] + base
 
 
 def path_weights(layout, i, evaluation, ctx) -> np.ndarray:
