@@ -277,34 +277,24 @@ class ExactPolish(Solver):
 
     def _run(self, problem, budget, rng, recorder) -> Outcome:
         o = self.options
+        # the exact phase takes the same options whichever exact solver runs it
         if o.exact == "pathbb":
-            first = solve_pathbb(
-                problem,
-                recorder,
-                PathBBOptions(
-                    time_limit=o.time_limit,
-                    prune=o.prune,
-                    node_limit=o.node_limit,
-                    headings=o.headings,
-                    stride=o.stride,
-                    wall_spacing=o.wall_spacing,
-                    max_scope_entries=o.max_scope_entries,
-                ),
-            )
+            options, solve = PathBBOptions, solve_pathbb
         else:
-            first = solve_interdiction(
-                problem,
-                recorder,
-                MilpOptions(
-                    time_limit=o.time_limit,
-                    prune=o.prune,
-                    node_limit=o.node_limit,
-                    headings=o.headings,
-                    stride=o.stride,
-                    wall_spacing=o.wall_spacing,
-                    max_scope_entries=o.max_scope_entries,
-                ),
-            )
+            options, solve = MilpOptions, solve_interdiction
+        first = solve(
+            problem,
+            recorder,
+            options(
+                time_limit=o.time_limit,
+                prune=o.prune,
+                node_limit=o.node_limit,
+                headings=o.headings,
+                stride=o.stride,
+                wall_spacing=o.wall_spacing,
+                max_scope_entries=o.max_scope_entries,
+            ),
+        )
         certified = tuple(first.layout) if first.layout is not None else ()
         ev = problem.evaluator
         certified_value = float(ev.evaluate(certified, count=False).objective)
