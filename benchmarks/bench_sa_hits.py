@@ -23,20 +23,23 @@ each configuration (``old``: the defaults before the change, reconstructed by th
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-__all__ = ["BEST_KNOWN", "CONFIGS", "main", "run_one"]
+__all__ = ["BEST_KNOWN", "CONFIGS", "STUDY", "main", "run_one"]
 
-BEST_KNOWN = {"tiny-corridor": 3.4012, "paper-20": 2.5413, "gallery": 2.5762, "office": 3.3916}
+BEST_KNOWN = {"tiny-corridor": 3.4012, "paper-20": 2.5413, "gallery": 2.5943, "office": 3.3916}
+
+# What studies/compare.toml's "SA" row sets; every configuration here runs with it.
+STUDY = {"move": "mixed", "schedule": "lundy_mees"}
 
 # The defaults of ``sa`` before the change, spelled out so that the comparison survives the
-# new defaults (``new`` passes no option at all).
+# new defaults (``new`` passes only the study's options).
 OLD_DEFAULTS = {
-    "schedule": "geometric",
-    "move": "mixed",
+    **STUDY,
     "p_resample": 0.2,
     "p_perturb": 0.4,
     "p_rotate": 0.3,
@@ -44,18 +47,19 @@ OLD_DEFAULTS = {
     "p_aim": 0.3,
     "p_cover": 0.4,
     "p_snap": 0.5,
-    "p_exact": 0.0,
-    "polish": 0.3,
-    "polish_exact": 0.0,
-    "chain_polish": 0.0,
-    "restarts": 3,
-    "restart_from": "best",
+    "p_exact": 1.5,
+    "polish": 0.2,
+    "polish_exact": 0.5,
+    "chain_polish": 0.4,
+    "restarts": 4,
+    "restart_from": "random",
+    "recombine": False,
     "accept0": 0.8,
     "sigma_heading": 30.0,
     "n_calibration": 30,
 }
 
-CONFIGS = {"old": OLD_DEFAULTS, "new": {}}
+CONFIGS = {"old": OLD_DEFAULTS, "new": dict(STUDY)}
 
 
 def run_one(task):
@@ -81,10 +85,23 @@ def main(argv=None) -> int:
     ap.add_argument("--budget", type=int, default=2000)
     ap.add_argument("--workers", type=int, default=2, help="processes (at most 2)")
     ap.add_argument("--scenarios", nargs="+", default=list(BEST_KNOWN))
-    ap.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
+    ap.add_argument(
+        "--config",
+        action="append",
+        default=[],
+        metavar="NAME=JSON",
+        help="an extra configuration: the study's options updated by a JSON object",
+    )
+    ap.add_argument("--verbose", action="store_true", help="print every run's J by seed")
+    ap.add_argument("--configs", nargs="+", default=None, help="which configurations to run")
     a = ap.parse_args(argv)
+    configs = dict(CONFIGS)
+    for spec in a.config:
+        label, _, text = spec.partition("=")
+        configs[label] = {**STUDY, **json.loads(text)}
+    a.configs = a.configs or list(configs)
     tasks = [
-        (name, cfg, seed, a.budget, CONFIGS[cfg])
+        (name, cfg, seed, a.budget, configs[cfg])
         for name in a.scenarios
         for seed in range(a.seeds)
         for cfg in a.configs
@@ -98,7 +115,7 @@ def main(argv=None) -> int:
     wall = time.perf_counter() - t
     print(f"sa, budget {a.budget}, {a.seeds} seeds, continuous space; wall {wall:.0f} s")
     print(
-        f"{'scenario':<14}{'config':<7}{'J*':>8}{'hit J*':>8}{'hit 99':>8}"
+        f"{'scenario':<14}{'config':<9}{'J*':>8}{'hit J*':>8}{'hit 99':>8}"
         f"{'regret med %':>14}{'J med':>8}{'J best':>8}{'ev/s':>8}"
     )
     for name in a.scenarios:
@@ -116,10 +133,13 @@ def main(argv=None) -> int:
             hit_99 = np.mean(regret <= 0.01 + 1e-12)
             speeds[cfg] = float(np.median([r[5] for r in rs]))
             print(
-                f"{name:<14}{cfg:<7}{star:>8.4f}{100 * hit_rel:>7.0f}%{100 * hit_99:>7.0f}%"
+                f"{name:<14}{cfg:<9}{star:>8.4f}{100 * hit_rel:>7.0f}%{100 * hit_99:>7.0f}%"
                 f"{100 * np.median(regret):>14.2f}{np.median(J):>8.4f}{J.max():>8.4f}"
                 f"{speeds[cfg]:>8.0f}"
             )
+            if a.verbose:
+                by_seed = " ".join(f"{r[3]:.4f}" for r in sorted(rs, key=lambda r: r[2]))
+                print(f"{'':<14}{cfg:<9}J by seed: {by_seed}")
         if "old" in speeds and "new" in speeds:
             print(f"{'':<14}speed new/old {speeds['new'] / speeds['old']:.2f}x")
     return 0

@@ -135,6 +135,11 @@ def make_context(problem: Problem, space, opts) -> MoveContext:
         from .moves import PathPool
 
         pool = PathPool(problem.scenario)
+    sites = None
+    if float(getattr(opts, "polish_relocate", 0.0)) > 0 and isinstance(space, ContinuousSpace):
+        from .moves import RelocationSites
+
+        sites = RelocationSites(space)
     return MoveContext(
         space=space,
         evaluator=problem.evaluator,
@@ -143,6 +148,7 @@ def make_context(problem: Problem, space, opts) -> MoveContext:
         weights={k: float(v) for k, v in weights.items() if v > 0},
         hastings=bool(opts.hastings),
         pool=pool,
+        sites=sites,
     )
 
 
@@ -318,15 +324,20 @@ class SAOptions(AnnealingOptions):
     chain_polish: float | None = None
     restarts: int | None = None
     restart_from: str = "random"
+    recombine: bool = True
+    polish_relocate: float = 0.25
 
     def validate(self) -> None:
         validate_annealing_options("sa", self)
         check_number("sa", "p_exact", self.p_exact, low=0.0)
         check_number("sa", "polish_exact", self.polish_exact, low=0.0, high=1.0)
+        check_number("sa", "polish_relocate", self.polish_relocate, low=0.0, high=1.0)
         check_number("sa", "chain_polish", self.chain_polish, low=0.0, high=0.9, allow_none=True)
         check_choice("sa", "move", self.move, MOVES)
         check_number("sa", "restarts", self.restarts, low=1, integer=True, allow_none=True)
         check_choice("sa", "restart_from", self.restart_from, ("random", "best"))
+        if not isinstance(self.recombine, bool):
+            raise PlacementInputError("sa: option recombine must be true or false")
 
 
 def calibrate(
@@ -407,7 +418,7 @@ def restart_count(o) -> int:
 EXACT_SWEEP_LIMIT = 4
 
 
-def _exact_polish_kernels(ctx):
+def _exact_polish_kernels(ctx, relocate: float = 0.0):
     """The heading-exact kernels of the greedy phase (continuous space only).
 
     ``exact_sweep`` returns several proposals for one camera at one position (its own, or a
@@ -429,14 +440,22 @@ def _exact_polish_kernels(ctx):
         sigma = float(scales[int(rng.integers(scales.size))])
         return exact_sweep(lay, ev, ctx, rng, sigma_xy=sigma, limit=EXACT_SWEEP_LIMIT)
 
-    return [
+    kernels = [
         (0.6, sweep),
         (0.2, lambda lay, ev, rng: c_exact_aim(lay, ev, ctx, rng)),
         (0.2, lambda lay, ev, rng: c_exact_slide(lay, ev, ctx, rng)),
     ]
+    if relocate <= 0 or ctx.sites is None:
+        return kernels
+    from .moves import exact_relocate
+
+    def move_far(lay, ev, rng):
+        return exact_relocate(lay, ev, ctx, rng, limit=EXACT_SWEEP_LIMIT)
+
+    return [(w * (1.0 - relocate), f) for w, f in kernels] + [(relocate, move_far)]
 
 
-def _polish_kernels(ctx, exact_share: float = 0.0):
+def _polish_kernels(ctx, exact_share: float = 0.0, relocate: float = 0.0):
     """``[(weight, propose(layout, evaluation, rng) -> Proposal | None)]`` of the greedy phase.
 
     Small steps around the incumbent: pose jitter at two scales (sub-cell and a couple of
@@ -450,7 +469,7 @@ def _polish_kernels(ctx, exact_share: float = 0.0):
         return lambda lay, ev, rng: f(lay, ev, rng) if lay else None
 
     kernels = [(w, fixed_size(f)) for w, f in _fixed_size_polish_kernels(ctx, sp)]
-    exact = _exact_polish_kernels(ctx) if exact_share > 0 else []
+    exact = _exact_polish_kernels(ctx, relocate) if exact_share > 0 else []
     if not exact:
         return kernels
     a = sum(w for w, _ in kernels)
@@ -513,6 +532,57 @@ def _fixed_size_polish_kernels(ctx, sp):
     ]
 
 
+def recombine_phase(recorder, elites, rng, stop_at):
+    """Exchange search over the cameras of the chains' best layouts, until ``stop_at``.
+
+    From the best layout seen, every camera of every other elite layout is tried in every
+    slot (one objective evaluation each, in random order); the first strict improvement is
+    taken and the pass starts again; the phase ends when a whole pass improves nothing (or
+    at ``stop_at`` counted evaluations). Why: on the built-ins the chains' local optima share
+    cameras with the best known layout without holding all of them (gallery: the best's
+    three cameras were all found, by different chains), and a chain cannot trade a camera
+    of its own for one another chain placed; an exchange over that small pool (``n`` slots
+    times the pooled cameras) costs a few dozen evaluations. Strict improvements only, so it
+    ends. Returns the number of improvements.
+    """
+    layout = recorder.best_layout
+    if layout is None or len(elites) < 2:
+        return 0
+    cur = recorder.best_score
+    pool = []
+    for lay in elites:
+        for cam in lay:
+            if cam not in pool:
+                pool.append(cam)
+    seen = {layout}
+    gains = 0
+    while recorder.n_evaluations < stop_at:
+        trials = [(i, c) for i in range(len(layout)) for c in pool if c not in layout]
+        order = rng.permutation(len(trials))
+        improved = False
+        for k in order:
+            if recorder.n_evaluations >= stop_at:
+                break
+            i, cam = trials[int(k)]
+            new_layout = layout[:i] + (cam,) + layout[i + 1 :]
+            if new_layout in seen:
+                continue
+            seen.add(new_layout)
+            new = recorder.evaluate(new_layout, move="recombine")
+            score = recorder.score_of(new_layout, new.objective)
+            ok = score > cur
+            if ok:
+                layout, cur = new_layout, score
+                gains += 1
+            recorder.decide(accepted=ok, current=cur, temperature=0.0, layout=layout)
+            if ok:
+                improved = True
+                break
+        if not improved:
+            break
+    return gains
+
+
 def polish_phase(
     recorder,
     layout,
@@ -524,6 +594,7 @@ def polish_phase(
     extra_kernels=(),
     observe=None,
     exact_share: float = 0.0,
+    relocate: float = 0.0,
 ):
     """First-improvement local search until ``stop_at`` counted evaluations.
 
@@ -533,11 +604,12 @@ def polish_phase(
     ``extra_kernels`` adds ``(weight, kernel)`` pairs (``tdsa``'s births and deaths);
     ``observe(layout, evaluation)`` is called after each evaluation. ``exact_share`` is the
     share of the kernel weight given to the heading-exact kernels (``_exact_polish_kernels``;
-    0: none). A kernel may return a list of proposals: they are evaluated in turn, each
+    0: none), ``relocate`` the share of those given to ``exact_relocate`` (moves one camera
+    anywhere on the plan; needs ``ctx.sites``). A kernel may return a list of proposals: they are evaluated in turn, each
     accepted when it is at least as good as the current state. Returns the final
     ``(layout, evaluation)``.
     """
-    kernels = _polish_kernels(ctx, exact_share) + list(extra_kernels)
+    kernels = _polish_kernels(ctx, exact_share, relocate) + list(extra_kernels)
     w = np.array([k[0] for k in kernels], dtype=float)
     w /= w.sum()
     cur_score = recorder.score_of(layout, evaluation.objective)
@@ -614,6 +686,7 @@ class SimulatedAnnealing(Solver):
         final = None
         quantum = objective_quantum(problem)
         temps = []
+        elites = []  # each chain's best layout after its own polish
         for share in shares:
             if share <= 0:
                 continue
@@ -657,6 +730,7 @@ class SimulatedAnnealing(Solver):
                 layout, cur, best_lay, best_ev = self._chain(
                     recorder, layout, cur, sched, steps, anneal_at, ctx, o.move, rng
                 )
+                elites.append(best_lay)
                 if recorder.n_evaluations < stop_at:
                     layout, cur = polish_phase(
                         recorder,
@@ -666,12 +740,19 @@ class SimulatedAnnealing(Solver):
                         rng,
                         stop_at,
                         exact_share=float(o.polish_exact),
+                        relocate=float(o.polish_relocate),
                     )
+                    elites[-1] = layout
             except BudgetExhausted:
                 pass
             final = layout
+        gains = 0
         if reserve > 0 and recorder.best_layout is not None:
             try:
+                if o.recombine:
+                    gains = recombine_phase(
+                        recorder, elites, rng, recorder.n_evaluations + reserve // 2
+                    )
                 final, _ = polish_phase(
                     recorder,
                     recorder.best_layout,
@@ -680,6 +761,7 @@ class SimulatedAnnealing(Solver):
                     rng,
                     budget,
                     exact_share=float(o.polish_exact),
+                    relocate=float(o.polish_relocate),
                 )
             except BudgetExhausted:
                 pass
@@ -689,6 +771,7 @@ class SimulatedAnnealing(Solver):
                 "t0": temps[0][0] if temps else math.nan,
                 "t_final": temps[0][1] if temps else math.nan,
                 "polish": reserve,
+                "recombined": gains,
             },
         )
 

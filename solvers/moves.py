@@ -77,6 +77,8 @@ class MoveContext:
     pool
         A ``PathPool`` of the adversary's paths seen so far (exposure model), used by the
         heading-exact kernels to bound and rank poses; ``None``: rank by the current path.
+    sites
+        ``RelocationSites`` for ``exact_relocate`` (continuous space); ``None``: none.
     """
 
     space: object
@@ -86,6 +88,7 @@ class MoveContext:
     weights: dict
     hastings: bool = True
     pool: object = None
+    sites: object = None
 
 
 def _replace(layout: Layout, slot: int, camera) -> Layout:
@@ -678,6 +681,112 @@ def exact_sweep(layout, evaluation, ctx, rng, *, sigma_xy: float, limit: int, po
         return []
     order = np.argsort(-np.asarray(ranks), kind="stable")[:limit]
     return [Proposal(_replace(layout, i, cams[int(k)]), "exact_sweep") for k in order]
+
+
+RELOCATE_SITES = 24  # mount points kept by the path-cell prefilter of ``exact_relocate``
+
+
+class RelocationSites:
+    """Mount points spread over the whole plan and the maximal heading-exact scopes at each,
+    for ``exact_relocate``: wall points ``h`` apart (``mount = "walls"``, as the dense
+    exact candidates place them) or the valid points of the half-cell lattice (free mount).
+
+    The scopes at a point depend on the camera's aperture and range only, so they are built
+    once per camera kind (scope look-ups, cached, not objective evaluations) and kept as one
+    concatenated array: ``prefilter`` then scores every site at once.
+    """
+
+    def __init__(self, space):
+        from .headings import wall_points
+
+        g = space.grid
+        if space.mount == "walls":
+            pts = wall_points(space.scenario, g.h)
+        else:
+            half = 0.5 * g.h
+            xs = g.xmin + half * np.arange(int(round((g.xmax - g.xmin) / half)) + 1)
+            ys = g.ymin + half * np.arange(int(round((g.ymax - g.ymin) / half)) + 1)
+            pts = np.array(
+                [(x, y) for y in ys for x in xs if space.valid_point(float(x), float(y))]
+            ).reshape(-1, 2)
+        self.points = pts
+        self._kinds: dict = {}
+
+    def _kind(self, space, evaluator, cam):
+        key = (float(cam.aperture), float(cam.range), cam.type)
+        got = self._kinds.get(key)
+        if got is not None:
+            return got
+        flats, starts, stops, sites = [], [], [], []
+        offset = 0
+        for k, (x, y) in enumerate(self.points):
+            win = _windows(space, evaluator, cam.moved(x=float(x), y=float(y)))
+            if win is None:
+                continue
+            # each site's cells twice round (windows wrap), at this site's offset
+            flats.append(np.concatenate([win.flat, win.flat]))
+            starts.append(win.start + offset)
+            stops.append(win.stop + offset)
+            sites.append(np.full(win.start.size, k))
+            offset += 2 * win.n
+        if not flats:
+            got = None
+        else:
+            got = (
+                np.concatenate(flats),
+                np.concatenate(starts),
+                np.concatenate(stops),
+                np.concatenate(sites),
+            )
+        self._kinds[key] = got
+        return got
+
+    def prefilter(self, space, evaluator, cam, weights, keep: int) -> np.ndarray:
+        """Indices of the ``keep`` sites whose best window holds most ``weights`` (flat, per
+        cell), best first (ties: by site order)."""
+        got = self._kind(space, evaluator, cam)
+        if got is None:
+            return np.zeros(0, dtype=np.int64)
+        flat, start, stop, site = got
+        c = np.concatenate([[0.0], np.cumsum(weights[flat])])
+        score = c[stop] - c[start]
+        best = np.full(len(self.points), -np.inf)
+        np.maximum.at(best, site, score)
+        order = np.lexsort((np.arange(best.size), -best))
+        order = order[np.isfinite(best[order])]
+        return order[:keep]
+
+
+def exact_relocate(layout, evaluation, ctx, rng, *, limit: int):
+    """Several proposals that move one camera anywhere on the plan: the ``limit`` best ranked
+    heading-exact poses over the mount points of ``ctx.sites``.
+
+    The sites are prefiltered by how many of the current paths' cells, left uncovered by the
+    other cameras, their best maximal scope holds (``path_weights``); the ``RELOCATE_SITES``
+    best are ranked as ``heading_choices`` ranks poses (by the pooled-path upper bound on
+    ``J``, dropping poses that cannot raise it). Why: a chain's local optimum often has all
+    but one camera right (office: two of the best layout's three), and the missing pose is
+    far from the misplaced camera, where no small step or path-guided draw goes; ranking the
+    whole plan by the escape paths costs scope look-ups, not evaluations.
+    """
+    sites = ctx.sites
+    if sites is None or not len(layout):
+        return []
+    i = int(rng.integers(len(layout)))
+    cam = layout[i]
+    w = path_weights(layout, i, evaluation, ctx)
+    picked = sites.prefilter(ctx.space, ctx.evaluator, cam, w, RELOCATE_SITES)
+    cams, ranks = [], []
+    for k in picked:
+        x, y = sites.points[int(k)]
+        spot = cam.moved(x=float(x), y=float(y))
+        c, r = heading_choices(ctx, layout, i, evaluation, spot)
+        cams.extend(c[:2])
+        ranks.extend(np.asarray(r, dtype=float)[:2].tolist())
+    if not cams:
+        return []
+    order = np.argsort(-np.asarray(ranks), kind="stable")[:limit]
+    return [Proposal(_replace(layout, i, cams[int(k)]), "exact_relocate") for k in order]
 
 
 def _c_path_guided(layout, evaluation, ctx, rng):

@@ -319,7 +319,12 @@ def test_default_sa_polishes_each_chain_and_the_best_within_the_budget(room):
     # the greedy phases skip layouts they evaluated already, so on this small plan the last
     # one may run out of new proposals before its reserve is spent
     assert 160 < r.n_evaluations <= 200
-    assert moves.iloc[160:].str.startswith("polish:").all()
+    # the reserve: first the exchange over the chains' bests (``recombine``), then the polish
+    tail = moves.iloc[160:]
+    recombined = (tail == "recombine").to_numpy()
+    assert (tail[~recombined].str.startswith("polish:")).all()
+    assert not recombined[np.argmax(~recombined) :].any()  # all exchanges before the polish
+    assert recombined.sum() <= 20  # at most half the reserve
     starts = np.flatnonzero((moves == "init").to_numpy())
     assert len(starts) == 4  # four chains, each from a random layout
     # each chain (160 / 4 = 40 evaluations) anneals for 24, then polishes its own best (up
@@ -357,3 +362,78 @@ def test_new_continuous_moves_keep_layouts_valid(move):
             else:
                 iy, ix = p.scenario.grid.cell_of(c.x, c.y)
                 assert p.scenario.free[iy, ix]
+
+
+# ------------------------------------------------------------------ recombination
+def _exchange_optimal(ev, layout, pool) -> bool:
+    """Whether no single camera of ``pool`` put in any slot of ``layout`` raises ``J``."""
+    j = ev.evaluate(layout).objective
+    for i in range(len(layout)):
+        for cam in pool:
+            if cam in layout:
+                continue
+            trial = layout[:i] + (cam,) + layout[i + 1 :]
+            if ev.evaluate(trial).objective > j:
+                return False
+    return True
+
+
+def test_recombine_phase_ends_exchange_optimal_and_counts_its_evaluations(room):
+    from placement.solvers.annealing import recombine_phase
+    from placement.solvers.recorder import Recorder
+
+    p, _ = room
+    ev = p.evaluator
+    rng = np.random.default_rng(0)
+    for trial in range(5):
+        elites = [tuple(p.candidate_space.sample_layout(p.count, rng)) for _ in range(3)]
+        pool = [c for lay in elites for c in lay]
+        rec = Recorder(p, 10_000)
+        for lay in elites:
+            rec.evaluate(lay, move="init")
+        start = rec.best_score
+        used = rec.n_evaluations
+        recombine_phase(rec, elites, np.random.default_rng(trial), 10_000)
+        h = rec.history()
+        assert (h["move"] == "recombine").sum() == rec.n_evaluations - used
+        # never worse than the best elite, and no single exchange from the pool improves it
+        assert rec.best_score >= start
+        assert _exchange_optimal(ev, rec.best_layout, pool)
+        assert rec.best_score == pytest.approx(ev.evaluate(rec.best_layout).objective)
+
+
+def test_recombine_phase_joins_the_optimum_from_two_elites(room):
+    """Elites holding one camera of the brute-force optimum each: the exchange search finds
+    it (every exchange-optimal layout over that pool at least as good as the first elite is
+    the optimum, checked by enumeration, so the phase cannot stop elsewhere)."""
+    import itertools
+
+    from placement.solvers.annealing import recombine_phase
+    from placement.solvers.recorder import Recorder
+
+    p, best = room
+    ev = p.evaluator
+    _, arg = cases.brute_force(ev, p.candidates, p.count)
+    assert len(arg) == 2
+    others = [c for c in p.candidates if c not in arg]
+    by_value = sorted(others, key=lambda c: ev.evaluate((c,)).objective)
+    a = (arg[0], by_value[0])
+    b = (by_value[1], arg[1])
+    pool = [*a, *b]
+    floor = max(ev.evaluate(a).objective, ev.evaluate(b).objective)
+    for lay in itertools.permutations(pool, 2):
+        if ev.evaluate(lay).objective >= floor - 1e-12 and _exchange_optimal(ev, lay, pool):
+            assert ev.evaluate(lay).objective == pytest.approx(best)
+    rec = Recorder(p, 100)
+    for lay in (a, b):
+        rec.evaluate(lay, move="init")
+    assert rec.best_score < best - 1e-9
+    gains = recombine_phase(rec, [a, b], np.random.default_rng(1), 100)
+    assert gains >= 1 and rec.best_score == pytest.approx(best)
+    # within the pool: 2 slots x 2 foreign cameras per pass, one pass more to see no gain
+    assert rec.n_evaluations - 2 <= 2 * 4
+
+
+def test_recombine_option_is_checked():
+    with pytest.raises(PlacementInputError, match="recombine"):
+        registry.create("sa", recombine="yes")
