@@ -8,7 +8,10 @@ Usage::
 For each built-in scenario of ``studies/compare.toml`` (tiny-corridor, paper-20, gallery,
 office; each at its own eta and camera count, continuous space, as the study runs it) and
 each configuration (``old``: the defaults before the change, reconstructed by their options;
-``new``: today's defaults), ``K`` seeds are run at the same budget and the script prints:
+``new``: today's defaults; both with the study's ``move = "mixed"`` and ``schedule =
+"lundy_mees"``, as its "SA" row runs; ``--config NAME=JSON`` adds one, e.g.
+``--config 'far={"polish_relocate": 0.25}'``), ``K`` seeds are run at the same budget and
+the script prints (``--verbose``: also every run's ``J`` by seed):
 
 * ``hit J*`` - share of seeds with ``J >= 0.99 J*`` (within 1 % of the best known value);
 * ``hit 99`` - share with regret at most 1 %, regret ``(J* - J) / (J* - J0)`` (the study's

@@ -308,6 +308,17 @@ class SAOptions(AnnealingOptions):
         Where chains after the first start: ``random`` (default; a uniform layout, so the
         chains explore distinct basins) or ``best`` (the best layout seen with one camera
         redrawn, i.e. reheating from the incumbent; the default before ``chain_polish``).
+    recombine
+        Before the final polish, an exchange search over the chains' best layouts
+        (``recombine_phase``: every camera of another chain's best tried in every slot of the
+        best layout, first strict improvement taken, until a pass gains nothing), on at most
+        half of the final reserve. Default ``True``; it needs ``polish > 0`` and two chains.
+    polish_relocate
+        Share in [0, 1] of the greedy phases' heading-exact kernel weight given to
+        ``exact_relocate`` (default 0.5): one camera moved anywhere on the plan, to the
+        best-ranked heading-exact poses over mount points ``h`` apart on the walls (or the
+        half-cell lattice, free mount), ranked by the adversary's pooled paths (at most 4
+        evaluations). Continuous space; needs ``polish_exact > 0``. 0 disables it.
     space
         ``None`` (the problem's), ``continuous`` or ``candidates``.
     n_calibration
@@ -325,7 +336,7 @@ class SAOptions(AnnealingOptions):
     restarts: int | None = None
     restart_from: str = "random"
     recombine: bool = True
-    polish_relocate: float = 0.25
+    polish_relocate: float = 0.5
 
     def validate(self) -> None:
         validate_annealing_options("sa", self)
@@ -650,8 +661,10 @@ class SimulatedAnnealing(Solver):
     """Simulated annealing over a fixed camera count (the paper's SA and variants).
 
     A run is: the calibration walk (``t0=None``), ``restarts`` annealing chains sharing the
-    budget left after the polish reserve (chains after the first reheat from the best layout
-    seen), then the greedy ``polish_phase`` from the best layout on the reserve. Each
+    budget left after the polish reserve (each from a random layout by default, each ending
+    with a greedy phase from its own best), then on the reserve the exchange of cameras
+    between the chains' bests (``recombine_phase``) and the greedy ``polish_phase`` from the
+    best layout. Each
     annealing step proposes a fixed-size move, evaluates it, and accepts with probability
     ``min(1, exp((J_new - J_old)/T) * Hastings ratio)`` (maximisation; at ``T = 0`` only
     moves that are not worse). ``layout`` is the best layout seen, ``final_layout`` the

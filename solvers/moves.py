@@ -711,6 +711,17 @@ class RelocationSites:
             ).reshape(-1, 2)
         self.points = pts
         self._kinds: dict = {}
+        self._visited: set = set()
+
+    def first_visit(self, layout, slot: int) -> bool:
+        """Whether ``(layout, slot)`` is asked for the first time (then it is remembered)."""
+        key = (layout, slot)
+        if key in self._visited:
+            return False
+        if len(self._visited) > 100_000:  # a bound on memory; forgetting only costs time
+            self._visited.clear()
+        self._visited.add(key)
+        return True
 
     def _kind(self, space, evaluator, cam):
         key = (float(cam.aperture), float(cam.range), cam.type)
@@ -773,20 +784,40 @@ def exact_relocate(layout, evaluation, ctx, rng, *, limit: int):
     if sites is None or not len(layout):
         return []
     i = int(rng.integers(len(layout)))
+    # the proposals depend on the layout and the slot only (the pool changes little), and a
+    # greedy phase never evaluates a layout twice: a second call would only cost time
+    if not sites.first_visit(layout, i):
+        return []
     cam = layout[i]
     w = path_weights(layout, i, evaluation, ctx)
     picked = sites.prefilter(ctx.space, ctx.evaluator, cam, w, RELOCATE_SITES)
-    cams, ranks = [], []
-    for k in picked:
+    pool = ctx.pool
+    ranked = []  # (rank, site order, heading)
+    if pool is not None and pool.ready:
+        covered0 = np.asarray(ctx.evaluator.coverage_mask(layout[:i] + layout[i + 1 :])).ravel()
+    for n, k in enumerate(picked):
         x, y = sites.points[int(k)]
         spot = cam.moved(x=float(x), y=float(y))
-        c, r = heading_choices(ctx, layout, i, evaluation, spot)
-        cams.extend(c[:2])
-        ranks.extend(np.asarray(r, dtype=float)[:2].tolist())
-    if not cams:
-        return []
-    order = np.argsort(-np.asarray(ranks), kind="stable")[:limit]
-    return [Proposal(_replace(layout, i, cams[int(k)]), "exact_relocate") for k in order]
+        if pool is None or not pool.ready:
+            c, r = _count_choices(ctx, layout, i, evaluation, spot)
+            ranked.extend((float(r[j]), n, c[j].heading) for j in range(min(2, len(c))))
+            continue
+        win = _windows(ctx.space, ctx.evaluator, spot)
+        if win is None:
+            continue
+        covered = covered0.copy()
+        covered[win.own] = True
+        ub = pool.bounds(covered, win)
+        ok = np.flatnonzero(ub >= float(evaluation.objective) - 1e-12)
+        ok = ok[np.lexsort((win.headings[ok], -ub[ok]))][:2]
+        ranked.extend((float(ub[j]), n, float(win.headings[j])) for j in ok)
+    ranked.sort(key=lambda t: (-t[0], t[1]))
+    out = []
+    for _, n, heading in ranked[:limit]:
+        x, y = sites.points[int(picked[n])]
+        new = cam.moved(x=float(x), y=float(y), heading=float(heading))
+        out.append(Proposal(_replace(layout, i, new), "exact_relocate"))
+    return out
 
 
 def _c_path_guided(layout, evaluation, ctx, rng):

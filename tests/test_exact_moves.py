@@ -130,3 +130,66 @@ def test_critical_headings_agree_with_the_exact_candidate_generator(walls):
             )
         }
         assert mine == theirs
+
+
+def test_relocation_prefilter_matches_each_sites_own_windows():
+    """The concatenated scoring of every site at once equals, site by site, the heaviest
+    maximal scope that ``critical_headings`` finds there with the same weights."""
+    from placement.solvers.moves import RelocationSites
+
+    for name in ("walls", "room"):
+        p = Problem.from_scenario(cases.scenario(name), space="continuous")
+        space = p.space
+        sites = RelocationSites(space)
+        assert len(sites.points) > 0
+        g = space.grid
+        rng = np.random.default_rng(0)
+        weights = rng.random(g.ny * g.nx)
+        cam = space.sample(rng)
+        best = []
+        for x, y in sites.points:
+            c = cam.moved(x=float(x), y=float(y))
+            got = critical_headings(space, p.evaluator, c, weights)
+            # critical_headings adds the own cell where the scope holds it; the prefilter
+            # leaves it out (it is in every scope of the site)
+            if got is None:
+                best.append(-np.inf)
+                continue
+            full = np.asarray(p.evaluator.scope(c.moved(aperture=360.0))).ravel()
+            iy, ix = g.cell_of(c.x, c.y)
+            own = weights[iy * g.nx + ix] * bool(full[iy * g.nx + ix])
+            best.append(float(np.max(got[1])) - own)
+        best = np.array(best)
+        keep = sites.prefilter(space, p.evaluator, cam, weights, 5)
+        want = np.lexsort((np.arange(best.size), -best))[:5]
+        assert list(keep) == list(want)
+
+
+def test_exact_relocate_moves_one_camera_to_a_site_and_never_proposes_a_hopeless_pose():
+    from placement.solvers.moves import RelocationSites, exact_relocate
+
+    p = Problem.from_scenario(cases.scenario("walls"), space="continuous")
+    space = p.space
+    ctx = make_context(p, space, SAOptions())
+    assert isinstance(ctx.sites, RelocationSites)
+    rng = np.random.default_rng(3)
+    points = {(float(x), float(y)) for x, y in ctx.sites.points}
+    seen_any = False
+    for _ in range(10):
+        layout = space.sample_layout(p.count, rng)
+        ev = p.evaluator.evaluate(layout)
+        ctx.pool.add(ev)
+        props = exact_relocate(layout, ev, ctx, rng, limit=4)
+        assert len(props) <= 4
+        for prop in props:
+            seen_any = True
+            moved = [i for i in range(len(layout)) if prop.layout[i] != layout[i]]
+            assert len(moved) == 1
+            i = moved[0]
+            cam = prop.layout[i]
+            assert (cam.x, cam.y) in points
+            assert cam.aperture == layout[i].aperture and cam.type == layout[i].type
+            # the pose is one of the site's poses that could raise J (bound >= current J)
+            cams, _ = heading_choices(ctx, layout, i, ev, cam)
+            assert any(abs(c.heading - cam.heading) < 1e-9 for c in cams)
+    assert seen_any
