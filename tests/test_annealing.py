@@ -299,7 +299,13 @@ def test_sa_with_one_final_polish_reserves_it_and_keeps_the_budget(room):
     # the previous defaults, spelled out: three chains from the best, polish at the end only
     p, _ = room
     sa = registry.create(
-        "sa", restarts=3, restart_from="best", polish=0.3, chain_polish=0.0, p_exact=0.0
+        "sa",
+        restarts=3,
+        restart_from="best",
+        polish=0.3,
+        chain_polish=0.0,
+        p_exact=0.0,
+        recombine=False,
     )
     r = sa.solve(p, budget=100, rng=np.random.default_rng(8))
     moves = r.history["move"]
