@@ -204,13 +204,41 @@ def run_size(n: int, moves: int, backends, seed: int = 0):
 
 def _today_evaluator(sc):
     """The evaluator as it was: early-exit Dijkstra per target, Counter layout updates."""
+    from collections import Counter
+
+    from placement.camera import Camera
+    from placement.coverage import Coverage
     from placement.objective import Evaluator
 
     class Today(Evaluator):
-        def _set_layout(self, layout):
-            self._set_layout_general(layout)
+        # the layout update of before goal-directed solves, kept here as the baseline: the
+        # placed poses as a Counter, the scopes of its difference removed and added
+        def __init__(self, sc):
+            super().__init__(sc, goal_directed=False)
+            self._placed = Counter()
+            cov = Coverage(self.grid.shape)
+            for c in self.fixed:
+                cov.add(self._scopes.get(c))
+            self._cov = cov
 
-    return Today(sc, goal_directed=False)
+        def _set_layout(self, layout):
+            new = Counter(c.pose for c in layout)
+            if new == self._placed:
+                return
+            cams = {c.pose: c for c in layout}
+            gone = self._placed - new
+            added = new - self._placed
+            for pose, k in gone.items():
+                mask = self._scopes.get(Camera.from_pose(pose))
+                for _ in range(k):
+                    self._cov.remove(mask)
+            for pose, k in added.items():
+                mask = self._scopes.get(cams[pose])
+                for _ in range(k):
+                    self._cov.add(mask)
+            self._placed = new
+
+    return Today(sc)
 
 
 def run_sa(name: str, budget: int, repeats: int, seed: int = 0):
@@ -231,9 +259,16 @@ def run_sa(name: str, budget: int, repeats: int, seed: int = 0):
     registry.create("sa").solve(
         Problem(ev, count=sc.placement.count), budget=budget, rng=np.random.default_rng(seed)
     )
+    def general(sc):
+        # the default evaluator through the general per-call path (no lean path)
+        e = Evaluator(sc)
+        e._lean = False
+        return e
+
     makers = {
         "today": _today_evaluator,
         "goal": lambda sc: Evaluator(sc, incremental=False),
+        "general": general,
         "new": Evaluator,
     }
     evs = {k: f(sc) for k, f in makers.items()}
@@ -253,12 +288,15 @@ def run_sa(name: str, budget: int, repeats: int, seed: int = 0):
                 out.append(e.evaluate(lay).objective)
             times[k].append((_CLOCK() - t0) / len(log))
             objectives[k] = out
-    same = objectives["today"] == objectives["new"] == objectives["goal"]
+    same = all(objectives[k] == objectives["today"] for k in objectives)
     ny, nx = sc.grid.shape
     g = evs["new"].goal_solver
     kept = g.reuses / max(1, g.reuses + g.searches)
-    best = {k: min(v) for k, v in times.items()}
-    return f"{nx}x{ny}", len(log), best, kept, same
+    # per repeat, the ratio of two columns measured back to back; the median of those
+    ratio = {k: float(np.median([a / b for a, b in zip(times["today"], times[k], strict=True)]))
+             for k in times}  # fmt: skip
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    return f"{nx}x{ny}", len(log), med, ratio, kept, same
 
 
 def main_sa(a) -> int:
@@ -268,20 +306,22 @@ def main_sa(a) -> int:
     if "site" in builtin_names() and "site" not in names and a.site:
         names.append("site")
     print(
-        f"SA-step replay, {a.clock} time, best of {a.repeats}; "
+        f"SA-step replay, {a.clock} time, medians of {a.repeats} alternating repeats; "
         f"load average {os.getloadavg()[0]:.2f}"
     )
     print()
     print(
-        "| scenario | grid | evaluations | today ev/s | A* ev/s | A* + incremental ev/s "
-        "| speed-up A* | speed-up new | searches kept | same J |"
+        "| scenario | grid | evaluations | today us | A* us | general path us | new us "
+        "| today / A* | today / general | today / new | general / new | searches kept "
+        "| same J |"
     )
-    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
+    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
     for name in names:
-        grid, n, t, kept, same = run_sa(name, a.budget, a.repeats, a.seed)
+        grid, n, t, r, kept, same = run_sa(name, a.budget, a.repeats, a.seed)
         print(
-            f"| {name} | {grid} | {n} | {1 / t['today']:.0f} | {1 / t['goal']:.0f} "
-            f"| {1 / t['new']:.0f} | {t['today'] / t['goal']:.2f} | {t['today'] / t['new']:.2f} "
+            f"| {name} | {grid} | {n} | {t['today'] * 1e6:.0f} | {t['goal'] * 1e6:.0f} "
+            f"| {t['general'] * 1e6:.0f} | {t['new'] * 1e6:.0f} | {r['goal']:.2f} "
+            f"| {r['general']:.2f} | {r['new']:.2f} | {r['new'] / r['general']:.2f} "
             f"| {kept:.0%} | {'yes' if same else 'NO'} |",
             flush=True,
         )

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import time
-from collections import Counter
 
 import numpy as np
 
@@ -30,7 +29,7 @@ __all__ = ["ScratchEvaluator", "main", "run_once"]
 class ScratchEvaluator(Evaluator):
     """An evaluator that recomputes every scope and the whole coverage at each call.
 
-    It resets the lead's private caches (``_scopes``, ``_cov``, ``_placed``): a benchmark
+    It resets the lead's private caches (``_scopes``, ``_cov`` and the slots' scopes ``_last``, ``_masks``): a benchmark
     baseline only, kept here so the library carries no "slow mode".
     """
 
@@ -40,7 +39,8 @@ class ScratchEvaluator(Evaluator):
         for c in self.fixed:
             cov.add(self._scopes.get(c))
         self._cov = cov
-        self._placed = Counter()
+        self._last = ()
+        self._masks = []
         return super().evaluate(layout)
 
 

@@ -9,7 +9,6 @@ problem once per distinct target, however many pairs share it.
 from __future__ import annotations
 
 import math
-from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -153,19 +152,20 @@ class _LazyFields(Sequence):
     field's ``path`` from a pair's start is the evaluation's path. Pickles as a plain tuple.
     """
 
-    __slots__ = ("_args", "_tuple")
+    __slots__ = ("_args", "_v", "_tuple")
 
-    def __init__(self, evaluator: Evaluator, v: np.ndarray):
-        ev = evaluator
-        self._args = (ev.free, v, ev.model.eta, ev.grid, ev.backend, ev._keys, ev._targets,
-                      None if ev.full_fields else ev._stop, ev._plan)  # fmt: skip
+    def __init__(self, args: tuple, v: np.ndarray):
+        # ``args``: the evaluator's constant part (see Evaluator._field_args), shared
+        self._args = args
+        self._v = v
         self._tuple = None
 
     def _get(self) -> tuple:
         if self._tuple is None:
             from .hj.graph import canonical_predecessors, solve_graph
 
-            free, v, eta, grid, backend, keys, targets, stop, plan = self._args
+            free, eta, grid, backend, keys, targets, stop, plan = self._args
+            v = self._v
             solved = {}
             for key in targets:
                 f = solve_graph(
@@ -176,14 +176,14 @@ class _LazyFields(Sequence):
                     f.values, f.source, backend, grid, predecessors=pred, data=f.data, copy=False
                 )
             self._tuple = tuple(solved[k] for k in keys)
-            self._args = None
+            self._args = self._v = None
         return self._tuple
 
     def __getitem__(self, i):
         return self._get()[i]
 
     def __len__(self) -> int:
-        return len(self._args[5]) if self._tuple is None else len(self._tuple)
+        return len(self._args[4]) if self._tuple is None else len(self._tuple)
 
     def __iter__(self):
         return iter(self._get())
@@ -306,12 +306,11 @@ class Evaluator:
         else:
             self.fixed_mask = fixed_cov.union.copy()
         self.fixed_mask.setflags(write=False)
-        # coverage of fixed + currently placed cameras, updated by difference
+        # coverage of fixed + currently placed cameras, updated by difference: ``_cov`` holds
+        # the fixed scopes plus ``_masks[i]``, the scope of ``_last[i]``, for every slot
         self._cov = fixed_cov
-        self._placed: Counter = Counter()
-        # the layout _placed was last set from (see _set_layout's fast path)
-        self._last: Layout | None = None
-        self._last_placed = None
+        self._last: Layout = ()
+        self._masks: list = []
 
         self.pairs = tuple(scenario.pairs)
         if not self.pairs:
@@ -375,6 +374,12 @@ class Evaluator:
                 if self._pair_order == tuple(range(len(self.pairs)))
                 else np.array(self._pair_order, dtype=np.int64)
             )
+            # what every evaluation's lazy fields need besides its coverage
+            self._field_args = (self.free, model.eta, self.grid, self.backend, self._keys,
+                                self._targets, None if self.full_fields else self._stop,
+                                self._plan)  # fmt: skip
+        # the lean path of ``evaluate``: goal-directed solves on the plain union of scopes
+        self._lean = self._use_goal and not self._views
         self.n_evaluations = 0
         self._J0: float | None = None
         self._J1: float | None = None
@@ -428,50 +433,34 @@ class Evaluator:
         return watched_mask(cov.counts, union, cams, scopes, self.grid, m.min_views, m.min_angle)
 
     def _set_layout(self, layout: Layout) -> None:
-        # hot path (an annealing step): same length as the previous layout, which it shares
-        # most Camera objects with; one scope swap per moved slot, no Counter arithmetic.
-        # ``_placed`` is kept exact, and anything unusual takes the general path below.
+        # hot path (an annealing step): the layout shares most Camera objects, slot by slot,
+        # with the previous one; only the slots holding another object are looked at, and a
+        # slot whose scope is the same mask (an equal pose) costs nothing. Slots are compared
+        # by position, so a permutation of the same cameras costs a few mask swaps but stays
+        # exact: the counts are those of the fixed scopes plus one scope per slot.
         prev = self._last
-        if prev is not None and self._placed is self._last_placed and len(prev) == len(layout):
-            moved = [i for i, (a, b) in enumerate(zip(prev, layout)) if a is not b]
-            if not moved:
-                return
-            if len(moved) <= 2:
-                placed = self._placed
-                for i in moved:
-                    a, b = prev[i], layout[i]
-                    pa, pb = a.pose, b.pose
-                    if pa == pb:
-                        continue
-                    self._cov.replace_trusted(self._scopes.get(a), self._scopes.get(b))
-                    k = placed[pa] - 1
-                    if k:
-                        placed[pa] = k
-                    else:
-                        del placed[pa]
-                    placed[pb] += 1
-                self._last = layout
-                return
-        self._set_layout_general(layout)
-        self._last = layout
-        self._last_placed = self._placed
-
-    def _set_layout_general(self, layout: Layout) -> None:
-        new = Counter(c.pose for c in layout)
-        if new == self._placed:
+        if layout is prev:
             return
-        cams = {c.pose: c for c in layout}
-        gone = self._placed - new
-        added = new - self._placed
-        for pose, k in gone.items():
-            mask = self._scopes.get(Camera.from_pose(pose))
-            for _ in range(k):
-                self._cov.remove(mask)
-        for pose, k in added.items():
-            mask = self._scopes.get(cams[pose])
-            for _ in range(k):
-                self._cov.add(mask)
-        self._placed = new
+        masks = self._masks
+        get = self._scopes.get
+        n = min(len(prev), len(layout))
+        # every new scope first: a scope that raises (a camera off the plan) leaves the
+        # coverage and the slots as they were
+        swaps = [(i, get(b)) for i, b in enumerate(layout[:n]) if prev[i] is not b]
+        added = [get(b) for b in layout[n:]]
+        cov = self._cov
+        for i, mb in swaps:
+            ma = masks[i]
+            # the cache hands out views of its stored masks: the same base, the same scope
+            if ma.base is not mb.base or ma.base is None:
+                cov.replace_trusted(ma, mb)
+                masks[i] = mb
+        while len(masks) > n:
+            cov.remove(masks.pop())
+        for mb in added:
+            cov.add(mb)
+            masks.append(mb)
+        self._last = layout
 
     # ------------------------------------------------------------------ solving
     def _solve_all(self, v: np.ndarray | None, drift_fn) -> tuple[dict, dict]:
@@ -526,11 +515,12 @@ class Evaluator:
         at_starts, flat, ptr = goal.solve(v_bool, reuse=self.incremental)
         slot = self._pair_slot
         values = at_starts if slot is None else at_starts[slot]
-        if not math.isfinite(values.sum()):
-            self._score({}, values)  # raises, naming the first unreachable pair
         normalised = values / self._norm
         # np.mean's own arithmetic (pairwise sum, then one division): the same bits
-        J = float(np.add.reduce(normalised) / normalised.size)
+        total = np.add.reduce(normalised)
+        if not math.isfinite(total):
+            self._score({}, values)  # raises, naming the first unreachable pair
+        J = float(total / normalised.size)
         # the hot path builds the frozen record directly (its __init__ would set each of
         # its fields through object.__setattr__); the fields are exactly those of __init__
         e = object.__new__(Evaluation)
@@ -540,7 +530,7 @@ class Evaluator:
             values=values,
             normalised=normalised,
             layout=layout,
-            fields=_LazyFields(self, v_bool),
+            fields=_LazyFields(self._field_args, v_bool),
             coverage=v_bool,
             pairs=self.pairs,
             start_cells=self.start_cells,
@@ -592,10 +582,30 @@ class Evaluator:
         Counts one evaluation, unless ``count=False`` (a re-scoring of a known layout,
         e.g. the fresh evaluation a solver's result reports).
         """
+        if self._J1 is None or self._J0 is None:
+            self._ensure_bounds()
+        if self._lean and type(layout) is tuple and len(layout) == len(self._last):
+            # an annealing step: the slots holding new objects get their scopes swapped in,
+            # and one compiled call searches every target (see _evaluate_goal); the other
+            # slots hold the objects already checked
+            prev = self._last
+            moved = [i for i in range(len(layout)) if layout[i] is not prev[i]]
+            for i in moved:
+                if not isinstance(layout[i], Camera):
+                    raise TypeError(
+                        f"layout entries must be Camera, got {type(layout[i]).__name__}"
+                    )
+            if count:
+                self.n_evaluations += 1
+            if moved:
+                self._set_layout(layout)
+            return self._evaluate_goal(self._cov.union, layout)
         layout = as_layout(layout)
-        self._ensure_bounds()
         if count:
             self.n_evaluations += 1
+        if self._lean:
+            self._set_layout(layout)
+            return self._evaluate_goal(self._cov.union, layout)
         return self._evaluate_layout(layout)
 
     def _evaluate_layout(self, layout: Layout) -> Evaluation:

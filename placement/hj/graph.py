@@ -899,7 +899,19 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             isstart[starts[j]] = 0
         for i in range(ntouch):
             g[touched[i]] = np.inf
-    return status
+    # the outputs, fresh arrays (the workspace is kept for the next call): each start's
+    # path one after another, their pointers, the values, and how many targets searched
+    ptr = np.empty(m + 1, np.int64)
+    ptr[0] = 0
+    for j in range(m):
+        ptr[j + 1] = ptr[j] + path_len[j]
+    flat = np.empty(ptr[m], np.int32)
+    for j in range(m):
+        flat[ptr[j] : ptr[j + 1]] = paths[j * n : j * n + path_len[j]]
+    nsearched = 0
+    for ti in range(T):
+        nsearched += searched[ti]
+    return status, nsearched, values.copy(), flat, ptr
 
 
 def _table(lengths, eta):
@@ -981,16 +993,12 @@ class GoalSolver:
             [[k, n, T, m, nx, 1], plan.offsets, self.targets, self.start_ptr, self.starts,
              np.zeros(m + 3 * T, np.int64)]  # fmt: skip
         ).astype(np.int64)
-        self._len_at = 6 + k + T + T + 1 + m
-        self._searched_at = self._len_at + m + 2 * T
         self._i32 = np.empty(4 * n + 1 + m * n + T * n, np.int32)
         self._i32[:n] = -1
-        self._path0 = 4 * n + 1
         self._flt = np.concatenate(
             [np.full(n, np.inf), np.empty(n + 1), _table(plan.lengths, eta), plan.align,
              np.empty(m), hfield.ravel()]  # fmt: skip
         )
-        self._val_at = 2 * n + 1 + 3 * k + 2 * k
         self._u8 = np.zeros((2 + T) * n, np.uint8)
         self.searches = 0
         self.reuses = 0
@@ -1020,26 +1028,15 @@ class GoalSolver:
         Attributes ``searches`` and ``reuses`` count the targets searched and kept.
         """
         self._ints[5] = 1 if reuse else 0
-        status = _astar_kernel(
+        status, searched, values, flat, ptr = _astar_kernel(
             self.plan.legal, v.reshape(-1).view(np.uint8), self._u8, self._ints, self._i32,
             self._flt,
         )  # fmt: skip
         if status < 0:  # pragma: no cover - would mean a label was not exact
             raise RuntimeError("canonical path walk failed: a value is not exact")
-        m, n, T = self._m, self._n, self._T
-        searched = int(self._ints[self._searched_at : self._searched_at + T].sum())
         self.searches += searched
-        self.reuses += T - searched
-        lens = self._ints[self._len_at : self._len_at + m]
-        ptr = np.zeros(m + 1, np.int64)
-        np.cumsum(lens, out=ptr[1:])
-        p0 = self._path0
-        buf = self._i32
-        if m == 1:
-            flat = buf[p0 : p0 + lens[0]].copy()
-        else:
-            flat = np.concatenate([buf[p0 + j * n : p0 + j * n + lens[j]] for j in range(m)])
-        return self._flt[self._val_at : self._val_at + m].copy(), flat, ptr
+        self.reuses += self._T - searched
+        return values, flat, ptr
 
 
 def canonical_path(values, v, plan: GraphPlan, eta: float, target_cell, start_cell):
