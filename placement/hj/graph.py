@@ -727,6 +727,92 @@ def _walk(g, vb, legal, offsets, table, align, nx, src, s, out, at):
 
 
 @njit(cache=True)
+def _dial_search(legal, vb, offsets, table, src, hh, g, isstart, remaining, popped, plist,
+                 touched, link, head, ring_mask, inv_width):  # fmt: skip
+    """Dial's early-exit Dijkstra from ``src`` until every start is settled (see the notes).
+
+    Buckets are half the cheapest arc wide, so every cell popped from the lowest non-empty
+    bucket is settled with its exact value (the argument of the bucket kernel above); cells
+    from which no start can be reached (``hh`` inf) are never queued, as in A*. Writes the
+    labels into ``g``, the cells it reached into ``touched`` and the settled ones into
+    ``popped`` / ``plist``; returns ``(settled, reached)``.
+    """
+    nmove = offsets.size
+    for b in range(ring_mask + 1):
+        head[b] = -1
+    g[src] = 0.0
+    touched[0] = src
+    ntouch = 1
+    npop = 0
+    head[0] = src
+    link[2 * src] = -1
+    link[2 * src + 1] = -1
+    count = 1
+    cur = 0
+    while count > 0:
+        slot = cur & ring_mask
+        u = head[slot]
+        while u == -1:
+            cur += 1
+            slot = cur & ring_mask
+            u = head[slot]
+        nu = link[2 * u]
+        head[slot] = nu
+        if nu != -1:
+            link[2 * nu + 1] = -1
+        count -= 1
+        popped[u] = 1
+        plist[npop] = u
+        npop += 1
+        if isstart[u] == 1:
+            isstart[u] = 2
+            remaining -= 1
+            if remaining == 0:
+                break
+        gu = g[u]
+        lm = legal[u]
+        vu = vb[u]
+        for k in range(nmove):
+            if (lm >> k) & 1:
+                w = u + offsets[k]
+                if popped[w]:
+                    continue
+                nd = gu + table[3 * k + vu + vb[w]]
+                gw = g[w]
+                if nd < gw:
+                    if hh[w] == np.inf:  # no start beyond w: never worth queueing
+                        continue
+                    nb = np.int64(nd * inv_width)
+                    if gw == np.inf:
+                        touched[ntouch] = w
+                        ntouch += 1
+                        count += 1
+                    else:
+                        ob = np.int64(gw * inv_width)
+                        if ob == nb:
+                            # same bucket: the order inside a bucket does not matter
+                            g[w] = nd
+                            continue
+                        nw = link[2 * w]
+                        pw = link[2 * w + 1]
+                        if pw == -1:
+                            head[ob & ring_mask] = nw
+                        else:
+                            link[2 * pw] = nw
+                        if nw != -1:
+                            link[2 * nw + 1] = pw
+                    g[w] = nd
+                    s2 = nb & ring_mask
+                    h2 = head[s2]
+                    link[2 * w] = h2
+                    link[2 * w + 1] = -1
+                    if h2 != -1:
+                        link[2 * h2 + 1] = w
+                    head[s2] = w
+    return npop, ntouch
+
+
+@njit(cache=True)
 def _astar_kernel(legal, vb, u8, ints, i32, flt):
     """A* from each target toward its starts; canonical paths; see the notes above.
 
@@ -773,6 +859,12 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
     npopped = ints[o : o + T]
     o += T
     searched = ints[o : o + T]
+    o += T
+    mode = ints[o : o + T]
+    o += T
+    ncells = ints[o : o + T]
+    o += T
+    ring_mask = ints[o]
     isstart = u8[0:n]
     vlast = u8[n : 2 * n]
     pos = i32[0:n]
@@ -781,6 +873,9 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
     changed = i32[3 * n + 1 : 4 * n + 1]
     paths = i32[4 * n + 1 : 4 * n + 1 + m * n]
     plist0 = 4 * n + 1 + m * n
+    link0 = plist0 + T * n
+    link = i32[link0 : link0 + 2 * n]
+    head = i32[link0 + 2 * n : link0 + 2 * n + ring_mask + 1]
     g = flt[0:n]
     hkey = flt[n : 2 * n + 1]
     f = 2 * n + 1
@@ -790,6 +885,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
     f += 2 * nmove
     values = flt[f : f + m]
     f += m
+    inv_width = flt[f + T * n]
     status = 0
     nchanged = 0
     for q in range(n):
@@ -831,11 +927,32 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             if isstart[s] == 0 and legal[s] != 0:
                 isstart[s] = 1
                 remaining += 1
-        g[src] = 0.0
-        touched[0] = src
-        ntouch = 1
-        size = 0
-        if remaining > 0 and hh[src] < np.inf:
+        dialed = mode[ti] == 1 and remaining > 0 and hh[src] < np.inf
+        if dialed:
+            npop, ntouch = _dial_search(
+                legal, vb, offsets, table, src, hh, g, isstart, remaining, popped, plist,
+                touched, link, head, ring_mask, inv_width,
+            )  # fmt: skip
+            # back to A* when it would settle far fewer cells: those with g + h below the
+            # last start's value (the settled labels are exact)
+            top = 0.0
+            for j in range(j0, j1):
+                if g[starts[j]] < np.inf and g[starts[j]] > top:
+                    top = g[starts[j]]
+            fewer = 0
+            for i in range(npop):
+                q = plist[i]
+                if g[q] + hh[q] < top:
+                    fewer += 1
+            if 2 * fewer < npop:
+                mode[ti] = 0
+            size = 0
+        else:
+            g[src] = 0.0
+            touched[0] = src
+            ntouch = 1
+            size = 0
+        if not dialed and remaining > 0 and hh[src] < np.inf:
             hnode[0] = src
             hkey[0] = hh[src]
             pos[src] = 0
@@ -881,6 +998,10 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
                             size += 1
         for i in range(size):
             pos[hnode[i]] = -1
+        # to Dial's queue when A* settles most of what it can reach: the heuristic then
+        # saves fewer cells than the heap costs
+        if not dialed and ring_mask > 0 and 10 * npop > 6 * ncells[ti]:
+            mode[ti] = 1
         if popped[src] == 0:  # the walk reads v at the target too
             popped[src] = 1
             plist[npop] = src
@@ -989,15 +1110,24 @@ class GoalSolver:
             hfield[ti] = best * (1.0 - HEURISTIC_SLACK)
         m, T, k = self.starts.size, len(groups), plan.offsets.size
         self._m, self._T, self._n = m, T, n
+        table = _table(plan.lengths, eta)
+        # Dial's queue (see _dial_search) when its ring is short, as for dijkstra_grid
+        cmin, cmax = float(table.min()), float(table.max())
+        span = 2.0 * cmax / cmin
+        ring = 1 << max(4, int(span + 3.0).bit_length()) if span <= MAX_BUCKET_SPAN else 0
+        # the cells a search can settle at most: free, with some start beyond them
+        ncells = np.isfinite(hfield).sum(axis=1)
         self._ints = np.concatenate(
             [[k, n, T, m, nx, 1], plan.offsets, self.targets, self.start_ptr, self.starts,
-             np.zeros(m + 3 * T, np.int64)]  # fmt: skip
+             np.zeros(m + 3 * T, np.int64), np.zeros(T, np.int64), ncells,
+             [max(ring - 1, 0)]]  # fmt: skip
         ).astype(np.int64)
-        self._i32 = np.empty(4 * n + 1 + m * n + T * n, np.int32)
+        self._mode_at = 6 + k + T + T + 1 + m + m + 3 * T
+        self._i32 = np.empty(4 * n + 1 + m * n + T * n + 2 * n + max(ring, 1), np.int32)
         self._i32[:n] = -1
         self._flt = np.concatenate(
-            [np.full(n, np.inf), np.empty(n + 1), _table(plan.lengths, eta), plan.align,
-             np.empty(m), hfield.ravel()]  # fmt: skip
+            [np.full(n, np.inf), np.empty(n + 1), table, plan.align,
+             np.empty(m), hfield.ravel(), [2.0 / cmin]]  # fmt: skip
         )
         self._u8 = np.zeros((2 + T) * n, np.uint8)
         self.searches = 0
