@@ -402,3 +402,98 @@ def test_plan_move_table_is_the_arc_list(backend):
             if (int(plan.legal[u]) >> k) & 1:
                 got.append((u, u + int(plan.offsets[k]), float(plan.lengths[k])))
     assert sorted(got) == want
+
+
+# ---------------------------------------------------------------------- queues, second rule
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_astar_dial_and_auto_searches_equal_dijkstra_on_changing_coverage(backend):
+    # the three searches on the same sequence of coverages (incremental calls, several
+    # starts per target, unreachable starts): values and paths those of the full solve;
+    # ``auto`` must have used both queues somewhere
+    from placement.hj.graph import SEARCHES
+
+    rng = np.random.default_rng({"dijkstra4": 41, "dijkstra8": 42, "dijkstra16": 43}[backend])
+    modes_seen = set()
+    for _ in range(25):
+        ny, nx = (int(a) for a in rng.integers(6, 24, 2))
+        free = rng.random((ny, nx)) > rng.uniform(0.0, 0.35)
+        fc = np.argwhere(free)
+        if len(fc) < 6:
+            continue
+        eta = float(rng.choice([0.0, 0.8, 2.0, 6.0]))
+        h = float(rng.choice([0.25, 0.5, 1.0]))
+        sel = fc[rng.choice(len(fc), size=6, replace=False)]
+        groups = [(tuple(sel[0]), [tuple(x) for x in sel[1:4]]), (tuple(sel[4]), [tuple(sel[5])])]
+        base = (rng.random((ny, nx)) < 0.1) & free
+        plan = GraphPlan(free, backend, h)
+        solvers = {s: GoalSolver(plan, groups, eta, base, search=s) for s in SEARCHES}
+        v = base.copy()
+        for _ in range(12):
+            # a camera-like change: a random block of cells gains or loses its view
+            y, x = rng.integers(0, ny), rng.integers(0, nx)
+            v[y : y + 3, x : x + 3] = rng.random() < 0.5
+            v |= base
+            v &= free
+            refs = {t: dijkstra_grid(free, v, eta, h, t, backend)[0] for t, _ in groups}
+            want = [refs[t][s] for t, ss in groups for s in ss]
+            for name, solver in solvers.items():
+                values, flat, ptr = solver.solve(v)
+                assert np.array_equal(values, np.array(want)), name
+                j = 0
+                for t, ss in groups:
+                    for s in ss:
+                        p = flat[ptr[j] : ptr[j + 1]]
+                        if np.isfinite(refs[t][s]):
+                            assert np.array_equal(p, canonical_path(refs[t], v, plan, eta, t, s))
+                        else:
+                            assert p.size == 0
+                        j += 1
+                if name == "auto":
+                    at = solver._mode_at
+                    modes_seen.update(solver._ints[at : at + len(groups)].tolist())
+    assert modes_seen == {0, 1}
+
+
+def test_search_must_be_known():
+    plan = GraphPlan(np.ones((4, 4), bool), "dijkstra8", 1.0)
+    with pytest.raises(ValueError, match="search"):
+        GoalSolver(plan, [((0, 0), [(3, 3)])], 1.0, search="bfs")
+
+
+@pytest.mark.parametrize("search", ["astar", "dial"])
+def test_a_gain_next_to_the_path_keeps_the_search_and_a_gain_on_it_does_not(search):
+    # the second reuse rule: a cell next to the path (so read by the search: the first rule
+    # cannot keep it) gains a view; the path and the values stay, and nothing is searched.
+    # Back to the record's own coverage: kept. A gain on the path, or the loss of a view the
+    # search read, searches again.
+    ny, nx = 7, 16
+    free = np.ones((ny, nx), bool)
+    plan = GraphPlan(free, "dijkstra8", 0.5)
+    target, start = (3, 0), (3, nx - 1)
+    solver = GoalSolver(plan, [(target, [start])], 2.0, search=search)
+    v = np.zeros((ny, nx), bool)
+    v[0, :] = True  # a watched edge row
+    steps = []
+    for step in range(5):
+        if step == 1:
+            path = set(solver.solve(v)[1].tolist())
+            # a cell beside the path: a neighbour of a path cell, not on it
+            beside = next(
+                (iy + 1, ix)
+                for iy, ix in (divmod(p, nx) for p in sorted(path))
+                if 0 < ix < nx - 1 and iy + 1 < ny and (iy + 1) * nx + ix not in path
+            )
+            v[beside] = True
+        elif step == 2:
+            v[beside] = False
+        elif step == 3:
+            v[target] = True  # the target is on every path
+        elif step == 4:
+            v[target] = False
+        before = (solver.searches, solver.reuses)
+        values, flat, _ = solver.solve(v)
+        ref, _ = dijkstra_grid(free, v, 2.0, 0.5, target, "dijkstra8")
+        assert values[0] == ref[start]
+        assert np.array_equal(flat, canonical_path(ref, v, plan, 2.0, target, start))
+        steps.append((solver.searches - before[0], solver.reuses - before[1]))
+    assert steps == [(1, 0), (0, 1), (0, 1), (1, 0), (1, 0)]

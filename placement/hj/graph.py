@@ -17,6 +17,7 @@ __all__ = [
     "HEURISTIC_SLACK",
     "MAX_BUCKET_SPAN",
     "PAD",
+    "SEARCHES",
     "canonical_path",
     "canonical_predecessors",
     "dijkstra_grid",
@@ -612,12 +613,32 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
 # by at least the margin), so the walk reads exact values.
 #
 # Incremental calls. A search reads v only at the cells it pops and their neighbours. When no
-# cell whose v changed since the previous call is among them, the search would repeat itself
-# step for step, and its result is kept (see _astar_kernel). A full dynamic repair of the
+# cell whose v changed since the coverage its record was searched on (``vref``) is among
+# them, the search would repeat itself step for step, and its result is kept (see
+# _astar_kernel); the record then holds for this v too. Second rule: when the cells that lost
+# their view are all unread and those that gained one all lie off the target's paths, the
+# values and paths are still the record's, though the search would differ: the losses alone
+# leave the search as it was (first rule), and then a gain off every path leaves each path's
+# cost as it was while no other path gets cheaper, so every path cell keeps its value (the
+# value is monotone in v), a neighbour attains a path cell's value under the new v only if it
+# did before, and the canonical step, which still attains, stays the first choice. The record
+# keeps its own ``vref`` then, and later calls compare against that.
+#
+# Dial's queue. Per settled cell A* costs about 1.8 times Dial's early-exit Dijkstra (the
+# heap against O(1) buckets), so a target whose A* settles most of what it can reach is
+# searched with Dial's queue instead (_dial_search), and back with A* when A* would settle
+# under half as many (counted exactly on the settled labels). Both are exact, so values and
+# canonical paths do not depend on the choice.
+#
+# A full dynamic repair of the
 # shortest-path tree (invalidate the subtrees behind costlier arcs, propagate the cheaper
 # ones) was measured first and not built: on concourse annealing steps 59 % of the cells A*
 # pops change their value (and 59 % of the whole field), so a repair would touch as many
 # cells as the search, at a higher cost per cell.
+
+SEARCHES = ("auto", "astar", "dial")
+"""How :class:`GoalSolver` searches each target: ``auto`` picks A* or Dial's queue per target
+from its previous search (see ``_dial_search``); the others fix one (tests compare them)."""
 
 HEURISTIC_SLACK = 1e-6
 """Relative amount by which the A* heuristic is shrunk (see the notes above)."""
@@ -814,28 +835,31 @@ def _dial_search(legal, vb, offsets, table, src, hh, g, isstart, remaining, popp
 
 @njit(cache=True)
 def _astar_kernel(legal, vb, u8, ints, i32, flt):
-    """A* from each target toward its starts; canonical paths; see the notes above.
+    """A* (or Dial) from each target toward its starts; canonical paths; see the notes above.
 
     The arguments are packed (one array per dtype) because the call itself, on a small
     plan, would otherwise cost more than the search.
 
     * ``u8`` (uint8): ``isstart`` (n, 0), the coverage of the previous call ``vlast`` (n),
-      then one ``popped`` flag array (n) per target.
+      then one ``popped`` flag array (n) per target (1 popped, 2 popped and on a path), then
+      per target the coverage ``vref`` (n) its record was searched on.
     * ``ints`` (int64): ``nmove, n, T, m, nx, reuse``; the move offsets; the ``T`` targets;
-      the ``T + 1`` start pointers; the ``m`` starts; the ``m`` path lengths (output); per
-      target, whether its previous search is on record and how many cells it popped;
-      ``searched`` per target (output: 1 searched, 0 reused).
+      the ``T + 1`` start pointers; the ``m`` starts; the ``m`` path lengths; per target,
+      whether its previous search is on record and how many cells it popped; ``searched``
+      per target; per target the search (``mode``: 0 A*, 1 Dial) and the most cells it can
+      settle; the Dial ring's mask (0: no Dial); per target whether ``vref`` is ``vlast``;
+      the policy (index in :data:`SEARCHES`).
     * ``i32``: ``pos`` (n, -1), ``touched`` (n), ``hnode`` (n + 1), ``changed`` (n), the
-      path buffer (``m * n``: start ``j``'s path at ``j * n``), one popped list (n) per target.
+      path buffer (``m * n``: start ``j``'s path at ``j * n``), one popped list (n) per
+      target, Dial's bucket links (2 n) and ring heads.
     * ``flt``: ``g`` (n, inf), ``hkey`` (n + 1), the ``3 nmove`` arc-cost table, ``2 nmove``
-      move directions, the ``m`` values (output), the ``T`` heuristic fields (already shrunk;
-      inf where no start can be reached).
+      move directions, the ``m`` values, the ``T`` heuristic fields (already shrunk; inf
+      where no start can be reached), Dial's inverse bucket width.
 
-    Reuse (``reuse`` = 1): a search reads ``v`` only at the cells it pops and at their
-    neighbours (the walk too: its cells are popped ones). If no cell whose ``v`` changed
-    since the previous call is popped or a neighbour of a popped cell, the search would
-    repeat itself step for step, so its values and paths are kept as they are. Returns -1 if
-    a walk failed (a label was not exact), else 0.
+    Reuse (``reuse`` = 1): the two rules of the notes above. Returns ``(status, searched,
+    values, paths, ptr)``: status -1 if a walk failed (a label was not exact), else 0; how
+    many targets were searched (the others kept); and fresh output arrays, the starts' paths
+    one after another with their pointers.
     """
     nmove = ints[0]
     n = ints[1]
@@ -865,6 +889,10 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
     ncells = ints[o : o + T]
     o += T
     ring_mask = ints[o]
+    o += 1
+    current = ints[o : o + T]
+    o += T
+    policy = ints[o]
     isstart = u8[0:n]
     vlast = u8[n : 2 * n]
     pos = i32[0:n]
@@ -900,21 +928,51 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
         plist = i32[plist0 + ti * n : plist0 + (ti + 1) * n]
         j0 = start_ptr[ti]
         j1 = start_ptr[ti + 1]
+        vref = u8[(2 + T + ti) * n : (3 + T + ti) * n]
         if reuse and have[ti]:
-            clean = True
-            for i in range(nchanged):
-                c = changed[i]
-                if popped[c]:
-                    clean = False
-                    break
-                lm = legal[c]
-                for k in range(nmove):
-                    if (lm >> k) & 1 and popped[c + offsets[k]]:
-                        clean = False
+            # the cells whose v differs from the coverage the record was searched on:
+            # since the previous call's, or (a record kept by the second rule) a scan
+            diff = changed
+            ndiff = nchanged
+            if current[ti] == 0:
+                diff = touched
+                ndiff = 0
+                for q in range(n):
+                    if vb[q] != vref[q]:
+                        touched[ndiff] = q
+                        ndiff += 1
+            same = True  # no changed cell read: the search itself would repeat
+            kept = True  # or: losses of v unread, gains off every path (see the notes)
+            for i in range(ndiff):
+                c = diff[i]
+                near = popped[c] != 0
+                if not near:
+                    lm = legal[c]
+                    for k in range(nmove):
+                        if (lm >> k) & 1 and popped[c + offsets[k]]:
+                            near = True
+                            break
+                if vb[c] == 0:
+                    if near:
+                        same = False
+                        kept = False
                         break
-                if not clean:
-                    break
-            if clean:
+                else:
+                    if near:
+                        same = False
+                    if popped[c] == 2:
+                        kept = False
+                        if not same:
+                            break
+            if same:
+                # the record is the search on this v too
+                for i in range(ndiff):
+                    vref[diff[i]] = vb[diff[i]]
+                current[ti] = 1
+                searched[ti] = 0
+                continue
+            if kept:
+                current[ti] = 0
                 searched[ti] = 0
                 continue
         searched[ti] = 1
@@ -944,7 +1002,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
                 q = plist[i]
                 if g[q] + hh[q] < top:
                     fewer += 1
-            if 2 * fewer < npop:
+            if policy == 0 and 2 * fewer < npop:
                 mode[ti] = 0
             size = 0
         else:
@@ -1000,13 +1058,12 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             pos[hnode[i]] = -1
         # to Dial's queue when A* settles most of what it can reach: the heuristic then
         # saves fewer cells than the heap costs
-        if not dialed and ring_mask > 0 and 10 * npop > 6 * ncells[ti]:
+        if policy == 0 and not dialed and ring_mask > 0 and 10 * npop > 6 * ncells[ti]:
             mode[ti] = 1
         if popped[src] == 0:  # the walk reads v at the target too
             popped[src] = 1
             plist[npop] = src
             npop += 1
-        npopped[ti] = npop
         have[ti] = 1
         for j in range(j0, j1):
             s = starts[j]
@@ -1016,6 +1073,22 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
                 status = -1
                 k = 0
             path_len[j] = k
+            for i in range(k):
+                # popped (the walk reads v there and next to it), and on a path
+                c = paths[j * n + i]
+                if popped[c] == 0:  # never, as the walk's cells are settled ones
+                    plist[npop] = c
+                    npop += 1
+                popped[c] = 2
+        npopped[ti] = npop
+        # the record's coverage
+        if current[ti] == 1:
+            for i in range(nchanged):
+                vref[changed[i]] = vb[changed[i]]
+        else:
+            for q in range(n):
+                vref[q] = vb[q]
+            current[ti] = 1
         for j in range(j0, j1):
             isstart[starts[j]] = 0
         for i in range(ntouch):
@@ -1076,13 +1149,18 @@ class GoalSolver:
         under ``base``: arcs cost no less under any ``v >= base``, so it is admissible and
         consistent, and unlike the move-set distance it knows the walls. Default: nothing
         seen. One full solve per distinct start, once.
+    search
+        ``"auto"`` (default): each target by A* or by Dial's early-exit Dijkstra, whichever
+        its previous search suggests is cheaper; ``"astar"`` or ``"dial"`` fix one (same
+        values and paths; ``"dial"`` needs ``max arc / min arc <= MAX_BUCKET_SPAN / 2``).
 
     Notes
     -----
-    Memory: one float64 plan-sized array per distinct target besides the workspace.
+    Memory: two plan-sized arrays per distinct target (the heuristic, float64, and the
+    coverage its kept search was run on, uint8) besides the workspace.
     """
 
-    def __init__(self, plan: GraphPlan, groups, eta: float, base=None):
+    def __init__(self, plan: GraphPlan, groups, eta: float, base=None, *, search="auto"):
         self.plan = plan
         ny, nx = plan.shape
         self.nx = nx
@@ -1090,6 +1168,9 @@ class GoalSolver:
         if not (math.isfinite(eta) and eta >= 0.0):
             raise ValueError(f"eta must be finite and >= 0, got {eta!r}")
         self.eta = eta
+        if search not in SEARCHES:
+            raise ValueError(f"search must be one of {', '.join(SEARCHES)}, got {search!r}")
+        self.search = search
         n = ny * nx
         self.targets = np.array([t[0] * nx + t[1] for t, _ in groups], np.int64)
         ptr = [0]
@@ -1115,21 +1196,25 @@ class GoalSolver:
         cmin, cmax = float(table.min()), float(table.max())
         span = 2.0 * cmax / cmin
         ring = 1 << max(4, int(span + 3.0).bit_length()) if span <= MAX_BUCKET_SPAN else 0
+        if search == "dial" and ring == 0:
+            raise ValueError(f"search='dial' needs max arc / min arc <= {MAX_BUCKET_SPAN // 2}")
         # the cells a search can settle at most: free, with some start beyond them
         ncells = np.isfinite(hfield).sum(axis=1)
         self._ints = np.concatenate(
             [[k, n, T, m, nx, 1], plan.offsets, self.targets, self.start_ptr, self.starts,
              np.zeros(m + 3 * T, np.int64), np.zeros(T, np.int64), ncells,
-             [max(ring - 1, 0)]]  # fmt: skip
+             [max(ring - 1, 0)], np.zeros(T, np.int64), [SEARCHES.index(search)]]  # fmt: skip
         ).astype(np.int64)
         self._mode_at = 6 + k + T + T + 1 + m + m + 3 * T
+        if search == "dial":
+            self._ints[self._mode_at : self._mode_at + T] = 1
         self._i32 = np.empty(4 * n + 1 + m * n + T * n + 2 * n + max(ring, 1), np.int32)
         self._i32[:n] = -1
         self._flt = np.concatenate(
             [np.full(n, np.inf), np.empty(n + 1), table, plan.align,
              np.empty(m), hfield.ravel(), [2.0 / cmin]]  # fmt: skip
         )
-        self._u8 = np.zeros((2 + T) * n, np.uint8)
+        self._u8 = np.zeros((2 + 2 * T) * n, np.uint8)
         self.searches = 0
         self.reuses = 0
 
