@@ -13,15 +13,20 @@ the plan width) is evaluated, alternating, by a default evaluator (``min_views =
 one with ``min_views = 2, min_angle = 30``; the table gives each one's median CPU time per
 evaluation and their ratio (issue target: at most 1.5 at 300 x 300).
 
-``--sa``: SA-step evaluations per second on built-in scenarios. One SA run (default options,
-seed 0) is recorded, and the layouts it evaluated are replayed, in order, through two
-evaluators in the same process, alternating repeats: *today* (``goal_directed=False`` and the
-general layout update, i.e. early-exit Dijkstra of every target on every call and Counter
-arithmetic for the scopes: the evaluator as it was before goal-directed solves), *A**
-(``incremental=False``) and *new* (the default evaluator: A* and kept searches). The scope
-kernel is the same in all three (its faster call is not counted as a gain). Only ``Evaluator.evaluate`` is timed (the replay makes the same
-calls an annealing run makes, without the proposal work); both must give the same
-objectives, bit for bit. A ``site`` scenario is included when the built-ins have one.
+``--sa``: the cost of one SA-step evaluation on built-in scenarios. One SA run (default
+options, seed 0) is recorded, and the layouts it evaluated are replayed, in order, through
+four evaluators in the same process, alternating their order between repeats: *today*
+(``goal_directed=False`` and the Counter layout update of before, kept in this file: the
+early-exit Dijkstra of every target on every call, the evaluator as it was before
+goal-directed solves), *A** (``incremental=False``: every target searched on every call),
+*general path* (the default evaluator with its lean per-call path switched off) and *new*
+(the default evaluator). The scope kernel is the same in all of them (its faster call is
+not counted as a gain). Only ``Evaluator.evaluate`` is timed (the replay makes the same
+calls an annealing run makes, without the proposal work); all must give the same
+objectives, bit for bit. The table gives each column's median time per evaluation and the
+median over repeats of the ratios ``today / column`` (each repeat's columns are measured
+back to back, so the ratios survive a changing load), and the share of target searches
+kept. A ``site`` scenario is included when the built-ins have one.
 
 Plan per size ``n``: an ``n x n`` grid (h = 0.1 m) with random rectangular obstacles
 covering about 10 % of the cells (all opaque), one pair from the lower-left to the
@@ -242,7 +247,8 @@ def _today_evaluator(sc):
 
 
 def run_sa(name: str, budget: int, repeats: int, seed: int = 0):
-    """``(grid, n_evals, {column: s per evaluation}, kept fraction, same)`` for one SA replay."""
+    """``(grid, n_evals, {column: median s per evaluation}, {column: median today / column},
+    kept fraction, same)`` for one SA replay."""
     from placement.objective import Evaluator
     from placement.scenario import load
     from placement.solvers import Problem, registry
