@@ -359,21 +359,7 @@ class Evaluator:
             groups = [(t, list(ss)) for t, ss in groups.items()]
             # built on the first evaluation: its heuristic costs one full solve per start
             self._goal_args = (self._plan, groups, model.eta, self.fixed_mask)
-            slot = {}
-            j = 0
-            for t, ss in groups:
-                for s in ss:
-                    slot[(t, s)] = j
-                    j += 1
-            self._pair_order = tuple(
-                slot[(t, s)] for t, s in zip(self.target_cells, self.start_cells, strict=True)
-            )
-            # None when the solver's order already is the pairs' (no gather needed)
-            self._pair_slot = (
-                None
-                if self._pair_order == tuple(range(len(self.pairs)))
-                else np.array(self._pair_order, dtype=np.int64)
-            )
+            self._pair_order = self._pair_slot = None  # set with the solver (its grouping)
             # what every evaluation's lazy fields need besides its coverage
             self._field_args = (self.free, model.eta, self.grid, self.backend, self._keys,
                                 self._targets, None if self.full_fields else self._stop,
@@ -396,9 +382,26 @@ class Evaluator:
         Built on first use (here or by the first evaluation).
         """
         if self._goal is None and self._use_goal:
-            from .hj.graph import GoalSolver
+            from .hj.graph import SPLIT_RATIO, GoalSolver
 
-            self._goal = GoalSolver(*self._goal_args)
+            goal = GoalSolver(*self._goal_args, split=SPLIT_RATIO)
+            # where each pair's value and path come out of the solver
+            slot = {}
+            j = 0
+            for t, ss in goal.groups:
+                for s in ss:
+                    slot[(t, s)] = j
+                    j += 1
+            self._pair_order = tuple(
+                slot[(t, s)] for t, s in zip(self.target_cells, self.start_cells, strict=True)
+            )
+            # None when the solver's order already is the pairs' (no gather needed)
+            self._pair_slot = (
+                None
+                if self._pair_order == tuple(range(len(self.pairs)))
+                else np.array(self._pair_order, dtype=np.int64)
+            )
+            self._goal = goal
         return self._goal
 
     @property

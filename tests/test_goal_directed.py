@@ -497,3 +497,36 @@ def test_a_gain_next_to_the_path_keeps_the_search_and_a_gain_on_it_does_not(sear
         assert np.array_equal(flat, canonical_path(ref, v, plan, 2.0, target, start))
         steps.append((solver.searches - before[0], solver.reuses - before[1]))
     assert steps == [(1, 0), (0, 1), (0, 1), (1, 0), (1, 0)]
+
+
+def test_split_searches_starts_apart_by_their_distances_and_gives_the_same_answers():
+    # an open 9 x 31 plan, the target in the middle: two starts to the west, 2 cells apart
+    # (nearer each other than to the target: one search), one to the east (its own)
+    from placement.hj.graph import SPLIT_RATIO
+
+    ny, nx = 9, 31
+    free = np.ones((ny, nx), bool)
+    plan = GraphPlan(free, "dijkstra8", 0.5)
+    target = (4, 15)
+    starts = [(4, 0), (6, 1), (4, 30)]
+    v = np.zeros((ny, nx), bool)
+    v[2:7, 8:10] = True
+    v[3:5, 20:23] = True
+    whole = GoalSolver(plan, [(target, starts)], 2.0)
+    parts = GoalSolver(plan, [(target, starts)], 2.0, split=SPLIT_RATIO)
+    assert whole.groups == [(target, starts)]
+    assert parts.groups == [(target, [(4, 0), (6, 1)]), (target, [(4, 30)])]
+    ref, _ = dijkstra_grid(free, v, 2.0, 0.5, target, "dijkstra8")
+    for solver in (whole, parts):
+        values, flat, ptr = solver.solve(v)
+        order = [s for _, ss in solver.groups for s in ss]
+        assert np.array_equal(values, np.array([ref[s] for s in order]))
+        for j, s in enumerate(order):
+            assert np.array_equal(
+                flat[ptr[j] : ptr[j + 1]], canonical_path(ref, v, plan, 2.0, target, s)
+            )
+    # ratio 0: every start alone
+    alone = GoalSolver(plan, [(target, starts)], 2.0, split=0.0)
+    assert [ss for _, ss in alone.groups] == [[s] for s in starts]
+    with pytest.raises(ValueError, match="split"):
+        GoalSolver(plan, [(target, starts)], 2.0, split=-1.0)

@@ -18,6 +18,7 @@ __all__ = [
     "MAX_BUCKET_SPAN",
     "PAD",
     "SEARCHES",
+    "SPLIT_RATIO",
     "canonical_path",
     "canonical_predecessors",
     "dijkstra_grid",
@@ -636,6 +637,13 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
 # pops change their value (and 59 % of the whole field), so a repair would touch as many
 # cells as the search, at a higher cost per cell.
 
+SPLIT_RATIO = 1.0
+"""The evaluator's ``GoalSolver`` ``split``: two starts of a target are searched together
+when they are nearer each other than the nearer of them is to the target. Measured on the
+SA replays: searching apart the starts of the ``site`` targets (pairwise ratios 1.1-2.5)
+made its searches 4 times faster; searching apart office's two starts of one target (ratio
+0.76) made them 1.4 times slower."""
+
 SEARCHES = ("auto", "astar", "dial")
 """How :class:`GoalSolver` searches each target: ``auto`` picks A* or Dial's queue per target
 from its previous search (see ``_dial_search``); the others fix one (tests compare them)."""
@@ -1129,6 +1137,31 @@ def _canonical_pred(values, vb, legal, offsets, table, align, nx, src, fallback,
                 out[u] = w
 
 
+def _split_groups(groups, field, nx, ratio):
+    """Each target's starts in clusters, searched apart (see :class:`GoalSolver` ``split``).
+
+    A start joins the first cluster of its target all of whose starts lie within ``ratio``
+    times the nearer one's distance to the target (base distances); else it opens its own.
+    """
+    out = []
+    for t, starts in groups:
+        tf = t[0] * nx + t[1]
+        clusters = []
+        for st in starts:
+            st = (int(st[0]), int(st[1]))
+            dt = field[st][tf]
+            for c in clusters:
+                if all(
+                    field[st][o[0] * nx + o[1]] <= ratio * min(dt, field[o][tf]) for o in c
+                ):
+                    c.append(st)
+                    break
+            else:
+                clusters.append([st])
+        out += [(t, c) for c in clusters]
+    return out
+
+
 class GoalSolver:
     """Values at given start cells and their canonical paths, by A* (see the notes above).
 
@@ -1153,6 +1186,14 @@ class GoalSolver:
         ``"auto"`` (default): each target by A* or by Dial's early-exit Dijkstra, whichever
         its previous search suggests is cheaper; ``"astar"`` or ``"dial"`` fix one (same
         values and paths; ``"dial"`` needs ``max arc / min arc <= MAX_BUCKET_SPAN / 2``).
+    split
+        ``None`` (default): one search per entry of ``groups``. A ratio ``r``: a target's
+        starts are searched in clusters instead, a start joining a cluster when its base
+        distance to each member is at most ``r`` times the nearer one's distance to the
+        target (the evaluator uses :data:`SPLIT_RATIO`). One search toward starts in
+        different directions settles a disc as wide as the farthest start (its heuristic is
+        the distance to the *nearest* start), searches apart settle an ellipse each, and are
+        kept apart. The searched grouping is :attr:`groups`, the order of the outputs.
 
     Notes
     -----
@@ -1160,7 +1201,9 @@ class GoalSolver:
     coverage its kept search was run on, uint8) besides the workspace.
     """
 
-    def __init__(self, plan: GraphPlan, groups, eta: float, base=None, *, search="auto"):
+    def __init__(
+        self, plan: GraphPlan, groups, eta: float, base=None, *, search="auto", split=None
+    ):
         self.plan = plan
         ny, nx = plan.shape
         self.nx = nx
@@ -1171,7 +1214,27 @@ class GoalSolver:
         if search not in SEARCHES:
             raise ValueError(f"search must be one of {', '.join(SEARCHES)}, got {search!r}")
         self.search = search
+        if split is not None and not (math.isfinite(split) and split >= 0.0):
+            raise ValueError(f"split must be None or a finite ratio >= 0, got {split!r}")
         n = ny * nx
+        base = np.zeros(plan.shape, bool) if base is None else np.asarray(base, dtype=bool)
+        # the exact distance under base from each distinct start: the heuristics, and what
+        # the split of a target's starts is decided on
+        field = {}
+        for _, starts in groups:
+            for st in starts:
+                st = (int(st[0]), int(st[1]))
+                if st not in field:
+                    field[st] = (
+                        dijkstra_grid(plan.free, base, eta, plan.h, st, plan.backend)[0].reshape(-1)
+                        if plan.free[st]
+                        else np.full(n, np.inf)
+                    )
+        if split is not None:
+            groups = _split_groups(groups, field, nx, split)
+        self.groups = [((int(t[0]), int(t[1])), [(int(a), int(b)) for a, b in ss])
+                       for t, ss in groups]  # fmt: skip
+        groups = self.groups
         self.targets = np.array([t[0] * nx + t[1] for t, _ in groups], np.int64)
         ptr = [0]
         flat = []
@@ -1180,14 +1243,11 @@ class GoalSolver:
             ptr.append(len(flat))
         self.start_ptr = np.array(ptr, np.int64)
         self.starts = np.array(flat, np.int64)
-        base = np.zeros(plan.shape, bool) if base is None else np.asarray(base, dtype=bool)
         hfield = np.empty((len(groups), n))
         for ti, (_, starts) in enumerate(groups):
             best = np.full(n, np.inf)
             for st in starts:
-                if plan.free[st]:
-                    d, _ = dijkstra_grid(plan.free, base, eta, plan.h, st, plan.backend)
-                    np.minimum(best, d.reshape(-1), out=best)
+                np.minimum(best, field[st], out=best)
             hfield[ti] = best * (1.0 - HEURISTIC_SLACK)
         m, T, k = self.starts.size, len(groups), plan.offsets.size
         self._m, self._T, self._n = m, T, n
@@ -1233,7 +1293,7 @@ class GoalSolver:
         Returns
         -------
         values : float64 array (m,)
-            The value of each start, in the order of ``groups`` (``inf``: unreachable).
+            The value of each start, in the order of :attr:`groups` (``inf``: unreachable).
         paths : int32 array
             The starts' canonical paths one after another, as flat cell indices, each start
             first and target last (none for an unreachable start).
