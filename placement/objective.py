@@ -601,7 +601,17 @@ class Evaluator:
             if count:
                 self.n_evaluations += 1
             if moved:
-                self._set_layout(layout)
+                # every new scope first (a scope that raises leaves the slots as they were)
+                get = self._scopes.get
+                new = [get(layout[i]) for i in moved]
+                masks = self._masks
+                cov = self._cov
+                for i, mb in zip(moved, new, strict=True):
+                    ma = masks[i]
+                    if ma.base is not mb.base or ma.base is None:
+                        cov.replace_trusted(ma, mb)
+                        masks[i] = mb
+                self._last = layout
             return self._evaluate_goal(self._cov.union, layout)
         layout = as_layout(layout)
         if count:
