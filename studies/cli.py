@@ -11,7 +11,6 @@ import argparse
 import math
 import os
 import sys
-import time
 import tomllib
 import traceback
 from pathlib import Path
@@ -30,8 +29,9 @@ from placement.scenarios import describe
 from placement.schedule import camera_schedule, write_schedule
 from placement.solvers import registry
 from placement.solvers.base import Problem, check_budget
+from placement.solvers.result import run_record
 from placement.studies.report_html import write_layout_report, write_study_report
-from placement.studies.runner import rebuild_report, run_study
+from placement.studies.runner import rebuild_report, run_study, upgrade_logs
 from placement.studies.spec import load_study
 from placement.studies.tables import atomic_csv
 
@@ -318,37 +318,17 @@ def cmd_optimise(args) -> int:
                 bar.set_postfix(best=f"{info.get('best', math.nan):.4f}", refresh=False)
                 bar.refresh()
 
-    t = time.perf_counter()
     try:
         result = solver.solve(problem, budget=budget, rng=rng, callback=callback)
     finally:
         if bar is not None:
             bar.close()
-    wall = time.perf_counter() - t
     layout_all = tuple(scenario.cameras) + tuple(result.layout)
-    out = {
-        "solver": result.solver,
-        "scenario": scenario.name,
-        "objective": result.objective,
-        "gain": result.gain,
-        "score": result.score,
-        "cameras": _camera_rows(layout_all),
-        "count": len(result.layout),
-        "evaluations": result.n_evaluations,
-        "wall_s": result.wall_time_s if result.wall_time_s is not None else wall,
-        "status": result.status.value,
-        "message": result.message,
-        "seed": args.seed,
-        "budget": budget,
-    }
-    if cls.is_exact or not math.isnan(result.bound):
-        out["bound"] = result.bound
-        out["gap"] = result.gap
-    pareto = result.extra.get("pareto") if isinstance(result.extra, dict) else None
-    if pareto:
-        out["pareto"] = [
-            {"count": int(k), "objective": float(v)} for k, v in sorted(pareto.items())
-        ]
+    # the run record a study row is built around (docs/cli.md, docs/study-format.md), and
+    # beside it every camera of the layout, installed ones first
+    out = run_record(result, scenario=scenario.name, seed=args.seed, budget=budget)
+    out["cameras"] = _camera_rows(layout_all)
+    pareto = out["pareto"]
     try:
         if args.history:
 
@@ -392,9 +372,10 @@ def cmd_optimise(args) -> int:
         print(f"  {result.message}")
     print(f"  objective J = {result.objective:.6f}   gain = {result.gain:.4f}", end="")
     if "bound" in out and out["bound"] is not None and math.isfinite(out["bound"]):
-        print(f"   bound = {out['bound']:.6f}   gap = {out['gap']:.2%}", end="")
+        gap = "-" if out["gap"] is None else f"{out['gap']:.2%}"
+        print(f"   bound = {out['bound']:.6f}   gap = {gap}", end="")
     print()
-    print(f"  {result.n_evaluations} evaluations in {out['wall_s']:.2f} s")
+    print(f"  {out['evaluations']} evaluations in {out['wall_s']:.2f} s")
     for c in layout_all:
         rng_txt = "inf" if math.isinf(c.range) else f"{c.range:g}"
         tag = " (fixed)" if c.fixed else ""
@@ -405,7 +386,11 @@ def cmd_optimise(args) -> int:
         )
     if pareto:
         print(
-            "  best J per count: " + ", ".join(f"{k}: {v:.4f}" for k, v in sorted(pareto.items()))
+            "  best J per count: "
+            + ", ".join(
+                f"{p['count']}: " + ("-" if p["objective"] is None else f"{p['objective']:.4f}")
+                for p in pareto
+            )
         )
     return 0
 
@@ -448,6 +433,11 @@ def cmd_report(args) -> int:
         what = "does not exist" if not folder.exists() else "is not a folder"
         raise _bad(f"{args.dir}: {what}; give a study output folder (it holds study.json)")
     check_output_dir(folder, option="report")
+    if args.upgrade_log:
+        # only on request: reading an old log never rewrites it (docs/study-format.md)
+        for name, n in upgrade_logs(folder).items():
+            if n:
+                print(f"upgraded {n} rows of {folder / name}")
     rebuild_report(Path(args.dir), figures=not args.no_figures)
     write_study_report(Path(args.dir), figures=not args.no_figures)
     print(f"rebuilt {args.dir}")
@@ -604,6 +594,12 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("report", help="rebuild tables and figures from a study's runs.jsonl")
     s.add_argument("dir", help="a study's output folder")
     s.add_argument("--no-figures", action="store_true", help="tables only (default: off)")
+    s.add_argument(
+        "--upgrade-log",
+        action="store_true",
+        help="first rewrite runs.jsonl (and runs.previous.jsonl) with the current field "
+        "names (default: off; old logs are read as they are)",
+    )
     s.set_defaults(func=cmd_report)
     return p
 

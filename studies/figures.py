@@ -477,8 +477,9 @@ def plot_heatmap(data: pd.DataFrame, ax=None, *, title: str = "", value: str = "
 def cost_protection_data(rows: list[dict]) -> pd.DataFrame:
     """Gain against the number of cameras, per label.
 
-    Rows of every run contribute ``(n_cameras, gain)``; solvers that vary the count and
-    log a Pareto front (``tdsa``) add their best ``J`` per count, turned into gain.
+    Rows of every run contribute ``(count, gain)`` (``count``: the cameras placed);
+    solvers that vary the count and log a Pareto front (``tdsa``: ``[{count, objective}]``)
+    add their best ``J`` per count, turned into gain.
 
     Returns
     -------
@@ -491,16 +492,18 @@ def cost_protection_data(rows: list[dict]) -> pd.DataFrame:
         if not _ok(r) or r.get("gain") is None:
             continue
         recs.append(
-            {"label": r["label"], "cameras": r.get("n_cameras"), "gain": r["gain"], "kind": "runs"}
+            {"label": r["label"], "cameras": r.get("count"), "gain": r["gain"], "kind": "runs"}
         )
         J0, J1 = r.get("J0"), r.get("J1")
         if r.get("pareto") and J0 is not None and J1 is not None and J1 - J0 > 1e-12:
-            for k, J in r["pareto"].items():
+            for p in r["pareto"]:
+                if p.get("objective") is None:
+                    continue
                 recs.append(
                     {
                         "label": r["label"],
-                        "cameras": int(k),
-                        "gain": (J - J0) / (J1 - J0),
+                        "cameras": int(p["count"]),
+                        "gain": (p["objective"] - J0) / (J1 - J0),
                         "kind": "pareto",
                     }
                 )

@@ -17,12 +17,13 @@ import pandas as pd
 from placement.io import atomic_write, check_output_dir, limit, read_bytes_limited
 from placement.solvers import registry
 from placement.solvers.base import Problem
+from placement.solvers.result import run_record
 
 from . import tables
 from .executors import make_executor
 from .points import apply_sweep, base_scenario
 from .spec import RunSpec, StudyError, StudySpec, load_study, solver_options
-from .store import LogWriteError, RunLog, StoreError, json_ready, read_rows
+from .store import ROW_SCHEMA, LogWriteError, RunLog, StoreError, json_ready, read_rows, upgrade_log
 
 __all__ = [
     "StudyInterrupted",
@@ -32,10 +33,12 @@ __all__ = [
     "plan_status",
     "rebuild_report",
     "run_study",
+    "upgrade_logs",
 ]
 
 STUDY_FILE = "study.json"
 LOG_FILE = "runs.jsonl"
+PREVIOUS_LOG_FILE = "runs.previous.jsonl"  # what `--fresh` keeps (placement.studies.store.RunLog)
 # keep at most this many best-so-far points per run; past it they are thinned geometrically
 MAX_HISTORY_POINTS = 400
 # seconds `placement report` waits for a study or another report holding the folder's lock
@@ -163,8 +166,10 @@ def execute_run(run: dict, imports: tuple[str, ...] = (), *, reuse: bool = True)
     -------
     dict
         The row: the run's parameters, then the result (``status="error"`` with the
-        message when anything raised). Everything except ``wall_time_s`` and
-        ``run_time_s`` depends only on the run's key.
+        message when anything raised): the run record of
+        ``placement.solvers.result.run_record`` (what ``placement optimise --json``
+        prints) with the study's fields around it, every field of ``ROW_SCHEMA``.
+        Everything except ``wall_s`` and ``run_time_s`` depends only on the run's key.
     """
     t_start = time.perf_counter()
     spec = RunSpec.from_dict(run)
@@ -192,23 +197,8 @@ def execute_run(run: dict, imports: tuple[str, ...] = (), *, reuse: bool = True)
         row["J0"] = problem.evaluator.J0
         row["J1"] = problem.evaluator.J1
         result = solver.solve(problem, budget=spec.budget, rng=spec.rng())
-        status = getattr(result.status, "value", str(result.status))
-        row.update(
-            status=status,
-            message=result.message,
-            error=result.message if status == "error" else None,
-            objective=result.objective,
-            gain=result.gain,
-            score=result.score,
-            bound=result.bound,
-            gap=result.gap,
-            evaluations=int(result.n_evaluations),
-            wall_time_s=float(result.wall_time_s),
-            n_cameras=len(result.layout),
-            layout=[c.to_dict() for c in result.layout],
-            history=compress_history(result.history),
-            pareto=_pareto(result.extra),
-        )
+        row.update(run_record(result, scenario=spec.scenario, seed=spec.seed, budget=spec.budget))
+        row["history"] = compress_history(result.history)
     except Exception as exc:  # a failing run is a row, not a crash of the study (docs/study-format.md)
         # a run that failed half-way may leave a shared evaluator mid-update: start afresh
         clear_problem_cache()
@@ -221,47 +211,30 @@ def execute_run(run: dict, imports: tuple[str, ...] = (), *, reuse: bool = True)
     return json_ready(row)
 
 
-def _pareto(extra) -> dict | None:
-    p = extra.get("pareto") if isinstance(extra, dict) else None
-    if not p:
-        return None
-    return {str(int(k)): float(v) for k, v in sorted(p.items())}
-
-
 def _row_head(spec: RunSpec) -> dict:
-    """Every field of a row, filled with the run's parameters and empty results."""
-    return {
-        "key": spec.key,
-        "study": spec.study,
-        "scenario": spec.scenario,
-        "sweep": dict(spec.sweep),
-        "solver": spec.solver,
-        "label": spec.label,
-        "params": dict(spec.params),
-        "seed": spec.seed,
-        "budget": spec.budget,
-        "backend": spec.backend,
-        "status": "error",
-        "message": "",
-        "error": None,
-        "objective": None,
-        "gain": None,
-        "score": None,
-        "bound": None,
-        "gap": None,
-        "evaluations": None,
-        "wall_time_s": None,
-        "run_time_s": None,
-        "n_cameras": None,
-        "J0": None,
-        "J1": None,
-        "model": None,
-        "grid": None,
-        "layout": [],
-        "history": {"evaluation": [], "best": []},
-        "pareto": None,
-        "traceback": None,
-    }
+    """Every field of a row (``ROW_SCHEMA`` order), filled with the run's parameters.
+
+    The results are empty (status ``error`` until the run record replaces them), so a run
+    that raises before its solver returns is still a whole row.
+    """
+    row = dict.fromkeys(ROW_SCHEMA)
+    row.update(
+        key=spec.key,
+        study=spec.study,
+        sweep=dict(spec.sweep),
+        label=spec.label,
+        params=dict(spec.params),
+        backend=spec.backend,
+        solver=spec.solver,
+        scenario=spec.scenario,
+        status="error",
+        message="",
+        layout=[],
+        seed=spec.seed,
+        budget=spec.budget,
+        history={"evaluation": [], "best": []},
+    )
+    return row
 
 
 # ---------------------------------------------------------------------- the study (parent)
@@ -464,6 +437,28 @@ def plan_status(out_dir) -> dict:
         "errors": sum(1 for r in logged if r.get("status") == "error"),
         "pending": len(plan) - len(logged),
     }
+
+
+def upgrade_logs(out_dir) -> dict[str, int]:
+    """Rewrite a study folder's logs in the current row format (only when asked).
+
+    ``runs.jsonl`` and, when present, ``runs.previous.jsonl`` are rewritten by
+    ``placement.studies.store.upgrade_log``: old field names become the current ones, every
+    other line stays as it was. Waits for the folder's lock like ``rebuild_report``.
+
+    Returns
+    -------
+    dict
+        File name -> lines rewritten (0: already current, or no such file).
+    """
+    out = Path(out_dir)
+    done = {}
+    for name in (LOG_FILE, PREVIOUS_LOG_FILE):
+        try:
+            done[name] = upgrade_log(out / name, wait=REPORT_LOCK_WAIT)
+        except StoreError as e:
+            raise StudyError(f"{e} (waited {REPORT_LOCK_WAIT:g} s)") from None
+    return done
 
 
 def rebuild_report(out_dir, *, figures: bool = True) -> list[Path]:

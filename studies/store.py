@@ -9,8 +9,10 @@ from pathlib import Path
 
 from placement.errors import KeyedInputError
 from placement.io import atomic_write, json_ready, read_bytes_limited
+from placement.solvers.result import RECORD_SCHEMA, pareto_list, record_problem
 
 __all__ = [
+    "RENAMED_FIELDS",
     "ROW_SCHEMA",
     "STATUSES",
     "RunLog",
@@ -19,6 +21,8 @@ __all__ = [
     "json_ready",
     "read_rows",
     "row_problem",
+    "upgrade_log",
+    "upgrade_row",
 ]
 
 try:  # POSIX only: keeps two studies from interleaving lines in one log
@@ -74,40 +78,79 @@ REJECTED_FILE = "runs.rejected.jsonl"
 
 _MAX_SEED = 2**63 - 1
 _NUMBER = (int, float)
-# row field: (allowed types, required). None is allowed for every optional field.
-ROW_SCHEMA: dict[str, tuple[tuple[type, ...], bool]] = {
+
+
+def _schema(*groups: dict) -> dict:
+    out: dict = {}
+    for g in groups:
+        out.update(g)
+    return out
+
+
+# row field: (allowed types, required). None is allowed for every optional field. A row is
+# the run record of ``placement.solvers.result.run_record`` (the same fields as
+# ``placement optimise --json``) with the study's fields around it; the order is the order
+# in which ``placement.studies.runner`` writes them.
+_STUDY_HEAD: dict[str, tuple[tuple[type, ...], bool]] = {
     "key": ((str,), True),
-    "status": ((str,), True),
-    "solver": ((str,), True),
-    "label": ((str,), True),
-    "scenario": ((str,), True),
-    "sweep": ((dict,), True),
     "study": ((str,), False),
+    "sweep": ((dict,), True),
+    "label": ((str,), True),
     "params": ((dict,), False),
-    "seed": ((int,), False),
-    "budget": ((int,), False),
     "backend": ((str,), False),
-    "message": ((str,), False),
-    "error": ((str,), False),
-    "objective": (_NUMBER, False),
-    "gain": (_NUMBER, False),
-    "score": (_NUMBER, False),
-    "bound": (_NUMBER, False),
-    "gap": (_NUMBER, False),
-    "evaluations": ((int,), False),
-    "wall_time_s": (_NUMBER, False),
+}
+_STUDY_TAIL: dict[str, tuple[tuple[type, ...], bool]] = {
     "run_time_s": (_NUMBER, False),
-    "n_cameras": ((int,), False),
     "J0": (_NUMBER, False),
     "J1": (_NUMBER, False),
     "model": ((dict,), False),
     "grid": ((dict,), False),
-    "layout": ((list,), False),
     "history": ((dict,), False),
-    "pareto": ((dict,), False),
     "traceback": ((str,), False),
 }
-"""The fields of a run record (``placement.studies.runner`` writes every one) and their JSON types."""
+ROW_SCHEMA: dict[str, tuple[tuple[type, ...], bool]] = _schema(
+    _STUDY_HEAD, RECORD_SCHEMA, _STUDY_TAIL
+)
+"""The fields of a run row and their JSON types: ``RECORD_SCHEMA`` plus the study's fields.
+
+The shared fields (``placement.solvers.result.RECORD_SCHEMA``) are exactly those of
+``placement optimise --json``; ``count`` is the number of cameras placed, ``model.count``
+the number the point asked for (docs/study-format.md).
+"""
+
+RENAMED_FIELDS = {"wall_time_s": "wall_s", "n_cameras": "count"}
+"""Old row field -> current name: rows logged before the run record was shared with the
+command line (docs/study-format.md, "Log format and versions")."""
+
+
+def upgrade_row(row):
+    """A row in the current format: old field names renamed, an old ``pareto`` converted.
+
+    Old rows (format 1) spelled ``wall_time_s`` and ``n_cameras`` and held ``pareto`` as
+    ``{"count": J}``; they become ``wall_s``, ``count`` (each in its old place) and the
+    record's ``[{count, objective}]``. Current rows and anything that is not a dict come back
+    unchanged (the same object); an upgraded row is a new dict, the argument is not touched.
+    When a row somehow holds both an old and a new name, the new one is kept.
+    """
+    if not isinstance(row, dict):
+        return row
+    old_pareto = isinstance(row.get("pareto"), dict)
+    if not old_pareto and not any(k in row for k in RENAMED_FIELDS):
+        return row
+    out = {}
+    for k, v in row.items():
+        new = RENAMED_FIELDS.get(k)
+        if new is None:
+            if k not in out:
+                out[k] = v
+        elif new not in row:
+            out[new] = v
+    if old_pareto:
+        try:
+            out["pareto"] = pareto_list(row["pareto"])
+        except (TypeError, ValueError):
+            out["pareto"] = row["pareto"]  # not a front: row_problem names it
+    return out
 
 
 def row_problem(row) -> str | None:
@@ -116,19 +159,11 @@ def row_problem(row) -> str | None:
     Checks the fields of :data:`ROW_SCHEMA`: the required ones present, every known one of
     its type (or ``null`` when optional), the status one of :data:`STATUSES`, a seed in
     ``[0, 2**63)``, and the history two lists of equal length. Unknown extra fields pass.
+    Old rows are checked as :func:`upgrade_row` makes them (the readers upgrade first).
     """
-    if not isinstance(row, dict):
-        return "not a JSON object"
-    for name, (types, required) in ROW_SCHEMA.items():
-        if name not in row:
-            if required:
-                return f"field {name!r} is missing"
-            continue
-        v = row[name]
-        if v is None and not required:
-            continue
-        if isinstance(v, bool) or not isinstance(v, types):
-            return f"field {name!r} has the wrong type ({type(v).__name__})"
+    problem = record_problem(row, ROW_SCHEMA)
+    if problem is not None:
+        return problem
     if not row["key"]:
         return "field 'key' is empty"
     if row["status"] not in STATUSES:
@@ -136,7 +171,7 @@ def row_problem(row) -> str | None:
     seed = row.get("seed")
     if seed is not None and not 0 <= seed <= _MAX_SEED:
         return f"field 'seed' {seed} is outside [0, 2**63)"
-    for name in ("budget", "evaluations", "n_cameras"):
+    for name in ("budget", "evaluations", "count"):
         v = row.get(name)
         if v is not None and not 0 <= v <= _MAX_SEED:
             return f"field {name!r} {v} is outside [0, 2**63)"
@@ -149,6 +184,14 @@ def row_problem(row) -> str | None:
             return "field 'history.evaluation' holds a non-integer"
         if not all(b is None or (isinstance(b, _NUMBER) and not isinstance(b, bool)) for b in best):
             return "field 'history.best' holds a non-number"
+    for p in row.get("pareto") or ():
+        if not (
+            isinstance(p, dict)
+            and isinstance(p.get("count"), int)
+            and not isinstance(p.get("count"), bool)
+            and (p.get("objective") is None or isinstance(p.get("objective"), _NUMBER))
+        ):
+            return "field 'pareto' is not a list of {count, objective}"
     return None
 
 
@@ -187,6 +230,8 @@ def _scan(data: bytes, path, *, warn: bool = True):
             except (json.JSONDecodeError, UnicodeDecodeError, RecursionError):
                 problem = "not valid JSON"
             else:
+                # old rows are read in the current format; the file itself is not rewritten
+                row = upgrade_row(row)
                 problem = row_problem(row)
         if problem is not None:
             if data.find(b"\n", end + 1) < 0 and not data[end + 1 :].strip():
@@ -219,6 +264,60 @@ def read_rows(path) -> list[dict]:
     data = read_bytes_limited(path, max_bytes=2**40, what="run log", error=StoreInputError)
     rows, _kept, _bad, _good = _scan(data, path)
     return rows
+
+
+def upgrade_log(path, *, wait: float = 0.0) -> int:
+    """Rewrite a log on disk in the current format; the number of lines changed.
+
+    Only lines holding an old row (:func:`upgrade_row` changes them) are rewritten, as
+    ``RunLog.append`` writes a line; every other line (current rows, lines that are not run
+    records, a torn last line) stays byte for byte, so nothing is lost and ``RunLog.open``
+    still sets bad lines aside. The new file is written whole and renamed into place under
+    the folder's lock. Readers never call this: a log is rewritten only when asked
+    (``placement report DIR --upgrade-log``; docs/study-format.md, "Log format and versions").
+
+    Parameters
+    ----------
+    path
+        A ``runs.jsonl`` (or ``runs.previous.jsonl``); a missing file changes nothing.
+    wait
+        Seconds to wait for the folder's lock.
+    """
+    path = Path(path)
+    if not path.exists():
+        return 0
+    lock = _acquire(path.with_name(LOCK_FILE), wait, path)
+    try:
+        data = read_bytes_limited(path, max_bytes=2**40, what="run log", error=StoreInputError)
+        out: list[bytes] = []
+        changed = 0
+        pos = 0
+        while pos < len(data):
+            end = data.find(b"\n", pos)
+            if end < 0:  # torn: RunLog.open cuts it away
+                out.append(data[pos:])
+                break
+            line = data[pos : end + 1]
+            pos = end + 1
+            try:
+                row = json.loads(line)
+            except (json.JSONDecodeError, UnicodeDecodeError, RecursionError):
+                out.append(line)
+                continue
+            new = upgrade_row(row)
+            if new is row:
+                out.append(line)
+                continue
+            text = json.dumps(json_ready(new), allow_nan=False, separators=(",", ":"))
+            out.append(text.encode("utf-8") + b"\n")
+            changed += 1
+        if changed:
+            atomic_write(path, b"".join(out))
+        return changed
+    finally:
+        if fcntl is not None:
+            fcntl.flock(lock.fileno(), fcntl.LOCK_UN)
+        lock.close()
 
 
 class RunLog:

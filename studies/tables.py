@@ -137,9 +137,9 @@ def runs_frame(rows: list[dict], spec: StudySpec | None = None) -> pd.DataFrame:
             "bound",
             "gap",
             "evaluations",
-            "wall_time_s",
+            "wall_s",
             "run_time_s",
-            "n_cameras",
+            "count",
             "J0",
             "J1",
         ):
@@ -158,7 +158,7 @@ def runs_frame(rows: list[dict], spec: StudySpec | None = None) -> pd.DataFrame:
     df = pd.DataFrame(out)
     if len(df):
         df["seed"] = df["seed"].astype("Int64")
-        for c in ("evaluations", "n_cameras", "budget"):
+        for c in ("evaluations", "count", "budget"):
             df[c] = pd.to_numeric(df[c], errors="coerce").astype("Int64")
         for c in (
             "objective",
@@ -166,7 +166,7 @@ def runs_frame(rows: list[dict], spec: StudySpec | None = None) -> pd.DataFrame:
             "score",
             "bound",
             "gap",
-            "wall_time_s",
+            "wall_s",
             "run_time_s",
             "J0",
             "J1",
@@ -333,11 +333,11 @@ def summarise(rows: list[dict], spec: StudySpec | None = None) -> pd.DataFrame:
                 dtype=float,
             )
             C = np.array(
-                [r["n_cameras"] if r.get("n_cameras") is not None else math.nan for r in gok],
+                [r["count"] if r.get("count") is not None else math.nan for r in gok],
                 dtype=float,
             )
             W = np.array(
-                [r["wall_time_s"] if r.get("wall_time_s") is not None else math.nan for r in gok],
+                [r["wall_s"] if r.get("wall_s") is not None else math.nan for r in gok],
                 dtype=float,
             )
             rec = {"scenario": scenario}
@@ -452,9 +452,9 @@ def _rank_and_test(recs: list[dict]) -> None:
 
 
 def _within_count(r: dict) -> bool:
-    count = (r.get("model") or {}).get("count")
-    n = r.get("n_cameras")
-    return count is None or n is None or n <= count
+    asked = (r.get("model") or {}).get("count")  # requested; the row's `count` was placed
+    n = r.get("count")
+    return asked is None or n is None or n <= asked
 
 
 def _mean(a) -> float:

@@ -23,7 +23,7 @@ from placement.studies.store import RunLog, StoreError, read_rows
 
 ROOT = Path(__file__).resolve().parents[1]
 THIS = "tests.test_study_runner"  # workers import it to register the test solver
-TIMING = ("wall_time_s", "run_time_s")
+TIMING = ("wall_s", "run_time_s")
 
 
 # ---------------------------------------------------------------------- a test solver
@@ -190,7 +190,7 @@ def test_serial_study_writes_every_file_and_every_field(tmp_path):
             "objective",
             "gain",
             "evaluations",
-            "wall_time_s",
+            "wall_s",
             "status",
             "bound",
             "error",

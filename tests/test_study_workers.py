@@ -11,7 +11,7 @@ from placement.studies.runner import clear_problem_cache, execute_run, run_study
 from placement.studies.spec import parse_study
 from placement.studies.store import read_rows
 
-TIMING = ("wall_time_s", "run_time_s")
+TIMING = ("wall_s", "run_time_s")
 
 
 def _study(**top):
