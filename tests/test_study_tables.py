@@ -312,7 +312,12 @@ def test_heatmap_and_cost_protection_data():
     cost = [
         row("sa", 1.5, n=1, seed=0),
         row("sa", 2.0, n=2, seed=1),
-        row("tdsa", 2.0, n=2, pareto=[{"count": k, "objective": J} for k, J in ((0, 1.0), (1, 1.6), (2, 2.0))]),
+        row(
+            "tdsa",
+            2.0,
+            n=2,
+            pareto=[{"count": k, "objective": J} for k, J in ((0, 1.0), (1, 1.6), (2, 2.0))],
+        ),
     ]
     c = figures.cost_protection_data(cost)
     p = c[(c["label"] == "tdsa") & (c["kind"] == "pareto")]
