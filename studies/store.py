@@ -15,6 +15,7 @@ __all__ = [
     "RENAMED_FIELDS",
     "ROW_SCHEMA",
     "STATUSES",
+    "STUDY_FIELDS",
     "RunLog",
     "StoreError",
     "StoreInputError",
@@ -80,26 +81,16 @@ _MAX_SEED = 2**63 - 1
 _NUMBER = (int, float)
 
 
-def _schema(*groups: dict) -> dict:
-    out: dict = {}
-    for g in groups:
-        out.update(g)
-    return out
-
-
 # row field: (allowed types, required). None is allowed for every optional field. A row is
 # the run record of ``placement.solvers.result.run_record`` (the same fields as
-# ``placement optimise --json``) with the study's fields around it; the order is the order
-# in which ``placement.studies.runner`` writes them.
-_STUDY_HEAD: dict[str, tuple[tuple[type, ...], bool]] = {
+# ``placement optimise --json``, with the same types) and the study's fields below.
+STUDY_FIELDS: dict[str, tuple[tuple[type, ...], bool]] = {
     "key": ((str,), True),
     "study": ((str,), False),
     "sweep": ((dict,), True),
     "label": ((str,), True),
     "params": ((dict,), False),
     "backend": ((str,), False),
-}
-_STUDY_TAIL: dict[str, tuple[tuple[type, ...], bool]] = {
     "run_time_s": (_NUMBER, False),
     "J0": (_NUMBER, False),
     "J1": (_NUMBER, False),
@@ -108,14 +99,50 @@ _STUDY_TAIL: dict[str, tuple[tuple[type, ...], bool]] = {
     "history": ((dict,), False),
     "traceback": ((str,), False),
 }
-ROW_SCHEMA: dict[str, tuple[tuple[type, ...], bool]] = _schema(
-    _STUDY_HEAD, RECORD_SCHEMA, _STUDY_TAIL
+"""The fields a study adds around the run record (docs/study-format.md)."""
+
+# the order the runner writes a row in; an old row upgraded in place has the same order
+_ROW_ORDER = (
+    "key",
+    "study",
+    "scenario",
+    "sweep",
+    "solver",
+    "label",
+    "params",
+    "seed",
+    "budget",
+    "backend",
+    "status",
+    "message",
+    "error",
+    "objective",
+    "gain",
+    "score",
+    "bound",
+    "gap",
+    "evaluations",
+    "wall_s",
+    "run_time_s",
+    "count",
+    "J0",
+    "J1",
+    "model",
+    "grid",
+    "layout",
+    "history",
+    "pareto",
+    "traceback",
 )
-"""The fields of a run row and their JSON types: ``RECORD_SCHEMA`` plus the study's fields.
+ROW_SCHEMA: dict[str, tuple[tuple[type, ...], bool]] = {
+    name: RECORD_SCHEMA[name] if name in RECORD_SCHEMA else STUDY_FIELDS[name]
+    for name in _ROW_ORDER
+}
+"""The fields of a run row and their JSON types: ``RECORD_SCHEMA`` plus ``STUDY_FIELDS``.
 
 The shared fields (``placement.solvers.result.RECORD_SCHEMA``) are exactly those of
 ``placement optimise --json``; ``count`` is the number of cameras placed, ``model.count``
-the number the point asked for (docs/study-format.md).
+the number the point asked for (docs/study-format.md). The order is the runner's.
 """
 
 RENAMED_FIELDS = {"wall_time_s": "wall_s", "n_cameras": "count"}

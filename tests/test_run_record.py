@@ -25,7 +25,7 @@ from placement.solvers.result import (
 from placement.studies.cli import main
 from placement.studies.runner import execute_run
 from placement.studies.spec import parse_study
-from placement.studies.store import ROW_SCHEMA, row_problem
+from placement.studies.store import ROW_SCHEMA, STUDY_FIELDS, row_problem
 
 LAYOUT = (
     Camera(1.25, 0.5, 30.0, aperture=80.0, range=6.0),
@@ -110,7 +110,7 @@ def test_cli_json_and_study_row_share_every_record_field(monkeypatch, result):
     # the CLI prints the record and the cameras of the whole layout; a row is the record
     # and the study's fields; neither has a field the schema does not describe
     assert set(cli) == set(RECORD_SCHEMA) | {"cameras"}
-    assert set(row) == set(ROW_SCHEMA)
+    assert list(row) == list(ROW_SCHEMA)  # every field, in the schema's order
     assert record_problem(cli) is None and row_problem(row) is None
     shared = {k: cli[k] for k in RECORD_SCHEMA}
     assert shared == {k: row[k] for k in RECORD_SCHEMA}
@@ -144,6 +144,13 @@ def test_cli_json_and_study_row_share_every_record_field(monkeypatch, result):
     assert row["model"]["count"] == 2 and row["count"] == len(result.layout)
     installed = [c for c in cli["cameras"] if c.get("fixed")]
     assert cli["cameras"][len(installed) :] == shared["layout"]
+
+
+def test_the_row_schema_is_the_record_schema_plus_the_study_fields():
+    assert not set(RECORD_SCHEMA) & set(STUDY_FIELDS)
+    assert set(ROW_SCHEMA) == set(RECORD_SCHEMA) | set(STUDY_FIELDS)
+    assert all(ROW_SCHEMA[k] == RECORD_SCHEMA[k] for k in RECORD_SCHEMA)  # same types
+    assert not {"wall_time_s", "n_cameras"} & set(ROW_SCHEMA)
 
 
 def test_record_of_a_real_solve_matches_the_result():

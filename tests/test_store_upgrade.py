@@ -60,7 +60,7 @@ def test_upgrade_row_renames_in_place_and_converts_the_front():
     assert {k: v for k, v in new.items() if k not in ("wall_s", "count", "pareto")} == {
         k: v for k, v in old.items() if k not in ("wall_time_s", "n_cameras", "pareto")
     }
-    assert set(new) == set(ROW_SCHEMA)
+    assert list(new) == list(ROW_SCHEMA)  # the order a row is written in today
     # a current row comes back as it is (the same object), so upgrading twice is once
     assert upgrade_row(new) is new
     assert upgrade_row("not a row") == "not a row"
