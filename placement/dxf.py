@@ -51,7 +51,7 @@ import numpy as np
 
 from .errors import KeyedInputError
 from .floorplan import polygon_self_intersects
-from .scenario import Obstacle
+from .scenario_types import Obstacle
 
 __all__ = [
     "UNITS",

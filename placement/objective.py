@@ -21,7 +21,7 @@ from .errors import PlacementInputError, UnreachableError
 from .hj import EXPOSURE_BACKENDS, HEADWIND_BACKENDS, solve_exposure, solve_headwind
 from .hj.field import ValueField
 from .hj.stencils import GRAPH_BACKENDS
-from .scenario import Pair, Scenario
+from .scenario_types import Pair, Scenario
 from .visibility import ScopeCache
 from .wind import full_drift, headwind_drift
 

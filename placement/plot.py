@@ -17,7 +17,7 @@ from .camera import Camera
 from .grid import Grid
 from .io import atomic_write
 from .paths import piece_v, polyline_pieces, walk_v
-from .scenario import QUALITY
+from .scenario_rules import QUALITY
 
 __all__ = [
     "COLOURS",

@@ -31,9 +31,6 @@ HEAVY = {
     "numba", "cvxpy", "casadi", "matplotlib", "dask", "distributed", "ezdxf", "jinja2",
     "nevergrad", "optuna", "cmaes", "highspy", "shapely", "skfmm",
 }
-# The one known import loop (docs/architecture.md): Scenario's validating constructors call
-# the loader, which builds Scenario objects; the loader is imported where it is called.
-KNOWN_LOOP = {("placement.scenario", "placement.scenario_io")}
 # Modules whose job is to import: the study workers' warm-up imports the whole stack inside
 # the function the fork server calls, so that importing the module itself stays cheap.
 IMPORTS_ON_PURPOSE = {"placement.studies.warm", "placement.studies._forkserver_preload"}
@@ -191,8 +188,6 @@ def test_project_imports_are_at_the_top_unless_they_wrap_a_heavy_back_end():
             for target in _targets(name, path, node):
                 project = _project_name(target)
                 if project not in files or project in heavy:
-                    continue
-                if (name, project) in KNOWN_LOOP:
                     continue
                 offences.append(f"{path.relative_to(ROOT)}:{node.lineno} {project}")
     assert not offences, sorted(set(offences))

@@ -19,14 +19,6 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("placement", "solvers", "studies")
 MAPPED = ("solvers", "studies")  # source folders installed as placement.solvers, .studies
 
-# The one known cycle, named by its back edge: placement.scenario's load() and validation
-# delegate to placement.scenario_io (function-level imports), which itself builds
-# placement.scenario's types; placement.dxf, read by scenario_io, also builds a scenario
-# Obstacle, so it lies on the same loop. That pair of files is being reworked elsewhere; once
-# scenario stops importing scenario_io this entry can go. Only this edge is ignored: any other
-# loop, including a new one through scenario_io, still fails.
-KNOWN_BACK_EDGES = frozenset({("placement.scenario", "placement.scenario_io")})
-
 
 def module_name(path: Path, root: Path) -> str:
     """Dotted name of a source file (``pkg/__init__.py`` is ``pkg``)."""
@@ -134,19 +126,57 @@ def _describe(comp: set[str], graph: dict[str, set[str]]) -> str:
 
 # ---------------------------------------------------------------------- the project
 def test_no_import_cycles_in_the_project():
+    # no allowance: every edge counts, function-level imports included
     graph = import_graph(ROOT)
-    for a, b in KNOWN_BACK_EDGES:
-        graph[a].discard(b)
     found = cycles(graph)
     assert not found, "import cycles:\n" + "\n".join(_describe(c, graph) for c in found)
 
 
-def test_the_known_cycle_is_only_the_known_one():
-    # with its back edge kept, the known cycle is exactly scenario, scenario_io and dxf: a
-    # module that joins it fails here; once the cycle is cut this holds trivially
+def reaches(graph: dict[str, set[str]], start: str) -> set[str]:
+    """Every module ``start`` imports, directly or through others (``start`` excluded)."""
+    seen: set[str] = set()
+    todo = [start]
+    while todo:
+        for w in graph[todo.pop()]:
+            if w not in seen:
+                seen.add(w)
+                todo.append(w)
+    seen.discard(start)
+    return seen
+
+
+# The scenario modules, lowest first (docs/architecture.md): the rules read the types without
+# importing them, the types call the rules, the DXF reader builds the types' obstacles, the
+# file reader builds on all three, and placement.scenario, the public face, gathers them.
+SCENARIO_FLOORS = (
+    "placement.scenario_rules",
+    "placement.scenario_types",
+    "placement.dxf",
+    "placement.scenario_io",
+    "placement.scenario",
+)
+
+
+def test_the_scenario_modules_stand_one_above_another():
+    # where the one loop of the project used to be: each module imports the ones below it
+    # (so the test sees the real edges) and nothing it reaches, at any depth, is above it
     graph = import_graph(ROOT)
-    known = {"placement.scenario", "placement.scenario_io", "placement.dxf"}
-    assert all(c <= known for c in cycles(graph)), [_describe(c, graph) for c in cycles(graph)]
+    for i, name in enumerate(SCENARIO_FLOORS):
+        above = set(SCENARIO_FLOORS[i + 1 :])
+        assert not reaches(graph, name) & above, (name, sorted(reaches(graph, name) & above))
+    assert "placement.scenario_rules" in graph["placement.scenario_types"]
+    assert "placement.scenario_types" in graph["placement.dxf"]
+    assert {"placement.scenario_types", "placement.scenario_rules", "placement.dxf"} <= graph[
+        "placement.scenario_io"
+    ]
+    assert "placement.scenario_io" in graph["placement.scenario"]
+
+
+def test_reaches_follows_paths_not_just_edges():
+    graph = {"a": {"b"}, "b": {"c"}, "c": set(), "d": {"a"}}
+    assert reaches(graph, "a") == {"b", "c"}
+    assert reaches(graph, "c") == set()
+    assert reaches({"a": {"b"}, "b": {"a"}}, "a") == {"b"}
 
 
 def test_the_graph_sees_the_project():

@@ -12,7 +12,9 @@ ENTRY_POINTS = (
     ("placement.objective", "Evaluator"),
     ("placement.paths", "polyline_pieces"),
     ("placement.paths", "segment_pieces"),
-    ("placement.scenario", "load"),
+    # placement.scenario.load is this function (test_scenario_face checks it): its example
+    # lives at its one home
+    ("placement.scenario_io", "load_scenario"),
     ("placement.solvers.registry", "create"),
     ("placement.solvers.base", "Solver.solve"),
     ("placement.studies.runner", "run_study"),
