@@ -24,9 +24,9 @@ from placement.grid import Grid
 __all__ = ["main"]
 
 
-def _time(fn, *args) -> float:
+def _time(fn, *args, **kwargs) -> float:
     t = time.perf_counter()
-    fn(*args)
+    fn(*args, **kwargs)
     return time.perf_counter() - t
 
 
@@ -42,7 +42,7 @@ def main() -> None:
         s_new = _time(polygon_self_intersects, v)
         s_old = _time(polygon_self_intersects_bruteforce, v)
         r_new = _time(_polygon_mask, grid, v)
-        r_old = _time(lambda: point_in_polygon(X, Y, v, tol=tol))
+        r_old = _time(point_in_polygon, X, Y, v, tol=tol)
         print(f"{k:>7}  {s_new:>10.4f}  {s_old:>10.4f}  {s_old / s_new:>7.1f}  "
               f"{r_new:>10.4f}  {r_old:>10.4f}  {r_old / r_new:>7.1f}")
 

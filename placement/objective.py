@@ -433,7 +433,7 @@ class Evaluator:
         # ``_placed`` is kept exact, and anything unusual takes the general path below.
         prev = self._last
         if prev is not None and self._placed is self._last_placed and len(prev) == len(layout):
-            moved = [i for i, (a, b) in enumerate(zip(prev, layout)) if a is not b]
+            moved = [i for i, (a, b) in enumerate(zip(prev, layout, strict=True)) if a is not b]
             if not moved:
                 return
             if len(moved) <= 2:
