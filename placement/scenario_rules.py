@@ -19,8 +19,8 @@ expected a float is rejected (``count = 2.0`` is an error). Numbers must be fini
 
 Geometry rules
 --------------
-* The region must be a whole number of cells (1e-9 relative, docs/model.md §2) and at most
-  ``placement.io.limit("cells")`` cells.
+* The region must be a whole number of cells (1e-9 relative, docs/model.md §2; the reader
+  checks it as it builds the ``Grid``) and at most ``placement.io.limit("cells")`` cells.
 * Polygons: at least 3 distinct vertices, no repeated consecutive vertex, not
   self-intersecting (:func:`placement.floorplan.polygon_self_intersects`), every vertex inside
   the closed region.
