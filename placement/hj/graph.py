@@ -850,16 +850,18 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
 
     * ``u8`` (uint8): ``isstart`` (n, 0), the coverage of the previous call ``vlast`` (n),
       then one ``popped`` flag array (n) per target (1 popped, 2 popped and on a path), then
-      per target the coverage ``vref`` (n) its record was searched on.
+      per target the coverage ``vref`` (n) its record was searched on, a scratch mark (n).
     * ``ints`` (int64): ``nmove, n, T, m, nx, reuse``; the move offsets; the ``T`` targets;
       the ``T + 1`` start pointers; the ``m`` starts; the ``m`` path lengths; per target,
       whether its previous search is on record and how many cells it popped; ``searched``
       per target; per target the search (``mode``: 0 A*, 1 Dial) and the most cells it can
       settle; the Dial ring's mask (0: no Dial); per target whether ``vref`` is ``vlast``;
-      the policy (index in :data:`SEARCHES`).
+      the policy (index in :data:`SEARCHES`); per target the length of its dirty list.
     * ``i32``: ``pos`` (n, -1), ``touched`` (n), ``hnode`` (n + 1), ``changed`` (n), the
       path buffer (``m * n``: start ``j``'s path at ``j * n``), one popped list (n) per
-      target, Dial's bucket links (2 n) and ring heads.
+      target, one dirty list (n) per target (where ``v`` differed from ``vref`` at the
+      previous call, for a record that is not current), Dial's bucket links (2 n) and ring
+      heads.
     * ``flt``: ``g`` (n, inf), ``hkey`` (n + 1), the ``3 nmove`` arc-cost table, ``2 nmove``
       move directions, the ``m`` values, the ``T`` heuristic fields (already shrunk; inf
       where no start can be reached), Dial's inverse bucket width.
@@ -901,15 +903,19 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
     current = ints[o : o + T]
     o += T
     policy = ints[o]
+    o += 1
+    ndirty = ints[o : o + T]
     isstart = u8[0:n]
     vlast = u8[n : 2 * n]
+    mark = u8[(2 + 2 * T) * n : (3 + 2 * T) * n]
     pos = i32[0:n]
     touched = i32[n : 2 * n]
     hnode = i32[2 * n : 3 * n + 1]
     changed = i32[3 * n + 1 : 4 * n + 1]
     paths = i32[4 * n + 1 : 4 * n + 1 + m * n]
     plist0 = 4 * n + 1 + m * n
-    link0 = plist0 + T * n
+    dirty0 = plist0 + T * n
+    link0 = dirty0 + T * n
     link = i32[link0 : link0 + 2 * n]
     head = i32[link0 + 2 * n : link0 + 2 * n + ring_mask + 1]
     g = flt[0:n]
@@ -938,17 +944,25 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
         j1 = start_ptr[ti + 1]
         vref = u8[(2 + T + ti) * n : (3 + T + ti) * n]
         if reuse and have[ti]:
-            # the cells whose v differs from the coverage the record was searched on:
-            # since the previous call's, or (a record kept by the second rule) a scan
+            # the cells whose v differs from the coverage the record was searched on: those
+            # changed since the previous call, or, for a record kept by the second rule
+            # (not current), its dirty list and those
             diff = changed
             ndiff = nchanged
+            dl = i32[dirty0 + ti * n : dirty0 + (ti + 1) * n]
             if current[ti] == 0:
+                # the cells that differed at the previous call (its dirty list) or changed
+                # since, where v still differs from vref, each once
                 diff = touched
                 ndiff = 0
-                for q in range(n):
-                    if vb[q] != vref[q]:
+                for i in range(ndirty[ti] + nchanged):
+                    q = dl[i] if i < ndirty[ti] else changed[i - ndirty[ti]]
+                    if mark[q] == 0 and vb[q] != vref[q]:
+                        mark[q] = 1
                         touched[ndiff] = q
                         ndiff += 1
+                for i in range(ndiff):
+                    mark[touched[i]] = 0
             same = True  # no changed cell read: the search itself would repeat
             kept = True  # or: losses of v unread, gains off every path (see the notes)
             for i in range(ndiff):
@@ -980,9 +994,16 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
                 searched[ti] = 0
                 continue
             if kept:
+                for i in range(ndiff):
+                    dl[i] = diff[i]
+                ndirty[ti] = ndiff
                 current[ti] = 0
                 searched[ti] = 0
                 continue
+            # to be searched: vref becomes v now (``touched`` is the search's from here on)
+            for i in range(ndiff):
+                vref[diff[i]] = vb[diff[i]]
+            current[ti] = 1
         searched[ti] = 1
         for i in range(npopped[ti]):
             popped[plist[i]] = 0
@@ -1263,18 +1284,18 @@ class GoalSolver:
         self._ints = np.concatenate(
             [[k, n, T, m, nx, 1], plan.offsets, self.targets, self.start_ptr, self.starts,
              np.zeros(m + 3 * T, np.int64), np.zeros(T, np.int64), ncells,
-             [max(ring - 1, 0)], np.zeros(T, np.int64), [SEARCHES.index(search)]]  # fmt: skip
+             [max(ring - 1, 0)], np.zeros(T, np.int64), [SEARCHES.index(search)], np.zeros(T, np.int64)]  # fmt: skip
         ).astype(np.int64)
         self._mode_at = 6 + k + T + T + 1 + m + m + 3 * T
         if search == "dial":
             self._ints[self._mode_at : self._mode_at + T] = 1
-        self._i32 = np.empty(4 * n + 1 + m * n + T * n + 2 * n + max(ring, 1), np.int32)
+        self._i32 = np.empty(4 * n + 1 + m * n + 2 * T * n + 2 * n + max(ring, 1), np.int32)
         self._i32[:n] = -1
         self._flt = np.concatenate(
             [np.full(n, np.inf), np.empty(n + 1), table, plan.align,
              np.empty(m), hfield.ravel(), [2.0 / cmin]]  # fmt: skip
         )
-        self._u8 = np.zeros((2 + 2 * T) * n, np.uint8)
+        self._u8 = np.zeros((3 + 2 * T) * n, np.uint8)
         self.searches = 0
         self.reuses = 0
 
