@@ -530,3 +530,35 @@ def test_split_searches_starts_apart_by_their_distances_and_gives_the_same_answe
     assert [ss for _, ss in alone.groups] == [[s] for s in starts]
     with pytest.raises(ValueError, match="split"):
         GoalSolver(plan, [(target, starts)], 2.0, split=-1.0)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_long_runs_of_kept_records_stay_exact(backend):
+    # single cells gain and lose their view at random, many calls in a row: records kept by
+    # the second rule (not current) are compared through their dirty lists for many calls;
+    # every answer must be the full solve's
+    rng = np.random.default_rng({"dijkstra4": 51, "dijkstra8": 52, "dijkstra16": 53}[backend])
+    ny, nx = 14, 40
+    free = np.ones((ny, nx), bool)
+    free[3:11, 12:14] = False
+    free[0:9, 26:28] = False
+    plan = GraphPlan(free, backend, 0.5)
+    groups = [((7, 0), [(7, 39)]), ((0, 20), [(13, 20), (13, 5)])]
+    solver = GoalSolver(plan, groups, 2.0, search="auto")
+    v = np.zeros((ny, nx), bool)
+    fc = np.argwhere(free)
+    for _ in range(300):
+        for _ in range(int(rng.integers(1, 4))):
+            iy, ix = fc[rng.integers(len(fc))]
+            v[iy, ix] = not v[iy, ix]
+        values, flat, ptr = solver.solve(v)
+        j = 0
+        for t, ss in groups:
+            ref, _ = dijkstra_grid(free, v, 2.0, 0.5, t, backend)
+            for s in ss:
+                assert values[j] == ref[s]
+                assert np.array_equal(
+                    flat[ptr[j] : ptr[j + 1]], canonical_path(ref, v, plan, 2.0, t, s)
+                )
+                j += 1
+    assert solver.reuses > 100 and solver.searches > 100
