@@ -1518,7 +1518,10 @@ def test_floorplan_image_orientation_and_relative_path(tmp_path):
 def test_console_script_entry_point(tmp_path):
     import shutil
 
-    exe = shutil.which("placement")
+    # the script installed beside this interpreter first: with an unactivated venv, PATH may
+    # name another environment's `placement` (or a version manager's shim)
+    beside = Path(sys.executable).with_name("placement")
+    exe = str(beside) if beside.is_file() else shutil.which("placement")
     if exe is None:
         pytest.skip("console script not installed")
     r = subprocess.run([exe, "scenarios"], capture_output=True, text=True)
