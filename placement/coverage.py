@@ -7,7 +7,14 @@ from collections.abc import Iterable
 import numpy as np
 from numba import njit
 
-__all__ = ["Coverage", "watched_mask"]
+__all__ = [
+    "Coverage",
+    "cell_centres",
+    "distinct_pair",
+    "distinct_pairs",
+    "view_orientations",
+    "watched_mask",
+]
 
 
 # Compiled updates: a scope is a small part of the plan, so the counts (and the union kept
@@ -183,6 +190,72 @@ class Coverage:
 
 
 # ---------------------------------------------------------------------- k views (§3)
+# The exact solvers decide "distinct" for two views of a cell with the same helpers as
+# ``watched_mask`` (cell centres, orientations, the comparison), so an integer program built
+# from them agrees with the evaluator at boundary angles bit for bit.
+def cell_centres(grid, flat) -> tuple[np.ndarray, np.ndarray]:
+    """Centres ``(cx, cy)`` of flat cell indices ``iy * nx + ix`` (docs/model.md §2)."""
+    iy, ix = np.divmod(np.asarray(flat), grid.nx)
+    return grid.xmin + (ix + 0.5) * grid.h, grid.ymin + (iy + 0.5) * grid.h
+
+
+def view_orientations(x, y, cx, cy) -> np.ndarray:
+    """Orientation (degrees mod 180) of the line of sight from cell centres to cameras.
+
+    ``x, y`` (camera positions) and ``cx, cy`` (cell centres) broadcast; the angle between
+    two lines of sight is in ``[a, 180 - a]`` exactly when their orientations lie at least
+    ``a`` apart on the circle of circumference 180 (docs/model.md §3).
+    """
+    return np.mod(np.degrees(np.arctan2(y - cy, x - cx)), 180.0)
+
+
+@njit(cache=True, inline="always")
+def _apart(first, last, x, a, period):
+    # ``x`` (>= last >= first, unwrapped) is at least ``a`` past ``last`` and at least ``a``
+    # before ``first`` comes round again
+    return x - last >= a and first + period - x >= a
+
+
+@njit(cache=True)
+def distinct_pair(t1, t2, a):
+    """Two orientations (degrees mod 180) give distinct views at ``min_angle = a``.
+
+    Exactly the test ``watched_mask`` applies to the pair, with ``k = 2``: its search tries
+    each orientation as the first pick and the other either later on the circle or wrapped
+    once round, so the pair counts when either order passes.
+    """
+    lo = min(t1, t2)
+    hi = max(t1, t2)
+    return _apart(lo, lo, hi, a, 180.0) or _apart(hi, hi, lo + 180.0, a, 180.0)
+
+
+@njit(cache=True)
+def distinct_pairs(indptr, orient, a):
+    """All ordered pairs of distinct views within each row of a CSR pattern.
+
+    ``orient[e]`` is the orientation of entry ``e``; rows are ``indptr[r]:indptr[r + 1]``.
+    Returns ``(e, f)`` arrays of entry positions, ``e != f`` in one row, with
+    :func:`distinct_pair` true, grouped by ``e`` in increasing order.
+    """
+    n = 0
+    for r in range(indptr.size - 1):
+        for e in range(indptr[r], indptr[r + 1]):
+            for f in range(indptr[r], indptr[r + 1]):
+                if e != f and distinct_pair(orient[e], orient[f], a):
+                    n += 1
+    out_e = np.empty(n, dtype=np.int64)
+    out_f = np.empty(n, dtype=np.int64)
+    m = 0
+    for r in range(indptr.size - 1):
+        for e in range(indptr[r], indptr[r + 1]):
+            for f in range(indptr[r], indptr[r + 1]):
+                if e != f and distinct_pair(orient[e], orient[f], a):
+                    out_e[m] = e
+                    out_f[m] = f
+                    m += 1
+    return out_e, out_f
+
+
 @njit(cache=True)
 def _distinct_views(bearings, seen, k, a, period):
     # One row per candidate cell: the line-of-sight orientations (degrees mod ``period``) of
@@ -211,7 +284,7 @@ def _distinct_views(bearings, seen, k, a, period):
             for s in range(1, m):
                 j = i + s
                 x = t[j] if j < m else t[j - m] + period
-                if x - last >= a and first + period - x >= a:
+                if _apart(first, last, x, a, period):
                     got += 1
                     last = x
                     if got >= k:
@@ -259,9 +332,7 @@ def watched_mask(counts, union, cameras, scopes, grid, min_views: int, min_angle
     out = np.zeros(enough.shape, dtype=bool)
     if cand.size == 0:
         return out
-    iy, ix = np.divmod(cand, grid.nx)
-    cx = grid.xmin + (ix + 0.5) * grid.h
-    cy = grid.ymin + (iy + 0.5) * grid.h
+    cx, cy = cell_centres(grid, cand)
     C = len(cameras)
     bearings = np.empty((cand.size, C))
     seen = np.empty((cand.size, C), dtype=bool)
@@ -269,7 +340,7 @@ def watched_mask(counts, union, cameras, scopes, grid, min_views: int, min_angle
         seen[:, j] = np.asarray(mask).reshape(-1)[cand]
         # orientation of the line of sight, mod 180: the angle between two lines of sight is
         # in [a, 180 - a] exactly when their orientations are >= a apart on that circle
-        bearings[:, j] = np.mod(np.degrees(np.arctan2(cam.y - cy, cam.x - cx)), 180.0)
+        bearings[:, j] = view_orientations(cam.x, cam.y, cx, cy)
     ok = _distinct_views(bearings, seen, int(min_views), float(min_angle), 180.0)
     out.reshape(-1)[cand[ok]] = True
     return out

@@ -110,6 +110,19 @@ class Solver(ABC):
                 "use a solver that scores through the evaluator (sa, tdsa, greedy, random, "
                 "hillclimb)"
             )
+        msg = cls.views_refusal(model) if k > 1 else None
+        if msg:
+            raise PlacementInputError(msg)
+
+    @classmethod
+    def views_refusal(cls, model: Any) -> str | None:
+        """Why this solver refuses a view model it otherwise handles, or ``None``.
+
+        For a solver whose formulation covers only part of docs/model.md §3 (``milp`` and
+        ``coverage`` write ``min_views >= 3`` with ``min_angle > 0`` no exact program); the
+        message names ``model.min_views`` and ``model.min_angle``.
+        """
+        return None
 
     def __init__(self, **options: Any):
         # Explicit named options only: check_options rejects anything the dataclass lacks.

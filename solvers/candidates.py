@@ -21,6 +21,7 @@ __all__ = [
     "prepare",
     "prune",
     "prune_fast",
+    "view_rule",
 ]
 
 # columns of the dominance test between two looks at the clock
@@ -191,7 +192,13 @@ class Pruning:
         return self.n_empty + self.n_duplicate + self.n_dominated
 
 
-def prune(matrix: sp.spmatrix, fixed: np.ndarray | None = None) -> Pruning:
+def prune(
+    matrix: sp.spmatrix,
+    fixed: np.ndarray | None = None,
+    *,
+    min_views: int = 1,
+    groups: np.ndarray | None = None,
+) -> Pruning:
     """Exact dominance pruning of a candidate set.
 
     Candidate ``k`` is dropped when its coverage minus the fixed cameras' coverage is empty,
@@ -202,17 +209,28 @@ def prune(matrix: sp.spmatrix, fixed: np.ndarray | None = None) -> Pruning:
     Dominance is a strict partial order, so every dropped candidate has a surviving
     dominator.
 
+    With ``min_views = k >= 2`` and no view angle (docs/model.md §3, §7) a camera is
+    replaceable only when ``k`` others see all it sees, so the rule counts: see
+    :func:`_views_rule`. ``groups`` (one label per candidate, its position) applies the
+    rule above within each group only, the safe rule with a view angle.
+
     Parameters
     ----------
     matrix
         ``(n_free, K)`` 0/1 coverage matrix (:func:`coverage_matrix`).
     fixed
-        ``(n_free,)`` bool: free cells already seen by the fixed cameras, or ``None``.
+        ``(n_free,)`` bool: free cells the fixed cameras already watch, or ``None``.
+    min_views
+        ``k`` of the view rule without angle (``1``: the rule above).
+    groups
+        ``(K,)`` integer labels: dominance only between candidates with one label.
 
     Returns
     -------
     Pruning
     """
+    if groups is not None or min_views > 1:
+        return _views_rule(matrix, fixed, min_views, groups, fast=False)
     A = sp.csc_matrix(matrix, dtype=np.float64)
     n, K = A.shape
     if fixed is not None:
@@ -275,7 +293,12 @@ def _masked(matrix: sp.spmatrix, fixed: np.ndarray | None) -> tuple[np.ndarray, 
 
 
 def prune_fast(
-    matrix: sp.spmatrix, fixed: np.ndarray | None = None, *, deadline: float | None = None
+    matrix: sp.spmatrix,
+    fixed: np.ndarray | None = None,
+    *,
+    deadline: float | None = None,
+    min_views: int = 1,
+    groups: np.ndarray | None = None,
 ) -> Pruning:
     """Exactly :func:`prune`, without comparing every pair of candidates.
 
@@ -287,12 +310,14 @@ def prune_fast(
 
     Parameters
     ----------
-    matrix, fixed
+    matrix, fixed, min_views, groups
         As for :func:`prune`.
     deadline
         ``time.perf_counter()`` value: past it the subset tests stop and the untested
         candidates are kept (``Pruning.complete = False``); still exact.
     """
+    if groups is not None or min_views > 1:
+        return _views_rule(matrix, fixed, min_views, groups, fast=True, deadline=deadline)
     from .exact_kernels import (
         column_hashes,
         duplicate_of,
@@ -331,6 +356,107 @@ def prune_fast(
         n_dominated=int(dominated.sum()),
         complete=complete,
     )
+
+
+def _views_rule(matrix, fixed, min_views, groups, *, fast, deadline=None) -> Pruning:
+    """Pruning under the view requirement of docs/model.md §3 (``min_views``, ``min_angle``).
+
+    *Without a view angle* (``groups is None``): a superior of candidate ``j`` is another
+    candidate whose scope (beyond what the fixed cameras watch) contains ``j``'s and is
+    larger, or equal with a smaller index; ``j`` is dropped when it has ``k = min_views``
+    superiors. Superiority is a strict partial order and a dropped candidate's superiors
+    include those of any dropped superior, so (by induction from the top) every dropped
+    candidate keeps ``k`` superiors among the survivors. In a layout holding ``j``, either
+    one of them is free and replaces ``j`` (no cell loses a view), or all ``k`` are placed
+    and every cell ``j`` sees has ``k`` other views: ``j`` adds nothing. Of identical
+    scopes the first ``k`` survive: two cameras at different points with one scope are both
+    useful when ``k`` views are needed.
+
+    *With a view angle* (``groups``: one label per candidate position): positions matter,
+    so dominance is looked for only between candidates at one point. Two cameras at one
+    point have the same line of sight to every cell (orientation difference 0, never
+    distinct), so a pairwise-distinct set uses at most one of them, and a camera seeing a
+    superset from the same point can stand in for it: the ``k = 1`` rule within each group
+    is exact for every ``k``. It is realised by giving each group one extra marker row seen
+    by all its members, so no scope of one group contains one of another.
+
+    Candidates seeing nothing beyond the fixed cameras' watched cells are dropped by both.
+    """
+    cindptr, cind, n = _masked(matrix, fixed)
+    K = cindptr.size - 1
+    size = np.diff(cindptr)
+    empty = size == 0
+    if groups is not None:
+        labels = np.unique(np.asarray(groups), return_inverse=True)[1].astype(np.int64)
+        # the marker row n + label, appended at the end of each (sorted) column
+        ind = np.insert(cind, cindptr[1:], n + labels)
+        ptr = cindptr + np.arange(K + 1, dtype=np.int64)
+        marked = sp.csc_matrix(
+            (np.ones(ind.size), ind, ptr), shape=(n + int(labels.max(initial=-1)) + 1, K)
+        )
+        p = prune_fast(marked, deadline=deadline) if fast else prune(marked)
+        drop = np.ones(K, dtype=bool)
+        drop[p.keep] = False
+        drop |= empty
+        # duplicates and strict subsets within a point are both reported as dominated
+        return Pruning(
+            keep=np.flatnonzero(~drop),
+            n_empty=int(empty.sum()),
+            n_duplicate=0,
+            n_dominated=int(drop.sum()) - int(empty.sum()),
+            complete=p.complete,
+        )
+    need = int(min_views)
+    out = np.zeros(K, dtype=np.bool_)
+    complete = True
+    if fast:
+        from .exact_kernels import covered_k_times, transpose_pattern
+
+        rindptr, rind = transpose_pattern(cindptr, cind, n)
+        for k0 in range(0, K, _PRUNE_CHUNK):
+            if deadline is not None and time.perf_counter() > deadline:
+                complete = False
+                break
+            covered_k_times(
+                cindptr, cind, rindptr, rind, size, need, k0, min(K, k0 + _PRUNE_CHUNK), out
+            )
+    else:
+        A = sp.csc_matrix((np.ones(cind.size), cind, cindptr), shape=(n, K))
+        At = sp.csr_matrix(A.T)
+        count = np.zeros(K, dtype=np.int64)
+        for j0 in range(0, K, _BLOCK):
+            j1 = min(K, j0 + _BLOCK)
+            ov = sp.coo_matrix(At @ A[:, j0:j1])
+            k, j = ov.row, ov.col + j0
+            sup = (ov.data == size[k]) & (k != j) & ~empty[k]
+            sup &= (size[j] > size[k]) | (j < k)
+            count += np.bincount(k[sup], minlength=K)
+        out = count >= need
+    out &= ~empty
+    keep = np.flatnonzero(~(empty | out))
+    return Pruning(
+        keep=keep,
+        n_empty=int(empty.sum()),
+        n_duplicate=0,
+        n_dominated=int(out.sum()),
+        complete=complete,
+    )
+
+
+def view_rule(evaluator, candidates) -> dict:
+    """The pruning keywords (``min_views``, ``groups``) for an evaluator's view model."""
+    model = getattr(evaluator, "model", None)
+    k = int(getattr(model, "min_views", 1))
+    if k <= 1:
+        return {}
+    if float(getattr(model, "min_angle", 0.0)) > 0.0:
+        pos = {}
+        groups = np.array(
+            [pos.setdefault((float(c.x), float(c.y)), len(pos)) for c in candidates],
+            dtype=np.int64,
+        )
+        return {"groups": groups}
+    return {"min_views": k}
 
 
 @dataclass(frozen=True)
@@ -434,7 +560,8 @@ def prepare(
         # no time left to prune: keep everything (exact, only larger)
         p = Pruning(np.arange(len(candidates)), 0, 0, 0, complete=False)
     else:
-        p = prune_fast(M, fixed, deadline=deadline) if fast else prune(M, fixed)
+        rule = view_rule(evaluator, candidates)  # docs/model.md §7: the k-view rules
+        p = prune_fast(M, fixed, deadline=deadline, **rule) if fast else prune(M, fixed, **rule)
     timings["prune"] = time.perf_counter() - t
     kept = tuple(candidates[i] for i in p.keep)
     return CandidateSet(kept, sp.csc_matrix(M[:, p.keep]), candidates, M, p, complete, timings)

@@ -13,7 +13,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-__all__ = ["column_hashes", "duplicate_of", "strictly_dominated", "transpose_pattern"]
+__all__ = [
+    "column_hashes",
+    "covered_k_times",
+    "duplicate_of",
+    "strictly_dominated",
+    "transpose_pattern",
+]
 
 _C1 = np.uint64(0x9E3779B97F4A7C15)
 _C2 = np.uint64(0xBF58476D1CE4E5B9)
@@ -159,6 +165,47 @@ def strictly_dominated(cindptr, cind, rindptr, rind, size, rep, k0, k1, out):
             if _contains(cind, cindptr[j], cindptr[j + 1], a0, a1):
                 out[k] = True
                 break
+
+
+@njit(cache=True)
+def covered_k_times(cindptr, cind, rindptr, rind, size, need, k0, k1, out):
+    """Set ``out[k]`` for each non-empty ``k`` in ``[k0, k1)`` with ``need`` superiors.
+
+    A superior of ``k`` is another column containing it that is larger, or equal to it with
+    a smaller index (so of ``m`` identical columns the first ``need`` survive). Candidates
+    are found as in :func:`strictly_dominated`, through ``k``'s least-seen cells; counting
+    stops at ``need``.
+    """
+    big = np.iinfo(np.int64).max
+    for k in range(k0, k1):
+        s = size[k]
+        if s == 0:
+            continue
+        a0, a1 = cindptr[k], cindptr[k + 1]
+        r1 = -1
+        r2 = -1
+        c1 = big
+        c2 = big
+        for p in range(a0, a1):
+            r = cind[p]
+            c = rindptr[r + 1] - rindptr[r]
+            if c < c1:
+                r2, c2 = r1, c1
+                r1, c1 = r, c
+            elif c < c2:
+                r2, c2 = r, c
+        got = 0
+        for q in range(rindptr[r1], rindptr[r1 + 1]):
+            j = rind[q]
+            if j == k or size[j] < s or (size[j] == s and j > k):
+                continue
+            if r2 >= 0 and not _has(rind, rindptr[r2], rindptr[r2 + 1], j):
+                continue
+            if _contains(cind, cindptr[j], cindptr[j + 1], a0, a1):
+                got += 1
+                if got >= need:
+                    out[k] = True
+                    break
 
 
 @njit(cache=True)

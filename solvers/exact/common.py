@@ -84,7 +84,7 @@ class Clock:
 class Tracker:
     """Evaluates layouts of candidate indices through the recorder and keeps the incumbent."""
 
-    def __init__(self, recorder, cameras, net: Network):
+    def __init__(self, recorder, cameras, net: Network, evaluator=None):
         self.recorder = recorder
         self.cameras = cameras
         self.net = net
@@ -92,6 +92,11 @@ class Tracker:
         self.best_set: tuple[int, ...] = ()
         self.cache: dict[tuple[int, ...], tuple[float, list]] = {}
         self.count = 0
+        # under k views (docs/model.md §3) "covered" is the evaluator's watched set, kept
+        # per evaluated layout (bit-packed): a cell seen but not watched can still gain
+        self.evaluator = evaluator
+        self.views = net.min_views >= 2
+        self._watched: dict[tuple[int, ...], np.ndarray] = {}
 
     def evaluate(self, chosen, move: str = "") -> tuple[float, list[np.ndarray], np.ndarray]:
         """``(J, per-pair path arc ids, per-pair values)`` of a set of candidate indices."""
@@ -103,13 +108,30 @@ class Tracker:
         self.count += 1
         paths = [self.net.path_arcs(self.net.path_from_cells(c)) for c in ev.path_cells()]
         out = (float(ev.objective), paths, np.asarray(ev.values, dtype=np.float64))
+        if self.views:
+            self._watched[key] = np.packbits(np.asarray(ev.coverage).ravel()[self.net.cells])
         self.cache[key] = out
         if out[0] > self.best_value:
             self.best_value, self.best_set = out[0], key
         return out
 
     def covered(self, chosen) -> np.ndarray:
-        """Free cells seen by the fixed cameras and the chosen candidates."""
+        """Free cells seen by the fixed cameras and the chosen candidates.
+
+        Under ``min_views >= 2``: the cells they *watch* (docs/model.md §3). A layout that
+        raises a path's cost must watch one more of its cells, and each newly watched cell
+        is seen by one of the added cameras, so the gains below (each candidate credited
+        with the unwatched path cells it sees) still bound what any completion adds.
+        """
+        if self.views:
+            key = tuple(sorted(int(k) for k in chosen))
+            got = self._watched.get(key)
+            if got is not None:
+                return np.unpackbits(got, count=self.net.n).astype(bool)
+            if self.evaluator is None:
+                raise ValueError("Tracker.covered under min_views >= 2 needs the evaluator")
+            mask = self.evaluator.coverage_mask(tuple(self.cameras[k] for k in key))
+            return np.asarray(mask).ravel()[self.net.cells].copy()
         cov = self.net.fixed.copy()
         if len(chosen):
             cov |= np.asarray(self.net.A[:, list(chosen)].sum(axis=1)).ravel() > 0
@@ -365,7 +387,7 @@ def exact_setup(problem, recorder, opts):
         cset = dataclasses.replace(cset, complete=False)
     cset.timings["total"] = time.perf_counter() - t0
     net = Network(ev, cset.matrix)
-    tracker = Tracker(recorder, cset.cameras, net)
+    tracker = Tracker(recorder, cset.cameras, net, ev)
     notes = []
     if not cset.complete:
         notes.append(

@@ -17,6 +17,7 @@ from ..registry import register
 from .common import pad_layout
 from .mip import MipModel, check_mip_solver, solve_mip
 from .network import Network
+from .views import ViewLinks, refusal
 
 __all__ = ["CoverageIP", "CoverageOptions", "WEIGHTS", "cell_weights"]
 
@@ -81,8 +82,29 @@ class CoverageOptions:
 
 
 def _coverage_model(net: Network, w: np.ndarray, count: int) -> MipModel:
-    """``max sum_u w_u y_u`` s.t. ``y_u <= sum_k A[u, k] z_k``, ``sum z <= N``."""
+    """``max sum_u w_u y_u`` s.t. ``y_u <= sum_k A[u, k] z_k``, ``sum z <= N``.
+
+    Under the view requirement (``net.views`` active) ``y_u`` is the watched indicator of
+    docs/model.md §3, tied to ``z`` by :mod:`placement.solvers.exact.views`.
+    """
     K, nU = net.K, net.U.size
+    views = net.views
+    if views is not None and views.active:
+        links = views.link(net.U, net.AU, np.arange(K), ycol=K, r0=1, c0=K + nU)
+        ncol = K + nU + links.n_extra
+        rows = np.concatenate([np.zeros(K, np.int64), links.rows])
+        cols = np.concatenate([np.arange(K), links.cols])
+        vals = np.concatenate([np.ones(K), links.vals])
+        nrow = 1 + links.nrow
+        A = sp.csr_matrix((vals, (rows, cols)), shape=(nrow, ncol))
+        c = np.concatenate([np.zeros(K), -w[net.U], np.zeros(links.n_extra)])
+        integer = np.zeros(ncol, dtype=bool)
+        integer[:K] = True
+        integer[K : K + nU] = links.y_integer
+        row_hi = np.concatenate([[float(count)], links.hi])
+        return MipModel(
+            c, A, np.full(nrow, -np.inf), row_hi, np.zeros(ncol), np.ones(ncol), integer
+        )
     AU = sp.coo_matrix(net.AU)
     rows = np.concatenate([np.zeros(K, np.int64), 1 + np.arange(nU), 1 + AU.row])
     cols = np.concatenate([np.arange(K), K + np.arange(nU), AU.col.astype(np.int64)])
@@ -105,8 +127,12 @@ class CoverageIP(Solver):
     is_exact = False  # exact for coverage, not for J: it proves nothing about the adversary
     is_stochastic = False
     needs_candidates = True
-    models_views = False  # its own formulation has no k-view coverage yet (docs/solvers.md)
+    models_views = True  # watched cells per docs/model.md §3 (solvers/exact/views.py)
     Options = CoverageOptions
+
+    @classmethod
+    def views_refusal(cls, model) -> str | None:
+        return refusal(cls.name, model)
 
     def _run(self, problem, budget, rng, recorder) -> Outcome:
         t0 = time.perf_counter()
@@ -115,6 +141,7 @@ class CoverageIP(Solver):
         cset = prepare(ev, problem.candidates, do_prune=opts.prune)
         # the coverage model needs no graph, but Network also validates the model kind
         net = Network(ev, cset.matrix)
+        net.views = ViewLinks(ev, net, cset.cameras, self.name)
         w = cell_weights(net, opts.weights)
         count = min(problem.count, len(cset.cameras))
         extra = {

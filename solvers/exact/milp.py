@@ -41,7 +41,7 @@ from placement.camera import Camera
 from placement.errors import PlacementInputError
 
 from ..base import BudgetExhausted, Outcome, Solver, Status
-from ..candidates import prune_fast
+from ..candidates import prune_fast, view_rule
 from ..registry import register
 from .common import (
     GREEDY_SHARE,
@@ -57,6 +57,7 @@ from .common import (
 )
 from .mip import MipModel, MipResult, check_mip_solver
 from .network import Network
+from .views import ViewLinks, refusal
 
 __all__ = [
     "METHODS",
@@ -87,8 +88,18 @@ def choose_method(net: Network, n_roots: int) -> str:
 
 
 # ====================================================================== monolithic
+def _views(net: Network):
+    views = getattr(net, "views", None)
+    return views if views is not None and views.active else None
+
+
 def build_monolithic(net: Network, count: int):
-    """The dual MILP; returns ``(model, root cells, per-pair (root, other), d column maps)``."""
+    """The dual MILP; returns ``(model, root cells, per-pair (root, other), d column maps)``.
+
+    Under the view requirement (docs/model.md §3) ``y`` is the watched indicator, tied to
+    the cameras by :mod:`placement.solvers.exact.views`; its extra columns follow the
+    potentials, and ``model.links = (links, first extra column)``.
+    """
     K, nU = net.K, net.U.size
     roots, assign = net.roots()
     lo, hi = net.bounds(roots)
@@ -106,13 +117,25 @@ def build_monolithic(net: Network, count: int):
     rows.append(np.zeros(K, np.int64))
     cols.append(np.arange(K))
     vals.append(np.ones(K))
-    # linking y_u - A_u z <= 0
-    AU = sp.coo_matrix(net.AU)
-    rows += [1 + np.arange(nU), 1 + AU.row]
-    cols += [K + np.arange(nU), AU.col.astype(np.int64)]
-    vals += [np.ones(nU), -AU.data]
-    row_hi = [np.array([float(count)]), np.zeros(nU)]
-    nrow = 1 + nU
+    views = _views(net)
+    links = None
+    if views is None:
+        # linking y_u - A_u z <= 0
+        AU = sp.coo_matrix(net.AU)
+        rows += [1 + np.arange(nU), 1 + AU.row]
+        cols += [K + np.arange(nU), AU.col.astype(np.int64)]
+        vals += [np.ones(nU), -AU.data]
+        row_hi = [np.array([float(count)]), np.zeros(nU)]
+        nrow = 1 + nU
+    else:
+        links = views.link(net.U, net.AU, np.arange(K), ycol=K, r0=1, c0=ncol)
+        extra0 = ncol
+        ncol += links.n_extra
+        rows.append(links.rows)
+        cols.append(links.cols)
+        vals.append(links.vals)
+        row_hi = [np.array([float(count)]), links.hi]
+        nrow = 1 + links.nrow
     ucol_t = np.where(net.uindex[net.tail] >= 0, K + net.uindex[net.tail], -1)
     ucol_h = np.where(net.uindex[net.head] >= 0, K + net.uindex[net.head], -1)
     for r in range(len(roots)):
@@ -151,13 +174,41 @@ def build_monolithic(net: Network, count: int):
         c[dcols[r][other]] -= net.weight[p]
     integer = np.zeros(ncol, dtype=bool)
     integer[:K] = True
-    return MipModel(c, A, row_lo, row_hi, col_lo, col_hi, integer), roots, dcols, comps
+    model = MipModel(c, A, row_lo, row_hi, col_lo, col_hi, integer)
+    model.links = None
+    if links is not None:
+        integer[K : K + nU] = links.y_integer
+        model.links = (links, extra0)
+    return model, roots, dcols, comps
 
 
-def _monolithic_start(net: Network, chosen, roots, dcols, comps, ncol) -> np.ndarray:
+def watched_y(net: Network, chosen) -> np.ndarray:
+    """``y`` on ``U`` of a set of candidate indices: covered, or watched under k views."""
+    views = _views(net)
+    if views is None:
+        return net.y_of(list(chosen)) if len(chosen) else np.zeros(net.U.size)
+    x = np.zeros(net.K)
+    x[list(chosen)] = 1.0
+    return _full_links(net).values(x)[0]
+
+
+def _full_links(net: Network):
+    cached = getattr(net, "_full_links", None)
+    if cached is None:
+        cached = net._full_links = net.views.full()
+    return cached
+
+
+def _monolithic_start(net: Network, chosen, roots, dcols, comps, model) -> np.ndarray:
+    ncol = model.c.size
     x = np.zeros(ncol)
     x[list(chosen)] = 1.0
-    yU = net.y_of(list(chosen)) if len(chosen) else np.zeros(net.U.size)
+    if model.links is None:
+        yU = net.y_of(list(chosen)) if len(chosen) else np.zeros(net.U.size)
+    else:
+        links, extra0 = model.links
+        yU, zE = links.values(x[: net.K])
+        x[extra0 : extra0 + zE.size] = zE
     x[net.K : net.K + net.U.size] = yU
     dist = np.atleast_2d(net.dijkstra(roots, yU))
     for r in range(len(roots)):
@@ -169,7 +220,7 @@ def _run_monolithic(net, tracker, count, opts, deadline, start_set):
     model, roots, dcols, comps = build_monolithic(net, count)
     start = None
     if start_set is not None:
-        start = _monolithic_start(net, start_set, roots, dcols, comps, model.c.size)
+        start = _monolithic_start(net, start_set, roots, dcols, comps, model)
     res = Clock(deadline, float(opts.time_limit)).solve(
         model,
         solver=opts.mip_solver,
@@ -254,49 +305,73 @@ class _Master:
         kact = np.unique(sub.indices).astype(np.int64)
         sub = sp.csc_matrix(sub[:, kact])
         # dominance on the priced cells only: a candidate that sees a subset of what another
-        # sees there can be left out of this master (exact, as the pruning of §7)
-        keep = prune_fast(sub).keep
+        # sees there can be left out of this master (exact, as the pruning of §7, with the
+        # same rule under k views; the priced cells the fixed cameras watch are not in U)
+        views = _views(net)
+        rule = {} if views is None else view_rule(net.views, [net.views.cameras[k] for k in kact])
+        keep = prune_fast(sub, **rule).keep
         kact, sub = kact[keep], sp.csr_matrix(sub[:, keep])
         nz, ny = kact.size, au.size
         umap = np.full(self.nU, -1, dtype=np.int64)
         umap[au] = np.arange(ny)
-        rows = [np.zeros(nz, np.int64), 1 + np.arange(ny)]
-        cols = [np.arange(nz), nz + np.arange(ny)]
-        vals = [np.ones(nz), np.ones(ny)]
-        coo = sub.tocoo()
-        rows.append(1 + coo.row.astype(np.int64))
-        cols.append(coo.col.astype(np.int64))
-        vals.append(-coo.data)
-        hi = [float(self.count)] + [0.0] * ny
-        r = 1 + ny
+        rows = [np.zeros(nz, np.int64)]
+        cols = [np.arange(nz)]
+        vals = [np.ones(nz)]
+        links = None
+        if views is None:
+            rows.append(1 + np.arange(ny))
+            cols.append(nz + np.arange(ny))
+            vals.append(np.ones(ny))
+            coo = sub.tocoo()
+            rows.append(1 + coo.row.astype(np.int64))
+            cols.append(coo.col.astype(np.int64))
+            vals.append(-coo.data)
+            hi = [float(self.count)] + [0.0] * ny
+            r = 1 + ny
+        else:
+            links = views.link(net.U[au], sub, kact, ycol=nz, r0=1, c0=nz + ny + P)
+            rows.append(links.rows)
+            cols.append(links.cols)
+            vals.append(links.vals)
+            hi = [float(self.count), *links.hi.tolist()]
+            r = 1 + links.nrow
         for p, const, ucols, coef in self._cuts:
             rows += [np.array([r]), np.full(ucols.size, r)]
             cols += [np.array([nz + ny + p]), nz + umap[ucols]]
             vals += [np.ones(1), -coef]
             hi.append(const)
             r += 1
-        ncol = nz + ny + P
+        th = nz + ny  # the thetas; the views' extra columns (if any) follow them
+        ncol = th + P + (links.n_extra if links is not None else 0)
         A = sp.csr_matrix(
             (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r, ncol)
         )
         col_lo, col_hi = np.zeros(ncol), np.ones(ncol)
-        col_lo[-P:], col_hi[-P:] = self.theta_lo, self.theta_hi
+        col_lo[th : th + P], col_hi[th : th + P] = self.theta_lo, self.theta_hi
         c = np.zeros(ncol)
-        c[-P:] = -net.weight
+        c[th : th + P] = -net.weight
         integer = np.zeros(ncol, dtype=bool)
         integer[:nz] = True
+        if links is not None:
+            integer[nz : nz + ny] = links.y_integer
         model = MipModel(c, A, np.full(r, -np.inf), np.array(hi), col_lo, col_hi, integer)
 
         def expand(x):
             full = np.zeros(self.ncol)
             full[kact] = x[:nz]
             full[K + au] = x[nz : nz + ny]
-            full[-P:] = x[-P:]
+            full[-P:] = x[th : th + P]
             return full
 
         start = kw.pop("start", None)
         if start is not None:
-            start = np.concatenate([start[kact], start[K + au], start[-P:]])
+            parts = [start[kact], start[K + au], start[-P:]]
+            if links is not None:
+                # the watched cells and the views' variables of this restricted model
+                yv, zv = links.values(start[kact])
+                parts[1] = yv
+                parts.append(zv)
+            start = np.concatenate(parts)
         res = clock.solve(model, start=start, **kw)
         if res.x is not None:
             res.x = expand(res.x)
@@ -323,7 +398,7 @@ class _Master:
     def start(self, chosen, values) -> np.ndarray:
         x = np.zeros(self.ncol)
         x[list(chosen)] = 1.0
-        x[self.K : self.K + self.nU] = self.net.y_of(list(chosen)) if len(chosen) else 0.0
+        x[self.K : self.K + self.nU] = watched_y(self.net, chosen)
         x[-self.P :] = np.clip(values, self.theta_lo, self.theta_hi)
         return x
 
@@ -372,7 +447,10 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
                 ub = min(ub, -res.objective)
             # the subproblem of these cameras: each cell as covered as they allow (the
             # master may leave y below that on cells no cut prices yet)
-            yU = np.minimum(1.0, net.AU @ res.x[: net.K])
+            if _views(net) is None:
+                yU = np.minimum(1.0, net.AU @ res.x[: net.K])
+            else:  # watched as far as the fractional cameras allow (docs/model.md §3)
+                yU = _full_links(net).values(res.x[: net.K], relaxed=True)[0]
             theta = res.x[-net.P :]
             dist, pred = net.dijkstra(starts, yU, predecessors=True)
             dist, pred = np.atleast_2d(dist), np.atleast_2d(pred)
@@ -550,7 +628,11 @@ class Interdiction:
 
 def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
     """The body of ``milp``: prepare candidates, warm start, run the chosen method."""
+    msg = refusal("milp", problem.evaluator.model)
+    if msg:  # before the candidates are prepared (exactpolish calls this directly)
+        raise PlacementInputError(msg)
     t0, deadline, count, cset, net, tracker, notes = exact_setup(problem, recorder, opts)
+    net.views = ViewLinks(problem.evaluator, net, cset.cameras, "milp")
     extra = prep_extra(cset)
 
     def finish(status, ub, msg=""):
@@ -634,8 +716,12 @@ class MILP(Solver):
     is_exact = True
     is_stochastic = False
     needs_candidates = True
-    models_views = False  # its own formulation has no k-view coverage yet (docs/solvers.md)
+    models_views = True  # watched cells per docs/model.md §3 (solvers/exact/views.py)
     Options = MilpOptions
+
+    @classmethod
+    def views_refusal(cls, model) -> str | None:
+        return refusal(cls.name, model)
 
     def _run(self, problem, budget, rng, recorder) -> Outcome:
         return solve_interdiction(problem, recorder, self.options)

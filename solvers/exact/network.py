@@ -56,6 +56,11 @@ class Network:
         self.grid = evaluator.grid
         self.backend = getattr(evaluator, "backend", sc.model.backend)
         self.eta = float(sc.model.eta)
+        # docs/model.md §3: with k >= 2 views ``fixed`` is what the fixed cameras watch (the
+        # evaluator's fixed_mask) and the solvers' "covered" is "watched"; ``views`` is the
+        # integer programs' formulation of it (milp, coverage set it)
+        self.min_views = int(getattr(sc.model, "min_views", 1))
+        self.views = None
         free = np.asarray(evaluator.free, dtype=bool)
         self.shape = free.shape
         self.cells, self.index = free_cells(free)

@@ -219,7 +219,7 @@ class PathBB(Solver):
     is_exact = True
     is_stochastic = False
     needs_candidates = True
-    models_views = False  # its own formulation has no k-view coverage yet (docs/solvers.md)
+    models_views = True  # scores through the evaluator; bounds on watched cells (docs/solvers.md)
     Options = PathBBOptions
 
     def _run(self, problem, budget, rng, recorder) -> Outcome:

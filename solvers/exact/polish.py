@@ -272,7 +272,7 @@ class ExactPolish(Solver):
     is_exact = False  # the polished layout is not proven optimal; extra says what is
     is_stochastic = False
     needs_candidates = True
-    models_views = False  # its own formulation has no k-view coverage yet (docs/solvers.md)
+    models_views = True  # pathbb/milp under k views, polish through the evaluator
     Options = ExactPolishOptions
 
     def _run(self, problem, budget, rng, recorder) -> Outcome:
