@@ -137,17 +137,46 @@ class Tracker:
             cov |= np.asarray(self.net.A[:, list(chosen)].sum(axis=1)).ravel() > 0
         return cov
 
-    def candidate_gains(self, chosen, paths) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def need(self, chosen) -> np.ndarray:
+        """Per free cell, how many more cameras must see it before it can be watched.
+
+        ``max(1, k - views)``, with ``views`` the fixed and chosen cameras seeing the cell
+        (docs/model.md §3: watched needs at least ``k`` cameras that see it).
+        """
+        net = self.net
+        v = net.fixed_views.copy()
+        if len(chosen):
+            v += np.asarray(net.A[:, list(chosen)].sum(axis=1)).ravel()
+        return np.maximum(1.0, net.min_views - v)
+
+    def candidate_gains(
+        self, chosen, paths, remaining: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per-candidate upper bounds on what it adds to each pair's current path.
 
         Returns ``G`` (K,) (weighted sum over pairs), ``g`` (K, P) and ``cap`` (P,) (the
         most any cameras can add to each path). Only the candidates that see a cell of a
         current path are touched (through the inverted index ``Network.Ar``); the rest get
         0, so the cost grows with the candidates near the paths, not with ``K``.
+
+        Under ``min_views = k >= 2`` a cell that needs ``m`` more views (:meth:`need`) is
+        newly watched only when ``m`` of the added cameras see it, so each is credited with
+        ``1/m`` of its weight (the sum of the credits over any added set still bounds the
+        gain), and with ``remaining`` (the cameras still to add) cells with ``m`` above it
+        are left out: they cannot be watched by any completion.
         """
         net = self.net
         cov = self.covered(chosen)
         W = np.stack([net.path_gains(a, cov) for a in paths], axis=1)  # (n, P)
+        if self.views:
+            need = self.need(chosen)
+            if remaining is not None:
+                W[need > remaining] = 0.0
+            cap = W.sum(axis=0)
+            W = W / need[:, None]
+            rows = np.flatnonzero(W.any(axis=1))
+            g = np.asarray(net.Ar[rows].T @ W[rows])
+            return g @ net.weight, g, cap
         rows = np.flatnonzero(W.any(axis=1))
         sub = net.Ar[rows]  # the path cells' seers, CSR
         # one pass over those entries for every pair; over-counts overlaps: a valid bound
@@ -171,6 +200,10 @@ def coverage_bound(tracker: Tracker, chosen, paths, cand: np.ndarray, r: int) ->
     w = np.zeros(net.n)
     for p, a in enumerate(paths):
         w += net.weight[p] * net.path_gains(a, cov)
+    if tracker.views:
+        # k views: a cell needing more than r further views cannot be watched by r cameras;
+        # the others keep their whole weight (F stays a weighted coverage, an upper bound)
+        w[tracker.need(chosen) > r] = 0.0
     rows = np.flatnonzero(w > 0)
     if rows.size == 0:
         return 0.0
@@ -202,7 +235,7 @@ def root_bound(tracker: Tracker, count: int) -> float:
     J, paths, _ = tracker.evaluate((), "init")
     if count <= 0:
         return J
-    G, g, cap = tracker.candidate_gains((), paths)
+    G, g, cap = tracker.candidate_gains((), paths, count)
     net = tracker.net
 
     def topsum(v):
@@ -237,7 +270,7 @@ def greedy(
     ok = np.ones(K, dtype=bool) if allowed is None else allowed.copy()
     J, paths, _ = tracker.evaluate((), "init")
     for _ in range(count):
-        G, _, _ = tracker.candidate_gains(chosen, paths)
+        G, _, _ = tracker.candidate_gains(chosen, paths, count - len(chosen))
         G[~ok] = 0.0
         G[chosen] = 0.0
         pos = np.flatnonzero(G > 0)

@@ -61,6 +61,7 @@ class Network:
         # integer programs' formulation of it (milp, coverage set it)
         self.min_views = int(getattr(sc.model, "min_views", 1))
         self.views = None
+        self.fixed_views = None
         free = np.asarray(evaluator.free, dtype=bool)
         self.shape = free.shape
         self.cells, self.index = free_cells(free)
@@ -70,6 +71,10 @@ class Network:
         self.head = self.index[head]
         self.length = length
         self.fixed = np.asarray(evaluator.fixed_mask, dtype=bool).ravel()[self.cells]
+        if self.min_views >= 2:
+            # how many fixed cameras see each free cell (seen is not yet watched)
+            counts = np.asarray(evaluator.view_counts(()), dtype=np.float64)
+            self.fixed_views = counts.ravel()[self.cells]
         f = self.fixed.astype(np.float64)
         self.base = length * (1.0 + self.eta * (f[self.tail] + f[self.head]) / 2.0)
         self.half = length * self.eta / 2.0

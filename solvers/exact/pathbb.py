@@ -117,7 +117,7 @@ def _search(
         r = count - len(chosen)
         if r == 0:
             return -math.inf
-        G, g, cap = tracker.candidate_gains(chosen, paths)
+        G, g, cap = tracker.candidate_gains(chosen, paths, r)
         G = np.where(allowed, G, 0.0)
         branch = np.flatnonzero(G > 0)
         if branch.size == 0:
