@@ -74,16 +74,23 @@ def greedy_layout(problem: Problem, recorder: Recorder) -> tuple[Layout, list[st
     used: set[int] = set()
     notes: list[str] = []
     current = None
-    for r in range(problem.count):
+    pairs = _pair_rounds(problem)
+    r = 0
+    while r < problem.count:
         best_j, best_i = -math.inf, None
         if current is None:
             # J of the empty placement is J0 (known to the evaluator, not an evaluation)
             current = float(problem.evaluator.J0)
+        hot: dict[int, np.ndarray] = {}
+        views = problem.evaluator.view_counts(layout).ravel() if pairs else None
         try:
             for i, cam in enumerate(cands):
                 if i in used:
                     continue
-                j = recorder.evaluate(layout + (cam,), move="greedy").objective
+                ev = recorder.evaluate(layout + (cam,), move="greedy")
+                j = ev.objective
+                if pairs:
+                    hot[i] = _hot_cells(problem, ev, views, cam)
                 if j > best_j:
                     best_j, best_i = j, i
         except BudgetExhausted:
@@ -91,7 +98,22 @@ def greedy_layout(problem: Problem, recorder: Recorder) -> tuple[Layout, list[st
                 notes.append(f"budget exhausted in round {r + 1} before any candidate")
                 return layout, notes
             notes.append(f"budget exhausted in round {r + 1}: best candidate so far taken")
-        if best_j <= current + 1e-12 * max(1.0, abs(current)):
+            hot = {}
+        tol = 1e-12 * max(1.0, abs(current))
+        if pairs and hot and best_j <= current + tol and r + 2 <= problem.count:
+            # k views: no single camera helps, but two may (docs/solvers.md greedy)
+            got = _best_pair(problem, recorder, layout, views, hot)
+            if got is not None and got[0] > current + tol:
+                value, i, k = got
+                notes.append(f"round {r + 1}: no single candidate improved J; best pair {i}, {k}")
+                used |= {i, k}
+                layout = layout + (cands[i], cands[k])
+                current = value
+                r += 2
+                continue
+            if got is None:
+                notes.append(f"budget exhausted in round {r + 1} during the pair search")
+        if best_j <= current + tol:
             notes.append(
                 f"round {r + 1}: no candidate improved J (stays at {current:.6g}); "
                 f"placed candidate {best_i} without gain"
@@ -99,9 +121,83 @@ def greedy_layout(problem: Problem, recorder: Recorder) -> tuple[Layout, list[st
         used.add(best_i)
         layout = layout + (cands[best_i],)
         current = max(current, best_j)
+        r += 1
         if notes and notes[-1].startswith("budget exhausted"):
             break
     return layout, notes
+
+
+def _pair_rounds(problem: Problem) -> bool:
+    """Whether greedy searches pairs when no single camera helps: ``min_views >= 2``.
+
+    Only for the exposure model on a graph backend, where a layout raises ``J`` only by
+    watching a cell of a current best-response path (docs/model.md §4), which makes the
+    path-guided pair search below exact; with ``min_views = 1`` greedy is unchanged.
+    """
+    from placement.hj.stencils import GRAPH_BACKENDS
+
+    ev = problem.evaluator
+    model = getattr(ev, "model", None)
+    return (
+        int(getattr(model, "min_views", 1)) >= 2
+        and getattr(model, "kind", "") == "exposure"
+        and getattr(ev, "backend", getattr(model, "backend", "")) in GRAPH_BACKENDS
+    )
+
+
+def _path_cells(ev) -> np.ndarray:
+    nx = ev.coverage.shape[1]
+    flat = [np.asarray(c, dtype=np.int64).reshape(-1, 2) @ np.array([nx, 1]) for c in ev.path_cells()]
+    return np.unique(np.concatenate(flat)) if flat else np.zeros(0, dtype=np.int64)
+
+
+def _hot_cells(problem, ev, views, cam=None, spare: int = 1) -> np.ndarray:
+    """Cells of ``ev``'s best-response paths, unwatched, that ``spare`` more views could watch.
+
+    Watched needs at least ``k`` cameras seeing the cell (docs/model.md §3), so a cell seen
+    by fewer than ``k - spare`` cameras stays unwatched whatever ``spare`` cameras are
+    added. ``views`` counts the cameras of the round's layout; ``cam`` is the one added.
+    """
+    cells = _path_cells(ev)
+    cells = cells[~np.asarray(ev.coverage).ravel()[cells]]
+    n = views[cells].astype(np.int64)
+    if cam is not None:
+        n = n + np.asarray(problem.evaluator.scope(cam)).ravel()[cells]
+    return cells[n >= int(problem.evaluator.model.min_views) - spare]
+
+
+def _best_pair(problem, recorder, layout, views, hot) -> tuple[float, int, int] | None:
+    """The best pair to add to ``layout`` when no single candidate raises ``J``.
+
+    An improving pair ``{i, l}`` must newly watch a cell of the current paths: one of them,
+    ``i``, sees it, and the cell has at least ``k - 2`` views now. With ``J(layout + i) =
+    J(layout)``, ``l`` must then newly watch a cell of ``layout + i``'s paths with at least
+    ``k - 1`` views there (``hot[i]``), and see it. So only those pairs are evaluated, which
+    finds the best improving pair when one exists. ``None`` when the budget ran out before
+    any pair; otherwise ``(J, i, l)`` of the best pair evaluated (ties: first found).
+    """
+    cands = problem.candidates
+    scope = problem.evaluator.scope
+    flat = {i: np.flatnonzero(np.asarray(scope(cands[i])).ravel()) for i in hot}
+    best = None
+    try:
+        start = _hot_cells(problem, recorder.evaluate(layout, move="greedy:pair"), views, spare=2)
+        first = [i for i in hot if np.intersect1d(flat[i], start, assume_unique=True).size]
+        seen: set[tuple[int, int]] = set()
+        for i in first:
+            for m in hot:
+                a, b = min(i, m), max(i, m)
+                if m == i or (a, b) in seen:
+                    continue
+                if not np.intersect1d(flat[m], hot[i], assume_unique=True).size:
+                    continue
+                seen.add((a, b))
+                j = recorder.evaluate(layout + (cands[a], cands[b]), move="greedy:pair").objective
+                if best is None or j > best[0]:
+                    best = (float(j), a, b)
+    except BudgetExhausted:
+        pass
+    return best
 
 
 @register

@@ -320,3 +320,35 @@ def test_k1_pruning_would_lose_the_k2_optimum():
     ev30 = Evaluator(sc30)
     assert brute_force(ev30, cams, 2) == ev30.J0
     assert run("milp", ev30, cams, 2).objective == ev30.J0
+
+
+@pytest.mark.parametrize("a", [0.0, 30.0])
+@pytest.mark.parametrize("seed", [21, 22, 23])
+def test_greedy_pair_search_finds_the_best_pair(seed, a):
+    # with no installed camera and k = 2 no single camera raises J, so greedy's first round
+    # is the path-guided pair search, which is exact: it must equal brute force over pairs
+    sc = plan(8, 12, seed, k=2, a=a, mount="walls" if seed % 2 else "free", pairs=2)
+    ev = Evaluator(sc)
+    cands = pick(sc, 30, seed)
+    best = brute_force(ev, cands, 2)
+    assert best > ev.J0
+    res = registry.create("greedy").solve(Problem(ev, count=2, candidates=cands), budget=None)
+    assert res.objective == pytest.approx(best, abs=1e-12)
+    assert "best pair" in res.message
+    # and it evaluated fewer layouts than brute force's pairs
+    assert res.n_evaluations < len(cands) * (len(cands) - 1) // 2 + len(cands)
+
+
+def test_greedy_finds_the_doorway_crossing_pair():
+    sc = load("doorway-views")
+    small = sc.with_placement(stride=4, headings=4)
+    ev = Evaluator(small)
+    cands = tuple(generate_candidates(small))
+    best = brute_force(ev, cands, 2)
+    res = registry.create("greedy").solve(Problem(ev, count=2, candidates=cands), budget=None)
+    assert res.objective == pytest.approx(best, abs=1e-12)
+    # the full set: the crossing pair that brute force over all its pairs found
+    full = registry.create("greedy").solve(Problem.from_scenario(sc, space="candidates"),
+                                           budget=None)  # fmt: skip
+    assert full.objective == pytest.approx(1.4642859880916437, abs=1e-12)
+    assert {(c.x, c.y, c.heading) for c in full.layout} == {(7.5, 4.5, 45.0), (8.5, 6.5, 270.0)}

@@ -178,25 +178,38 @@ def test_headwind_min_views_two_with_one_camera_gives_j0():
 
 
 @pytest.mark.parametrize("name", ["milp", "pathbb", "coverage", "exactpolish"])
-def test_formulation_solvers_refuse_min_views_rather_than_prove_another_model(name):
+def test_formulation_solvers_model_views_and_refuse_what_they_cannot_write(name):
+    # milp, pathbb, coverage and exactpolish model min_views (tests/test_exact_views.py
+    # checks them against brute force); milp and coverage have no exact program for
+    # min_views >= 3 with an angle, and refuse it rather than prove another model's optimum
     from placement.errors import PlacementInputError
     from placement.solvers import Problem, registry
 
     cls = registry.get(name)
-    assert cls.models_views is False
-    sc = load("tiny-corridor").with_model(min_views=2)
-    with pytest.raises(PlacementInputError, match="does not model min_views yet"):
-        registry.create(name).solve(Problem.from_scenario(sc, space="candidates"), budget=None)
-    # k = 1 is today's model: still solved
+    assert cls.models_views is True
+    sc = load("tiny-corridor")
+    two = registry.create(name).solve(
+        Problem.from_scenario(sc.with_model(min_views=2, min_angle=30.0), space="candidates"),
+        budget=None,
+    )
+    assert two.status.value in ("optimal", "feasible")
+    sc3 = sc.with_placement(count=3).with_model(min_views=3, min_angle=30.0)
+    three = Problem.from_scenario(sc3, space="candidates")
+    if name in ("milp", "coverage"):
+        with pytest.raises(PlacementInputError, match="model.min_views.*model.min_angle"):
+            registry.create(name).solve(three, budget=None)
+    else:  # pathbb scores through the evaluator; exactpolish runs pathbb by default
+        assert registry.create(name).solve(three, budget=None).status.value != "error"
     assert registry.get("sa").models_views and registry.get("greedy").models_views
 
 
 def test_cli_optimise_refusal_is_exit_2(tmp_path, capsys):
     path = tmp_path / "views.toml"
-    path.write_text(document(model="[model]\nmin_views = 2\n"))
-    assert main(["optimise", str(path), "--solver", "pathbb", "--json"]) == 2
+    path.write_text(document(model="[model]\nmin_views = 3\nmin_angle = 30.0\n",
+                             placement='[placement]\ncount = 3\nstride = 3\nheadings = 4\n'))
+    assert main(["optimise", str(path), "--solver", "milp", "--json"]) == 2
     out = capsys.readouterr()
-    assert out.out == "" and "model.min_views" in out.err
+    assert out.out == "" and "model.min_views" in out.err and "model.min_angle" in out.err
 
 
 def test_doorway_views_triangulation_changes_the_best_layout():
