@@ -9,6 +9,7 @@ import numpy as np
 
 from placement.camera import Layout, as_layout
 from placement.errors import PlacementInputError
+from placement.hj.stencils import GRAPH_BACKENDS
 
 from .annealing import check_choice, check_number, resolve_space
 from .base import BudgetExhausted, Outcome, Problem, Recorder, Solver, SolverResult
@@ -134,7 +135,6 @@ def _pair_rounds(problem: Problem) -> bool:
     watching a cell of a current best-response path (docs/model.md §4), which makes the
     path-guided pair search below exact; with ``min_views = 1`` greedy is unchanged.
     """
-    from placement.hj.stencils import GRAPH_BACKENDS
 
     ev = problem.evaluator
     model = getattr(ev, "model", None)

@@ -42,7 +42,7 @@ def test_distinct_views_kernel_equals_the_brute_force_definition():
         bearings = rng.integers(0, 36, size=(1, C)) * 5.0
         seen = rng.random((1, C)) < 0.8
         got = bool(_distinct_views(bearings, seen, k, a, 180.0)[0])
-        want = _brute_distinct([float(b) for b, s in zip(bearings[0], seen[0]) if s], k, a)
+        want = _brute_distinct([float(b) for b, s in zip(bearings[0], seen[0], strict=True) if s], k, a)
         assert got == want, (bearings, seen, k, a)
 
 
