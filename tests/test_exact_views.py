@@ -352,3 +352,15 @@ def test_greedy_finds_the_doorway_crossing_pair():
                                            budget=None)  # fmt: skip
     assert full.objective == pytest.approx(1.4642859880916437, abs=1e-12)
     assert {(c.x, c.y, c.heading) for c in full.layout} == {(7.5, 4.5, 45.0), (8.5, 6.5, 270.0)}
+
+
+def test_pair_form_refuses_a_set_too_large_to_build(monkeypatch):
+    from placement.solvers.exact import views
+
+    sc = plan(8, 12, 1, k=2, a=30.0)
+    ev = Evaluator(sc)
+    cands = pick(sc, 20, 1)
+    monkeypatch.setattr(views, "MAX_PAIR_TESTS", 10)
+    with pytest.raises(PlacementInputError, match="model.min_angle.*pathbb"):
+        run("milp", ev, cands, 2)
+    assert run("pathbb", ev, cands, 2).status is Status.OPTIMAL

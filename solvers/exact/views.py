@@ -31,7 +31,11 @@ import scipy.sparse as sp
 from placement.coverage import cell_centres, distinct_pairs, view_orientations
 from placement.errors import PlacementInputError
 
-__all__ = ["Links", "ViewLinks", "refusal", "view_mode"]
+__all__ = ["MAX_PAIR_TESTS", "Links", "ViewLinks", "refusal", "view_mode"]
+
+# The pair form tests every two views of each cell (sum over cells of views squared); past
+# this many a model could not be built in memory, let alone solved, so it is refused
+MAX_PAIR_TESTS = 50_000_000
 
 
 def view_mode(model) -> str:
@@ -196,6 +200,13 @@ class ViewLinks:
         E.sort_indices()
         indptr = E.indptr.astype(np.int64)
         col = E.indices.astype(np.int64)
+        tests = int((np.diff(indptr) ** 2).sum())
+        if tests > MAX_PAIR_TESTS:
+            raise PlacementInputError(
+                f"model.min_angle: the exact pair form of min_views = 2 with min_angle > 0 "
+                f"would test {tests} pairs of views (more than {MAX_PAIR_TESTS}); use pathbb, "
+                "or fewer candidates (stride, headings)"
+            )
         erow = np.repeat(np.arange(ny, dtype=np.int64), np.diff(indptr))
         px = np.concatenate([self.fx, self.cx[kids]])
         py = np.concatenate([self.fy, self.cy[kids]])
