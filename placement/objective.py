@@ -21,7 +21,7 @@ from .errors import PlacementInputError, UnreachableError
 from .hj import EXPOSURE_BACKENDS, HEADWIND_BACKENDS, solve_exposure, solve_headwind
 from .hj.field import ValueField
 from .hj.stencils import GRAPH_BACKENDS
-from .scenario import Pair, Scenario
+from .scenario_types import Pair, Scenario
 from .visibility import ScopeCache
 from .wind import full_drift, headwind_drift
 
@@ -433,7 +433,7 @@ class Evaluator:
         # ``_placed`` is kept exact, and anything unusual takes the general path below.
         prev = self._last
         if prev is not None and self._placed is self._last_placed and len(prev) == len(layout):
-            moved = [i for i, (a, b) in enumerate(zip(prev, layout)) if a is not b]
+            moved = [i for i, (a, b) in enumerate(zip(prev, layout, strict=True)) if a is not b]
             if not moved:
                 return
             if len(moved) <= 2:
