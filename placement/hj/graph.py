@@ -17,6 +17,8 @@ __all__ = [
     "HEURISTIC_SLACK",
     "MAX_BUCKET_SPAN",
     "PAD",
+    "SEARCHES",
+    "SPLIT_RATIO",
     "canonical_path",
     "canonical_predecessors",
     "dijkstra_grid",
@@ -612,12 +614,39 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
 # by at least the margin), so the walk reads exact values.
 #
 # Incremental calls. A search reads v only at the cells it pops and their neighbours. When no
-# cell whose v changed since the previous call is among them, the search would repeat itself
-# step for step, and its result is kept (see _astar_kernel). A full dynamic repair of the
+# cell whose v changed since the coverage its record was searched on (``vref``) is among
+# them, the search would repeat itself step for step, and its result is kept (see
+# _astar_kernel); the record then holds for this v too. Second rule: when the cells that lost
+# their view are all unread and those that gained one all lie off the target's paths, the
+# values and paths are still the record's, though the search would differ: the losses alone
+# leave the search as it was (first rule), and then a gain off every path leaves each path's
+# cost as it was while no other path gets cheaper, so every path cell keeps its value (the
+# value is monotone in v), a neighbour attains a path cell's value under the new v only if it
+# did before, and the canonical step, which still attains, stays the first choice. The record
+# keeps its own ``vref`` then, and later calls compare against that.
+#
+# Dial's queue. Per settled cell A* costs about 1.8 times Dial's early-exit Dijkstra (the
+# heap against O(1) buckets), so a target whose A* settles most of what it can reach is
+# searched with Dial's queue instead (_dial_search), and back with A* when A* would settle
+# under half as many (counted exactly on the settled labels). Both are exact, so values and
+# canonical paths do not depend on the choice.
+#
+# A full dynamic repair of the
 # shortest-path tree (invalidate the subtrees behind costlier arcs, propagate the cheaper
 # ones) was measured first and not built: on concourse annealing steps 59 % of the cells A*
 # pops change their value (and 59 % of the whole field), so a repair would touch as many
 # cells as the search, at a higher cost per cell.
+
+SPLIT_RATIO = 1.0
+"""The evaluator's ``GoalSolver`` ``split``: two starts of a target are searched together
+when they are nearer each other than the nearer of them is to the target. Measured on the
+SA replays: searching apart the starts of the ``site`` targets (pairwise ratios 1.1-2.5)
+made its searches 4 times faster; searching apart office's two starts of one target (ratio
+0.76) made them 1.4 times slower."""
+
+SEARCHES = ("auto", "astar", "dial")
+"""How :class:`GoalSolver` searches each target: ``auto`` picks A* or Dial's queue per target
+from its previous search (see ``_dial_search``); the others fix one (tests compare them)."""
 
 HEURISTIC_SLACK = 1e-6
 """Relative amount by which the A* heuristic is shrunk (see the notes above)."""
@@ -727,29 +756,120 @@ def _walk(g, vb, legal, offsets, table, align, nx, src, s, out, at):
 
 
 @njit(cache=True)
+def _dial_search(legal, vb, offsets, table, src, hh, g, isstart, remaining, popped, plist,
+                 touched, link, head, ring_mask, inv_width):  # fmt: skip
+    """Dial's early-exit Dijkstra from ``src`` until every start is settled (see the notes).
+
+    Buckets are half the cheapest arc wide, so every cell popped from the lowest non-empty
+    bucket is settled with its exact value (the argument of the bucket kernel above); cells
+    from which no start can be reached (``hh`` inf) are never queued, as in A*. Writes the
+    labels into ``g``, the cells it reached into ``touched`` and the settled ones into
+    ``popped`` / ``plist``; returns ``(settled, reached)``.
+    """
+    nmove = offsets.size
+    for b in range(ring_mask + 1):
+        head[b] = -1
+    g[src] = 0.0
+    touched[0] = src
+    ntouch = 1
+    npop = 0
+    head[0] = src
+    link[2 * src] = -1
+    link[2 * src + 1] = -1
+    count = 1
+    cur = 0
+    while count > 0:
+        slot = cur & ring_mask
+        u = head[slot]
+        while u == -1:
+            cur += 1
+            slot = cur & ring_mask
+            u = head[slot]
+        nu = link[2 * u]
+        head[slot] = nu
+        if nu != -1:
+            link[2 * nu + 1] = -1
+        count -= 1
+        popped[u] = 1
+        plist[npop] = u
+        npop += 1
+        if isstart[u] == 1:
+            isstart[u] = 2
+            remaining -= 1
+            if remaining == 0:
+                break
+        gu = g[u]
+        lm = legal[u]
+        vu = vb[u]
+        for k in range(nmove):
+            if (lm >> k) & 1:
+                w = u + offsets[k]
+                if popped[w]:
+                    continue
+                nd = gu + table[3 * k + vu + vb[w]]
+                gw = g[w]
+                if nd < gw:
+                    if hh[w] == np.inf:  # no start beyond w: never worth queueing
+                        continue
+                    nb = np.int64(nd * inv_width)
+                    if gw == np.inf:
+                        touched[ntouch] = w
+                        ntouch += 1
+                        count += 1
+                    else:
+                        ob = np.int64(gw * inv_width)
+                        if ob == nb:
+                            # same bucket: the order inside a bucket does not matter
+                            g[w] = nd
+                            continue
+                        nw = link[2 * w]
+                        pw = link[2 * w + 1]
+                        if pw == -1:
+                            head[ob & ring_mask] = nw
+                        else:
+                            link[2 * pw] = nw
+                        if nw != -1:
+                            link[2 * nw + 1] = pw
+                    g[w] = nd
+                    s2 = nb & ring_mask
+                    h2 = head[s2]
+                    link[2 * w] = h2
+                    link[2 * w + 1] = -1
+                    if h2 != -1:
+                        link[2 * h2 + 1] = w
+                    head[s2] = w
+    return npop, ntouch
+
+
+@njit(cache=True)
 def _astar_kernel(legal, vb, u8, ints, i32, flt):
-    """A* from each target toward its starts; canonical paths; see the notes above.
+    """A* (or Dial) from each target toward its starts; canonical paths; see the notes above.
 
     The arguments are packed (one array per dtype) because the call itself, on a small
     plan, would otherwise cost more than the search.
 
     * ``u8`` (uint8): ``isstart`` (n, 0), the coverage of the previous call ``vlast`` (n),
-      then one ``popped`` flag array (n) per target.
+      then one ``popped`` flag array (n) per target (1 popped, 2 popped and on a path), then
+      per target the coverage ``vref`` (n) its record was searched on, a scratch mark (n).
     * ``ints`` (int64): ``nmove, n, T, m, nx, reuse``; the move offsets; the ``T`` targets;
-      the ``T + 1`` start pointers; the ``m`` starts; the ``m`` path lengths (output); per
-      target, whether its previous search is on record and how many cells it popped;
-      ``searched`` per target (output: 1 searched, 0 reused).
+      the ``T + 1`` start pointers; the ``m`` starts; the ``m`` path lengths; per target,
+      whether its previous search is on record and how many cells it popped; ``searched``
+      per target; per target the search (``mode``: 0 A*, 1 Dial) and the most cells it can
+      settle; the Dial ring's mask (0: no Dial); per target whether ``vref`` is ``vlast``;
+      the policy (index in :data:`SEARCHES`); per target the length of its dirty list.
     * ``i32``: ``pos`` (n, -1), ``touched`` (n), ``hnode`` (n + 1), ``changed`` (n), the
-      path buffer (``m * n``: start ``j``'s path at ``j * n``), one popped list (n) per target.
+      path buffer (``m * n``: start ``j``'s path at ``j * n``), one popped list (n) per
+      target, one dirty list (n) per target (where ``v`` differed from ``vref`` at the
+      previous call, for a record that is not current), Dial's bucket links (2 n) and ring
+      heads.
     * ``flt``: ``g`` (n, inf), ``hkey`` (n + 1), the ``3 nmove`` arc-cost table, ``2 nmove``
-      move directions, the ``m`` values (output), the ``T`` heuristic fields (already shrunk;
-      inf where no start can be reached).
+      move directions, the ``m`` values, the ``T`` heuristic fields (already shrunk; inf
+      where no start can be reached), Dial's inverse bucket width.
 
-    Reuse (``reuse`` = 1): a search reads ``v`` only at the cells it pops and at their
-    neighbours (the walk too: its cells are popped ones). If no cell whose ``v`` changed
-    since the previous call is popped or a neighbour of a popped cell, the search would
-    repeat itself step for step, so its values and paths are kept as they are. Returns -1 if
-    a walk failed (a label was not exact), else 0.
+    Reuse (``reuse`` = 1): the two rules of the notes above. Returns ``(status, searched,
+    values, paths, ptr)``: status -1 if a walk failed (a label was not exact), else 0; how
+    many targets were searched (the others kept); and fresh output arrays, the starts' paths
+    one after another with their pointers.
     """
     nmove = ints[0]
     n = ints[1]
@@ -773,14 +893,31 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
     npopped = ints[o : o + T]
     o += T
     searched = ints[o : o + T]
+    o += T
+    mode = ints[o : o + T]
+    o += T
+    ncells = ints[o : o + T]
+    o += T
+    ring_mask = ints[o]
+    o += 1
+    current = ints[o : o + T]
+    o += T
+    policy = ints[o]
+    o += 1
+    ndirty = ints[o : o + T]
     isstart = u8[0:n]
     vlast = u8[n : 2 * n]
+    mark = u8[(2 + 2 * T) * n : (3 + 2 * T) * n]
     pos = i32[0:n]
     touched = i32[n : 2 * n]
     hnode = i32[2 * n : 3 * n + 1]
     changed = i32[3 * n + 1 : 4 * n + 1]
     paths = i32[4 * n + 1 : 4 * n + 1 + m * n]
     plist0 = 4 * n + 1 + m * n
+    dirty0 = plist0 + T * n
+    link0 = dirty0 + T * n
+    link = i32[link0 : link0 + 2 * n]
+    head = i32[link0 + 2 * n : link0 + 2 * n + ring_mask + 1]
     g = flt[0:n]
     hkey = flt[n : 2 * n + 1]
     f = 2 * n + 1
@@ -790,6 +927,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
     f += 2 * nmove
     values = flt[f : f + m]
     f += m
+    inv_width = flt[f + T * n]
     status = 0
     nchanged = 0
     for q in range(n):
@@ -804,23 +942,68 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
         plist = i32[plist0 + ti * n : plist0 + (ti + 1) * n]
         j0 = start_ptr[ti]
         j1 = start_ptr[ti + 1]
+        vref = u8[(2 + T + ti) * n : (3 + T + ti) * n]
         if reuse and have[ti]:
-            clean = True
-            for i in range(nchanged):
-                c = changed[i]
-                if popped[c]:
-                    clean = False
-                    break
-                lm = legal[c]
-                for k in range(nmove):
-                    if (lm >> k) & 1 and popped[c + offsets[k]]:
-                        clean = False
+            # the cells whose v differs from the coverage the record was searched on: those
+            # changed since the previous call, or, for a record kept by the second rule
+            # (not current), its dirty list and those
+            diff = changed
+            ndiff = nchanged
+            dl = i32[dirty0 + ti * n : dirty0 + (ti + 1) * n]
+            if current[ti] == 0:
+                # the cells that differed at the previous call (its dirty list) or changed
+                # since, where v still differs from vref, each once
+                diff = touched
+                ndiff = 0
+                for i in range(ndirty[ti] + nchanged):
+                    q = dl[i] if i < ndirty[ti] else changed[i - ndirty[ti]]
+                    if mark[q] == 0 and vb[q] != vref[q]:
+                        mark[q] = 1
+                        touched[ndiff] = q
+                        ndiff += 1
+                for i in range(ndiff):
+                    mark[touched[i]] = 0
+            same = True  # no changed cell read: the search itself would repeat
+            kept = True  # or: losses of v unread, gains off every path (see the notes)
+            for i in range(ndiff):
+                c = diff[i]
+                near = popped[c] != 0
+                if not near:
+                    lm = legal[c]
+                    for k in range(nmove):
+                        if (lm >> k) & 1 and popped[c + offsets[k]]:
+                            near = True
+                            break
+                if vb[c] == 0:
+                    if near:
+                        same = False
+                        kept = False
                         break
-                if not clean:
-                    break
-            if clean:
+                else:
+                    if near:
+                        same = False
+                    if popped[c] == 2:
+                        kept = False
+                        if not same:
+                            break
+            if same:
+                # the record is the search on this v too
+                for i in range(ndiff):
+                    vref[diff[i]] = vb[diff[i]]
+                current[ti] = 1
                 searched[ti] = 0
                 continue
+            if kept:
+                for i in range(ndiff):
+                    dl[i] = diff[i]
+                ndirty[ti] = ndiff
+                current[ti] = 0
+                searched[ti] = 0
+                continue
+            # to be searched: vref becomes v now (``touched`` is the search's from here on)
+            for i in range(ndiff):
+                vref[diff[i]] = vb[diff[i]]
+            current[ti] = 1
         searched[ti] = 1
         for i in range(npopped[ti]):
             popped[plist[i]] = 0
@@ -831,11 +1014,32 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             if isstart[s] == 0 and legal[s] != 0:
                 isstart[s] = 1
                 remaining += 1
-        g[src] = 0.0
-        touched[0] = src
-        ntouch = 1
-        size = 0
-        if remaining > 0 and hh[src] < np.inf:
+        dialed = mode[ti] == 1 and remaining > 0 and hh[src] < np.inf
+        if dialed:
+            npop, ntouch = _dial_search(
+                legal, vb, offsets, table, src, hh, g, isstart, remaining, popped, plist,
+                touched, link, head, ring_mask, inv_width,
+            )  # fmt: skip
+            # back to A* when it would settle far fewer cells: those with g + h below the
+            # last start's value (the settled labels are exact)
+            top = 0.0
+            for j in range(j0, j1):
+                if g[starts[j]] < np.inf and g[starts[j]] > top:
+                    top = g[starts[j]]
+            fewer = 0
+            for i in range(npop):
+                q = plist[i]
+                if g[q] + hh[q] < top:
+                    fewer += 1
+            if policy == 0 and 2 * fewer < npop:
+                mode[ti] = 0
+            size = 0
+        else:
+            g[src] = 0.0
+            touched[0] = src
+            ntouch = 1
+            size = 0
+        if not dialed and remaining > 0 and hh[src] < np.inf:
             hnode[0] = src
             hkey[0] = hh[src]
             pos[src] = 0
@@ -881,11 +1085,14 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
                             size += 1
         for i in range(size):
             pos[hnode[i]] = -1
+        # to Dial's queue when A* settles most of what it can reach: the heuristic then
+        # saves fewer cells than the heap costs
+        if policy == 0 and not dialed and ring_mask > 0 and 10 * npop > 6 * ncells[ti]:
+            mode[ti] = 1
         if popped[src] == 0:  # the walk reads v at the target too
             popped[src] = 1
             plist[npop] = src
             npop += 1
-        npopped[ti] = npop
         have[ti] = 1
         for j in range(j0, j1):
             s = starts[j]
@@ -895,11 +1102,39 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
                 status = -1
                 k = 0
             path_len[j] = k
+            for i in range(k):
+                # popped (the walk reads v there and next to it), and on a path
+                c = paths[j * n + i]
+                if popped[c] == 0:  # never, as the walk's cells are settled ones
+                    plist[npop] = c
+                    npop += 1
+                popped[c] = 2
+        npopped[ti] = npop
+        # the record's coverage
+        if current[ti] == 1:
+            for i in range(nchanged):
+                vref[changed[i]] = vb[changed[i]]
+        else:
+            for q in range(n):
+                vref[q] = vb[q]
+            current[ti] = 1
         for j in range(j0, j1):
             isstart[starts[j]] = 0
         for i in range(ntouch):
             g[touched[i]] = np.inf
-    return status
+    # the outputs, fresh arrays (the workspace is kept for the next call): each start's
+    # path one after another, their pointers, the values, and how many targets searched
+    ptr = np.empty(m + 1, np.int64)
+    ptr[0] = 0
+    for j in range(m):
+        ptr[j + 1] = ptr[j] + path_len[j]
+    flat = np.empty(ptr[m], np.int32)
+    for j in range(m):
+        flat[ptr[j] : ptr[j + 1]] = paths[j * n : j * n + path_len[j]]
+    nsearched = 0
+    for ti in range(T):
+        nsearched += searched[ti]
+    return status, nsearched, values.copy(), flat, ptr
 
 
 def _table(lengths, eta):
@@ -923,6 +1158,31 @@ def _canonical_pred(values, vb, legal, offsets, table, align, nx, src, fallback,
                 out[u] = w
 
 
+def _split_groups(groups, field, nx, ratio):
+    """Each target's starts in clusters, searched apart (see :class:`GoalSolver` ``split``).
+
+    A start joins the first cluster of its target all of whose starts lie within ``ratio``
+    times the nearer one's distance to the target (base distances); else it opens its own.
+    """
+    out = []
+    for t, starts in groups:
+        tf = t[0] * nx + t[1]
+        clusters = []
+        for st in starts:
+            st = (int(st[0]), int(st[1]))
+            dt = field[st][tf]
+            for c in clusters:
+                if all(
+                    field[st][o[0] * nx + o[1]] <= ratio * min(dt, field[o][tf]) for o in c
+                ):
+                    c.append(st)
+                    break
+            else:
+                clusters.append([st])
+        out += [(t, c) for c in clusters]
+    return out
+
+
 class GoalSolver:
     """Values at given start cells and their canonical paths, by A* (see the notes above).
 
@@ -943,13 +1203,28 @@ class GoalSolver:
         under ``base``: arcs cost no less under any ``v >= base``, so it is admissible and
         consistent, and unlike the move-set distance it knows the walls. Default: nothing
         seen. One full solve per distinct start, once.
+    search
+        ``"auto"`` (default): each target by A* or by Dial's early-exit Dijkstra, whichever
+        its previous search suggests is cheaper; ``"astar"`` or ``"dial"`` fix one (same
+        values and paths; ``"dial"`` needs ``max arc / min arc <= MAX_BUCKET_SPAN / 2``).
+    split
+        ``None`` (default): one search per entry of ``groups``. A ratio ``r``: a target's
+        starts are searched in clusters instead, a start joining a cluster when its base
+        distance to each member is at most ``r`` times the nearer one's distance to the
+        target (the evaluator uses :data:`SPLIT_RATIO`). One search toward starts in
+        different directions settles a disc as wide as the farthest start (its heuristic is
+        the distance to the *nearest* start), searches apart settle an ellipse each, and are
+        kept apart. The searched grouping is :attr:`groups`, the order of the outputs.
 
     Notes
     -----
-    Memory: one float64 plan-sized array per distinct target besides the workspace.
+    Memory: two plan-sized arrays per distinct target (the heuristic, float64, and the
+    coverage its kept search was run on, uint8) besides the workspace.
     """
 
-    def __init__(self, plan: GraphPlan, groups, eta: float, base=None):
+    def __init__(
+        self, plan: GraphPlan, groups, eta: float, base=None, *, search="auto", split=None
+    ):
         self.plan = plan
         ny, nx = plan.shape
         self.nx = nx
@@ -957,7 +1232,30 @@ class GoalSolver:
         if not (math.isfinite(eta) and eta >= 0.0):
             raise ValueError(f"eta must be finite and >= 0, got {eta!r}")
         self.eta = eta
+        if search not in SEARCHES:
+            raise ValueError(f"search must be one of {', '.join(SEARCHES)}, got {search!r}")
+        self.search = search
+        if split is not None and not (math.isfinite(split) and split >= 0.0):
+            raise ValueError(f"split must be None or a finite ratio >= 0, got {split!r}")
         n = ny * nx
+        base = np.zeros(plan.shape, bool) if base is None else np.asarray(base, dtype=bool)
+        # the exact distance under base from each distinct start: the heuristics, and what
+        # the split of a target's starts is decided on
+        field = {}
+        for _, starts in groups:
+            for st in starts:
+                st = (int(st[0]), int(st[1]))
+                if st not in field:
+                    field[st] = (
+                        dijkstra_grid(plan.free, base, eta, plan.h, st, plan.backend)[0].reshape(-1)
+                        if plan.free[st]
+                        else np.full(n, np.inf)
+                    )
+        if split is not None:
+            groups = _split_groups(groups, field, nx, split)
+        self.groups = [((int(t[0]), int(t[1])), [(int(a), int(b)) for a, b in ss])
+                       for t, ss in groups]  # fmt: skip
+        groups = self.groups
         self.targets = np.array([t[0] * nx + t[1] for t, _ in groups], np.int64)
         ptr = [0]
         flat = []
@@ -966,32 +1264,38 @@ class GoalSolver:
             ptr.append(len(flat))
         self.start_ptr = np.array(ptr, np.int64)
         self.starts = np.array(flat, np.int64)
-        base = np.zeros(plan.shape, bool) if base is None else np.asarray(base, dtype=bool)
         hfield = np.empty((len(groups), n))
         for ti, (_, starts) in enumerate(groups):
             best = np.full(n, np.inf)
             for st in starts:
-                if plan.free[st]:
-                    d, _ = dijkstra_grid(plan.free, base, eta, plan.h, st, plan.backend)
-                    np.minimum(best, d.reshape(-1), out=best)
+                np.minimum(best, field[st], out=best)
             hfield[ti] = best * (1.0 - HEURISTIC_SLACK)
         m, T, k = self.starts.size, len(groups), plan.offsets.size
         self._m, self._T, self._n = m, T, n
+        table = _table(plan.lengths, eta)
+        # Dial's queue (see _dial_search) when its ring is short, as for dijkstra_grid
+        cmin, cmax = float(table.min()), float(table.max())
+        span = 2.0 * cmax / cmin
+        ring = 1 << max(4, int(span + 3.0).bit_length()) if span <= MAX_BUCKET_SPAN else 0
+        if search == "dial" and ring == 0:
+            raise ValueError(f"search='dial' needs max arc / min arc <= {MAX_BUCKET_SPAN // 2}")
+        # the cells a search can settle at most: free, with some start beyond them
+        ncells = np.isfinite(hfield).sum(axis=1)
         self._ints = np.concatenate(
             [[k, n, T, m, nx, 1], plan.offsets, self.targets, self.start_ptr, self.starts,
-             np.zeros(m + 3 * T, np.int64)]  # fmt: skip
+             np.zeros(m + 3 * T, np.int64), np.zeros(T, np.int64), ncells,
+             [max(ring - 1, 0)], np.zeros(T, np.int64), [SEARCHES.index(search)], np.zeros(T, np.int64)]  # fmt: skip
         ).astype(np.int64)
-        self._len_at = 6 + k + T + T + 1 + m
-        self._searched_at = self._len_at + m + 2 * T
-        self._i32 = np.empty(4 * n + 1 + m * n + T * n, np.int32)
+        self._mode_at = 6 + k + T + T + 1 + m + m + 3 * T
+        if search == "dial":
+            self._ints[self._mode_at : self._mode_at + T] = 1
+        self._i32 = np.empty(4 * n + 1 + m * n + 2 * T * n + 2 * n + max(ring, 1), np.int32)
         self._i32[:n] = -1
-        self._path0 = 4 * n + 1
         self._flt = np.concatenate(
-            [np.full(n, np.inf), np.empty(n + 1), _table(plan.lengths, eta), plan.align,
-             np.empty(m), hfield.ravel()]  # fmt: skip
+            [np.full(n, np.inf), np.empty(n + 1), table, plan.align,
+             np.empty(m), hfield.ravel(), [2.0 / cmin]]  # fmt: skip
         )
-        self._val_at = 2 * n + 1 + 3 * k + 2 * k
-        self._u8 = np.zeros((2 + T) * n, np.uint8)
+        self._u8 = np.zeros((3 + 2 * T) * n, np.uint8)
         self.searches = 0
         self.reuses = 0
 
@@ -1010,7 +1314,7 @@ class GoalSolver:
         Returns
         -------
         values : float64 array (m,)
-            The value of each start, in the order of ``groups`` (``inf``: unreachable).
+            The value of each start, in the order of :attr:`groups` (``inf``: unreachable).
         paths : int32 array
             The starts' canonical paths one after another, as flat cell indices, each start
             first and target last (none for an unreachable start).
@@ -1020,26 +1324,15 @@ class GoalSolver:
         Attributes ``searches`` and ``reuses`` count the targets searched and kept.
         """
         self._ints[5] = 1 if reuse else 0
-        status = _astar_kernel(
+        status, searched, values, flat, ptr = _astar_kernel(
             self.plan.legal, v.reshape(-1).view(np.uint8), self._u8, self._ints, self._i32,
             self._flt,
         )  # fmt: skip
         if status < 0:  # pragma: no cover - would mean a label was not exact
             raise RuntimeError("canonical path walk failed: a value is not exact")
-        m, n, T = self._m, self._n, self._T
-        searched = int(self._ints[self._searched_at : self._searched_at + T].sum())
         self.searches += searched
-        self.reuses += T - searched
-        lens = self._ints[self._len_at : self._len_at + m]
-        ptr = np.zeros(m + 1, np.int64)
-        np.cumsum(lens, out=ptr[1:])
-        p0 = self._path0
-        buf = self._i32
-        if m == 1:
-            flat = buf[p0 : p0 + lens[0]].copy()
-        else:
-            flat = np.concatenate([buf[p0 + j * n : p0 + j * n + lens[j]] for j in range(m)])
-        return self._flt[self._val_at : self._val_at + m].copy(), flat, ptr
+        self.reuses += self._T - searched
+        return values, flat, ptr
 
 
 def canonical_path(values, v, plan: GraphPlan, eta: float, target_cell, start_cell):
