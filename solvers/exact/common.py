@@ -84,7 +84,7 @@ class Clock:
 class Tracker:
     """Evaluates layouts of candidate indices through the recorder and keeps the incumbent."""
 
-    def __init__(self, recorder, cameras, net: Network):
+    def __init__(self, recorder, cameras, net: Network, evaluator=None):
         self.recorder = recorder
         self.cameras = cameras
         self.net = net
@@ -92,6 +92,11 @@ class Tracker:
         self.best_set: tuple[int, ...] = ()
         self.cache: dict[tuple[int, ...], tuple[float, list]] = {}
         self.count = 0
+        # under k views (docs/model.md §3) "covered" is the evaluator's watched set, kept
+        # per evaluated layout (bit-packed): a cell seen but not watched can still gain
+        self.evaluator = evaluator
+        self.views = net.min_views >= 2
+        self._watched: dict[tuple[int, ...], np.ndarray] = {}
 
     def evaluate(self, chosen, move: str = "") -> tuple[float, list[np.ndarray], np.ndarray]:
         """``(J, per-pair path arc ids, per-pair values)`` of a set of candidate indices."""
@@ -103,29 +108,75 @@ class Tracker:
         self.count += 1
         paths = [self.net.path_arcs(self.net.path_from_cells(c)) for c in ev.path_cells()]
         out = (float(ev.objective), paths, np.asarray(ev.values, dtype=np.float64))
+        if self.views:
+            self._watched[key] = np.packbits(np.asarray(ev.coverage).ravel()[self.net.cells])
         self.cache[key] = out
         if out[0] > self.best_value:
             self.best_value, self.best_set = out[0], key
         return out
 
     def covered(self, chosen) -> np.ndarray:
-        """Free cells seen by the fixed cameras and the chosen candidates."""
+        """Free cells seen by the fixed cameras and the chosen candidates.
+
+        Under ``min_views >= 2``: the cells they *watch* (docs/model.md §3). A layout that
+        raises a path's cost must watch one more of its cells, and each newly watched cell
+        is seen by one of the added cameras, so the gains below (each candidate credited
+        with the unwatched path cells it sees) still bound what any completion adds.
+        """
+        if self.views:
+            key = tuple(sorted(int(k) for k in chosen))
+            got = self._watched.get(key)
+            if got is not None:
+                return np.unpackbits(got, count=self.net.n).astype(bool)
+            if self.evaluator is None:
+                raise ValueError("Tracker.covered under min_views >= 2 needs the evaluator")
+            mask = self.evaluator.coverage_mask(tuple(self.cameras[k] for k in key))
+            return np.asarray(mask).ravel()[self.net.cells].copy()
         cov = self.net.fixed.copy()
         if len(chosen):
             cov |= np.asarray(self.net.A[:, list(chosen)].sum(axis=1)).ravel() > 0
         return cov
 
-    def candidate_gains(self, chosen, paths) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def need(self, chosen) -> np.ndarray:
+        """Per free cell, how many more cameras must see it before it can be watched.
+
+        ``max(1, k - views)``, with ``views`` the fixed and chosen cameras seeing the cell
+        (docs/model.md §3: watched needs at least ``k`` cameras that see it).
+        """
+        net = self.net
+        v = net.fixed_views.copy()
+        if len(chosen):
+            v += np.asarray(net.A[:, list(chosen)].sum(axis=1)).ravel()
+        return np.maximum(1.0, net.min_views - v)
+
+    def candidate_gains(
+        self, chosen, paths, remaining: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per-candidate upper bounds on what it adds to each pair's current path.
 
         Returns ``G`` (K,) (weighted sum over pairs), ``g`` (K, P) and ``cap`` (P,) (the
         most any cameras can add to each path). Only the candidates that see a cell of a
         current path are touched (through the inverted index ``Network.Ar``); the rest get
         0, so the cost grows with the candidates near the paths, not with ``K``.
+
+        Under ``min_views = k >= 2`` a cell that needs ``m`` more views (:meth:`need`) is
+        newly watched only when ``m`` of the added cameras see it, so each is credited with
+        ``1/m`` of its weight (the sum of the credits over any added set still bounds the
+        gain), and with ``remaining`` (the cameras still to add) cells with ``m`` above it
+        are left out: they cannot be watched by any completion.
         """
         net = self.net
         cov = self.covered(chosen)
         W = np.stack([net.path_gains(a, cov) for a in paths], axis=1)  # (n, P)
+        if self.views:
+            need = self.need(chosen)
+            if remaining is not None:
+                W[need > remaining] = 0.0
+            cap = W.sum(axis=0)
+            W = W / need[:, None]
+            rows = np.flatnonzero(W.any(axis=1))
+            g = np.asarray(net.Ar[rows].T @ W[rows])
+            return g @ net.weight, g, cap
         rows = np.flatnonzero(W.any(axis=1))
         sub = net.Ar[rows]  # the path cells' seers, CSR
         # one pass over those entries for every pair; over-counts overlaps: a valid bound
@@ -149,6 +200,10 @@ def coverage_bound(tracker: Tracker, chosen, paths, cand: np.ndarray, r: int) ->
     w = np.zeros(net.n)
     for p, a in enumerate(paths):
         w += net.weight[p] * net.path_gains(a, cov)
+    if tracker.views:
+        # k views: a cell needing more than r further views cannot be watched by r cameras;
+        # the others keep their whole weight (F stays a weighted coverage, an upper bound)
+        w[tracker.need(chosen) > r] = 0.0
     rows = np.flatnonzero(w > 0)
     if rows.size == 0:
         return 0.0
@@ -180,7 +235,7 @@ def root_bound(tracker: Tracker, count: int) -> float:
     J, paths, _ = tracker.evaluate((), "init")
     if count <= 0:
         return J
-    G, g, cap = tracker.candidate_gains((), paths)
+    G, g, cap = tracker.candidate_gains((), paths, count)
     net = tracker.net
 
     def topsum(v):
@@ -215,7 +270,7 @@ def greedy(
     ok = np.ones(K, dtype=bool) if allowed is None else allowed.copy()
     J, paths, _ = tracker.evaluate((), "init")
     for _ in range(count):
-        G, _, _ = tracker.candidate_gains(chosen, paths)
+        G, _, _ = tracker.candidate_gains(chosen, paths, count - len(chosen))
         G[~ok] = 0.0
         G[chosen] = 0.0
         pos = np.flatnonzero(G > 0)
@@ -365,7 +420,7 @@ def exact_setup(problem, recorder, opts):
         cset = dataclasses.replace(cset, complete=False)
     cset.timings["total"] = time.perf_counter() - t0
     net = Network(ev, cset.matrix)
-    tracker = Tracker(recorder, cset.cameras, net)
+    tracker = Tracker(recorder, cset.cameras, net, ev)
     notes = []
     if not cset.complete:
         notes.append(

@@ -117,7 +117,7 @@ def _search(
         r = count - len(chosen)
         if r == 0:
             return -math.inf
-        G, g, cap = tracker.candidate_gains(chosen, paths)
+        G, g, cap = tracker.candidate_gains(chosen, paths, r)
         G = np.where(allowed, G, 0.0)
         branch = np.flatnonzero(G > 0)
         if branch.size == 0:
@@ -219,7 +219,7 @@ class PathBB(Solver):
     is_exact = True
     is_stochastic = False
     needs_candidates = True
-    models_views = False  # its own formulation has no k-view coverage yet (docs/solvers.md)
+    models_views = True  # scores through the evaluator; bounds on watched cells (docs/solvers.md)
     Options = PathBBOptions
 
     def _run(self, problem, budget, rng, recorder) -> Outcome:
