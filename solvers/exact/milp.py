@@ -378,23 +378,6 @@ class _Master:
         res.pool = [expand(x) for x in res.pool]
         return res
 
-    def model(self) -> MipModel:
-        A = sp.csr_matrix(
-            (np.concatenate(self._vals), (np.concatenate(self._rows), np.concatenate(self._cols))),
-            shape=(self.nrow, self.ncol),
-        )
-        col_lo = np.zeros(self.ncol)
-        col_hi = np.ones(self.ncol)
-        col_lo[-self.P :] = self.theta_lo
-        col_hi[-self.P :] = self.theta_hi
-        c = np.zeros(self.ncol)
-        c[-self.P :] = -self.net.weight
-        integer = np.zeros(self.ncol, dtype=bool)
-        integer[: self.K] = True
-        return MipModel(
-            c, A, np.full(self.nrow, -np.inf), np.array(self._hi), col_lo, col_hi, integer
-        )
-
     def start(self, chosen, values) -> np.ndarray:
         x = np.zeros(self.ncol)
         x[list(chosen)] = 1.0
