@@ -236,6 +236,11 @@ class SAOptions(AnnealingOptions):
     paths (``placement.solvers.moves.PathPool``), four chains from random layouts (distinct basins)
     that each polish their own best (``chain_polish``), then the final polish of the best.
 
+    Then (same benchmark, with the compare study's ``mixed`` + Lundy-Mees): the misses had
+    all but one camera of the best layout, or its cameras spread over different chains.
+    Hence ``exact_relocate`` in the greedy phases (``polish_relocate``), an exchange of
+    cameras between the chains' bests (``recombine``), and six chains instead of four.
+
     Attributes
     ----------
     t0
@@ -302,8 +307,8 @@ class SAOptions(AnnealingOptions):
         at its end. ``None``: 0.4, but 0 for the paper's algorithm and for the ``constant``
         schedule.
     restarts
-        Chains; the annealing budget is split evenly between them. ``None``: 4, but 1 for
-        the paper's algorithm and for the ``constant`` schedule.
+        Chains; the annealing budget is split evenly between them. ``None``: 6 (4 before
+        ``recombine``), but 1 for the paper's algorithm and for the ``constant`` schedule.
     restart_from
         Where chains after the first start: ``random`` (default; a uniform layout, so the
         chains explore distinct basins) or ``best`` (the best layout seen with one camera
@@ -398,7 +403,7 @@ def polish_fraction(o, default: float = DEFAULT_POLISH) -> float:
     return default
 
 
-DEFAULT_RESTARTS = 4
+DEFAULT_RESTARTS = 6
 DEFAULT_CHAIN_POLISH = 0.4
 
 

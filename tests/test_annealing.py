@@ -242,7 +242,7 @@ def test_restarts_split_the_budget(room):
 
 def test_t0_is_calibrated_when_not_given(room):
     p, _ = room
-    # one chain: with the default four, the first chain's share (16) would cap the walk
+    # one chain: with the default six, the first chain's share would cap the walk
     r = registry.create("sa", restarts=1).solve(p, budget=100, rng=np.random.default_rng(5))
     assert r.extra["t0"] > 0
     assert r.history["move"].str.startswith("calibrate").sum() == 20  # a fifth of 100
@@ -332,13 +332,16 @@ def test_default_sa_polishes_each_chain_and_the_best_within_the_budget(room):
     assert not recombined[np.argmax(~recombined) :].any()  # all exchanges before the polish
     assert recombined.sum() <= 20  # at most half the reserve
     starts = np.flatnonzero((moves == "init").to_numpy())
-    assert len(starts) == 4  # four chains, each from a random layout
-    # each chain (160 / 4 = 40 evaluations) anneals for 24, then polishes its own best (up
-    # to 16 evaluations: it stops early when it has no new layout left to try)
-    for a, b in zip(starts, [*starts[1:], 160], strict=True):
+    assert len(starts) == 6  # six chains, each from a random layout
+    # each chain (160 / 6: five of 26 evaluations, the last 30) anneals for 16 (18), then
+    # polishes its own best (up to 10 or 12 evaluations: it stops early when it has no new
+    # layout left to try)
+    shares = [26] * 5 + [30]
+    for a, b, share in zip(starts, [*starts[1:], 160], shares, strict=True):
+        k = share - round(0.4 * share)
         chain = moves.iloc[a:b].str.startswith("polish:").to_numpy()
-        assert 24 < b - a <= 40 and not chain[:24].any() and chain[24:].all()
-        assert (h["temperature"].iloc[a + 24 : b] == 0.0).all()
+        assert k < b - a <= share and not chain[:k].any() and chain[k:].all()
+        assert (h["temperature"].iloc[a + k : b] == 0.0).all()
 
 
 def test_explicit_paper_options_are_the_papers_algorithm(room):
