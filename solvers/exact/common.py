@@ -39,6 +39,7 @@ __all__ = [
     "exact_candidates",
     "exact_setup",
     "greedy",
+    "local_search",
     "pad_layout",
     "prep_extra",
     "root_bound",
@@ -295,6 +296,55 @@ def greedy(
         chosen.append(best_k)
         J, paths, _ = tracker.evaluate(chosen, "greedy")
     return tuple(sorted(chosen))
+
+
+def local_search(
+    tracker: Tracker,
+    chosen,
+    deadline: float | None = None,
+    max_evals: int = 20_000,
+) -> tuple[int, ...]:
+    """Improve a layout by single swaps until none improves: a better first incumbent.
+
+    Each round drops one camera and looks for the best replacement among the candidates
+    that see an uncovered cell of the reduced layout's current paths, in decreasing order
+    of their path-gain bound ``G_k`` (``J(S - i + k) <= J(S - i) + G_k``): a drop is given
+    up as soon as no remaining bound can beat the current value, so a layout returned
+    before the limits is a true swap-local optimum. The first improving swap is taken.
+    Stops at ``deadline`` (a ``time.perf_counter`` value) or after ``max_evals`` new
+    evaluations (a deterministic work limit); every layout tried is evaluated, so the
+    incumbent only ever rises (the exact solvers' bounds do not depend on it).
+    """
+    current = tuple(sorted(int(k) for k in chosen))
+    if not current:
+        return current
+    J = tracker.evaluate(current, "swap")[0]
+    start = tracker.count
+    improved = True
+    while improved:
+        improved = False
+        for drop in current:
+            rest = tuple(k for k in current if k != drop)
+            J_rest, paths, _ = tracker.evaluate(rest, "swap")
+            G, _, _ = tracker.candidate_gains(rest, paths, 1)
+            G[list(current)] = 0.0
+            pos = np.flatnonzero(G > 0)
+            tol = 1e-12 * max(1.0, abs(J))
+            for k in pos[np.argsort(-G[pos], kind="stable")]:
+                if J_rest + G[k] <= J + tol:
+                    break  # later bounds are smaller: no swap of ``drop`` can improve
+                if tracker.count - start >= max_evals or (
+                    deadline is not None and time.perf_counter() > deadline
+                ):
+                    return current
+                cand = tuple(sorted((*rest, int(k))))
+                Jk = tracker.evaluate(cand, "swap")[0]
+                if Jk > J + tol:
+                    current, J, improved = cand, Jk, True
+                    break
+            if improved:
+                break
+    return current
 
 
 

@@ -51,6 +51,7 @@ from .common import (
     check_candidate_options,
     exact_setup,
     greedy,
+    local_search,
     pad_layout,
     prep_extra,
     root_bound,
@@ -75,6 +76,9 @@ AUTO_MONOLITHIC_ROWS = 40_000
 
 # Benders: share of the time limit the LP (row generation) phase may use
 LP_PHASE_SHARE = 0.4
+# share of the time left after greedy that the swap search for the incumbent may use (with
+# a work limit only its evaluation cap bounds it, so the run stays deterministic)
+SWAP_SHARE = 0.2
 
 
 def choose_method(net: Network, n_roots: int) -> str:
@@ -270,6 +274,12 @@ class _Master:
         self.count = count
         self._cuts: list[tuple[int, float, np.ndarray, np.ndarray]] = []
         self._active = np.zeros(nU, dtype=bool)  # cells of U that some cut prices
+        # candidates fixed out by reduced cost (:meth:`fix`): no layout with one of them
+        # beats ``floor``, so every master leaves them out and its bound counts as at least
+        # ``floor``
+        self.out = np.zeros(K, dtype=bool)
+        self.floor = -math.inf
+        self.rc_ub: np.ndarray | None = None  # per candidate, from the last LP's duals
 
     def add_path(self, p: int, arc_ids: np.ndarray) -> bool:
         """Add ``theta_p <= cost of the path`` unless it is already there."""
@@ -303,13 +313,14 @@ class _Master:
         au = np.flatnonzero(self._active)
         sub = net.AU[au]
         kact = np.unique(sub.indices).astype(np.int64)
+        kact = kact[~self.out[kact]]
         sub = sp.csc_matrix(sub[:, kact])
         # dominance on the priced cells only: a candidate that sees a subset of what another
         # sees there can be left out of this master (exact, as the pruning of §7, with the
         # same rule under k views; the priced cells the fixed cameras watch are not in U)
         views = _views(net)
         rule = {} if views is None else view_rule(net.views, [net.views.cameras[k] for k in kact])
-        keep = prune_fast(sub, **rule).keep
+        keep = prune_fast(sub, **rule).keep if kact.size else np.zeros(0, dtype=np.int64)
         kact, sub = kact[keep], sp.csr_matrix(sub[:, keep])
         nz, ny = kact.size, au.size
         umap = np.full(self.nU, -1, dtype=np.int64)
@@ -373,10 +384,53 @@ class _Master:
                 parts.append(zv)
             start = np.concatenate(parts)
         res = clock.solve(model, start=start, **kw)
+        self.rc_ub = None
+        if kw.get("lp") and views is None and res.status == "optimal":
+            self.rc_ub = self._lagrange(model, res, au, kact, ny)
         if res.x is not None:
             res.x = expand(res.x)
         res.pool = [expand(x) for x in res.pool]
         return res
+
+    def _lagrange(self, model, res, au, kact, ny) -> np.ndarray | None:
+        """Per candidate, an upper bound on ``J`` of any layout that contains it.
+
+        Lagrangian duality on this LP (a relaxation of the whole problem, whatever its
+        cuts): with multipliers ``lam >= 0`` on the ``<=`` rows, ``c x >= -lam @ hi +
+        sum_j min(r_j lo_j, r_j hi_j)`` for every ``x`` in the box, ``r = c + A^T lam``.
+        The bound is computed from the duals rather than read off the solver, so it is
+        valid for any multipliers; forcing ``z_k = 1`` adds ``max(0, r_k)``. Candidates
+        outside this master (they see no priced cell) get ``r_k`` from the full linking
+        rows, whose multipliers are 0 on the cells no cut prices. ``None`` if the duals
+        do not give a bound at least as low as the LP's own value (a sign mishap).
+        """
+        if res.row_dual is None or res.row_dual.size != model.A.shape[0]:
+            return None
+        lam = np.maximum(0.0, -res.row_dual)
+        r = model.c + model.A.T @ lam
+        low = np.minimum(r * model.col_lo, r * model.col_hi)
+        lb = float(-lam @ model.row_hi + low.sum())
+        if not lb <= res.objective + 1e-7 * max(1.0, abs(res.objective)):
+            return None
+        rk = np.full(self.K, lam[0])
+        rk -= np.asarray(self.net.AU[au].T @ lam[1 : 1 + ny]).ravel()
+        rest = np.ones(self.K, dtype=bool)
+        rest[kact] = False
+        rest &= ~self.out
+        lb += float(np.minimum(0.0, rk[rest]).sum())
+        ub = -(lb + np.maximum(0.0, rk))
+        ub[self.out] = -math.inf
+        return ub
+
+    def fix(self, best: float) -> int:
+        """Leave out, from now on, every candidate whose bound is below ``best``."""
+        if self.rc_ub is None or not math.isfinite(best):
+            return 0
+        new = (self.rc_ub < best - 1e-9 * max(1.0, abs(best))) & ~self.out
+        if new.any():
+            self.out |= new
+            self.floor = max(self.floor, best)
+        return int(new.sum())
 
     def start(self, chosen, values) -> np.ndarray:
         x = np.zeros(self.ncol)
@@ -426,8 +480,10 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
                 break
             info["lp_rounds"] = rnd + 1
             # every master is a relaxation (it has a subset of the paths): a valid bound
+            # (over the candidates not fixed out; those stay below ``master.floor``)
             if res.status == "optimal":
-                ub = min(ub, -res.objective)
+                ub = min(ub, max(-res.objective, master.floor))
+            info["fixed_out"] = info.get("fixed_out", 0) + master.fix(tracker.best_value)
             # the subproblem of these cameras: each cell as covered as they allow (the
             # master may leave y below that on cells no cut prices yet)
             if _views(net) is None:
@@ -452,7 +508,7 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
                 top = [int(k) for k in np.argsort(-zf, kind="stable")[:count] if zf[k] > 1e-6]
                 _add_layout_cuts(master, tracker, top, "lp-round")
             if not new:
-                ub = min(ub, -res.objective)
+                ub = min(ub, max(-res.objective, master.floor))
                 break
         info["lp_bound"] = ub
         info["lp_cuts"] = master.n_cuts
@@ -492,7 +548,7 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
         nodes_used += max(1, res.nodes)
         info["nodes"] = nodes_used
         if math.isfinite(res.bound):
-            ub = min(ub, -res.bound)
+            ub = min(ub, max(-res.bound, master.floor))
         if res.status in ("infeasible", "error"):
             status = res.status
             break
@@ -658,6 +714,12 @@ def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
             tracker.evaluate(
                 greedy(tracker, count, deadline=now + GREEDY_SHARE * (deadline - now)), "greedy"
             )
+            # then single swaps to a local optimum: a better incumbent for the master's
+            # start and for fixing candidates by reduced cost (``_fix_by_reduced_cost``)
+            now = time.perf_counter()
+            work = opts.node_limit is not None or opts.lp_iteration_limit is not None
+            by = deadline if work else now + SWAP_SHARE * (deadline - now)
+            local_search(tracker, tracker.best_set, deadline=by)
         if start_set is None or tracker.best_set != start_set:
             start_set = tracker.best_set
         if time.perf_counter() > deadline or not cset.complete:

@@ -51,6 +51,9 @@ class MipResult:
     message: str = ""
     nodes: int = 0
     pool: list = field(default_factory=list)
+    # LP solves through highspy: the row duals (HiGHS's sign convention: ``<= 0`` on a row
+    # at its upper bound in this minimisation form), for bounds by Lagrangian duality
+    row_dual: np.ndarray | None = None
 
 
 def _highs_instance():
@@ -150,7 +153,10 @@ def _solve_highs(
         with contextlib.suppress(Exception):
             pool = [np.array(s.col_value) for s in h.getSavedMipSolutions()]
     nodes = int(getattr(info, "mip_node_count", 0) or 0) if is_mip else 0
-    return MipResult(st, x, obj, bound, h.modelStatusToString(status), nodes, pool)
+    row_dual = None
+    if not is_mip and info.dual_solution_status == 2:  # kSolutionStatusFeasible
+        row_dual = np.array(h.getSolution().row_dual)
+    return MipResult(st, x, obj, bound, h.modelStatusToString(status), nodes, pool, row_dual)
 
 
 @contextlib.contextmanager

@@ -29,12 +29,17 @@ from .common import (
     coverage_bound,
     exact_setup,
     greedy,
+    local_search,
     pad_layout,
     prep_extra,
     root_bound,
 )
 
 __all__ = ["PathBB", "PathBBOptions", "solve_pathbb"]
+
+# share of the time left after greedy that the swap search for the incumbent may use (with
+# ``node_limit`` only its evaluation cap bounds it, so the run stays deterministic)
+SWAP_SHARE = 0.2
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -184,6 +189,10 @@ def solve_pathbb(problem, recorder, opts: PathBBOptions) -> Outcome:
             extra["nodes"] = 0
         else:
             tracker.evaluate(greedy(tracker, count, deadline=deadline), "greedy")
+            # a swap-local optimum as the incumbent: pruning starts from a better value
+            now = time.perf_counter()
+            by = deadline if opts.node_limit is not None else now + SWAP_SHARE * (deadline - now)
+            local_search(tracker, tracker.best_set, deadline=by)
             left, nodes = _search(
                 tracker, count, deadline, opts.rel_gap, opts.node_limit, opts.time_limit
             )
