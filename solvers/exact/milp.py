@@ -384,9 +384,12 @@ class _Master:
                 parts.append(zv)
             start = np.concatenate(parts)
         res = clock.solve(model, start=start, **kw)
-        self.rc_ub = None
-        if kw.get("lp") and views is None and res.status == "optimal":
-            self.rc_ub = self._lagrange(model, res, au, kact, ny)
+        if kw.get("lp"):
+            # kept through the integer masters: the bounds stay valid as the incumbent
+            # rises, so :meth:`fix` can use them again
+            self.rc_ub = None
+            if views is None and res.status == "optimal":
+                self.rc_ub = self._lagrange(model, res, au, kact, ny)
         if res.x is not None:
             res.x = expand(res.x)
         res.pool = [expand(x) for x in res.pool]
@@ -514,6 +517,14 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
         info["lp_cuts"] = master.n_cuts
     # ---- MIP phase: re-solve the master with the incumbent until the bound meets it
     status = "time_limit"
+    work = opts.node_limit is not None or opts.lp_iteration_limit is not None
+    if master.rc_ub is not None:
+        # the LP's best rounded layout, improved by swaps: a higher incumbent fixes more
+        # candidates out by the last LP's reduced costs before the integer master starts
+        top = tuple(int(k) for k in np.argsort(-master.rc_ub, kind="stable")[:count])
+        by = deadline if work else time.perf_counter() + SWAP_SHARE * clock.left()
+        local_search(tracker, top, deadline=by)
+        info["fixed_out"] = info.get("fixed_out", 0) + master.fix(tracker.best_value)
     nodes_used = 0
     info["nodes"] = 0
     last_master = 0.0
@@ -558,6 +569,11 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
         for x in [res.x, *res.pool[-5:]]:
             z = tuple(int(k) for k in np.flatnonzero(x[: net.K] > 0.5))
             new |= _add_layout_cuts(master, tracker, z, "master")
+        # the master's layout improved by swaps (its own value is only the cuts' bound)
+        z = tuple(int(k) for k in np.flatnonzero(res.x[: net.K] > 0.5))
+        by = deadline if work else time.perf_counter() + SWAP_SHARE * clock.left()
+        local_search(tracker, z, deadline=by)
+        info["fixed_out"] = info.get("fixed_out", 0) + master.fix(tracker.best_value)
         if res.status == "optimal" and not new:
             # the master's own optimum is already priced exactly: it is the optimum
             ub = min(ub, max(tracker.best_value, -res.objective))
