@@ -7,7 +7,7 @@ that do; child ``i`` excludes the earlier siblings, so no subset is visited twic
 completion's value is at most the current paths' costs under its coverage, i.e. ``J(S)``
 plus the per-camera gains on those paths (overlaps over-counted, so the bound is valid):
 the node is pruned when ``J(S)`` plus the best ``N - |S|`` gains cannot beat the incumbent.
-Greedy gives the first incumbent (docs/solvers.md ``pathbb``).
+Greedy, improved by single swaps, gives the first incumbent (docs/solvers.md ``pathbb``).
 """
 
 from __future__ import annotations
