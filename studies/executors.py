@@ -7,6 +7,7 @@ import math
 import multiprocessing
 import os
 import signal
+import threading
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
@@ -181,14 +182,21 @@ class LocalExecutor(Executor):
         pool, self._pool = self._pool, None
         if pool is None:
             return
-        # a running item cannot be cancelled: end its process (its run is redone next time)
+        # a running item cannot be cancelled: end its process (its run is redone next time).
+        # The processes go first, and the pool is shut down from a daemon thread: a Ctrl-C
+        # that landed while the main thread held one of the pool's locks (inside submit, say)
+        # must not leave the interrupted study waiting on that lock for ever.
         procs = list(getattr(pool, "_processes", {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
         for p in procs:
             if p.is_alive():
                 p.terminate()
         for p in procs:
             p.join(timeout=5)
+        closer = threading.Thread(
+            target=pool.shutdown, kwargs={"wait": False, "cancel_futures": True}, daemon=True
+        )
+        closer.start()
+        closer.join(timeout=5)
 
 
 def _warm_quietly() -> None:

@@ -338,11 +338,13 @@ def test_ctrl_c_stops_cleanly_and_keeps_finished_runs(tmp_path):
     try:
         wait_for_lines(out / "runs.jsonl", 2, proc)
         os.kill(proc.pid, signal.SIGINT)  # the parent only, as a terminal's Ctrl-C would
-        code = proc.wait(timeout=60)
+        # communicate, not wait: it drains the pipes, so a chatty child cannot block on them
+        _, err = proc.communicate(timeout=60)
+        code = proc.returncode
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
-    assert code == 130, proc.stderr.read().decode()[-2000:]
+    assert code == 130, err.decode()[-2000:]
     data = (out / "runs.jsonl").read_bytes()
     assert data.endswith(b"\n")
     rows = [json.loads(x) for x in data.splitlines()]
