@@ -118,12 +118,15 @@ def subprocess_env():
 
 SCRIPT = textwrap.dedent(
     """
-    import json, sys
+    import json, signal, sys
     import tests.test_study_runner  # registers the test solver here and in the workers
     from placement.studies.runner import StudyInterrupted, run_study
     from placement.studies.spec import parse_study
 
     if __name__ == "__main__":
+        # Ctrl-C must raise here even when this process inherited SIGINT ignored (a shell
+        # starts background jobs that way): the test is about the runner, not the parent shell
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         spec = parse_study(json.loads(sys.argv[1]))
         try:
             run_study(spec, sys.argv[2], workers=int(sys.argv[3]), executor="local",
