@@ -588,30 +588,15 @@ class Evaluator:
         if self._J1 is None or self._J0 is None:
             self._ensure_bounds()
         if self._lean and type(layout) is tuple and len(layout) == len(self._last):
-            # an annealing step: the slots holding new objects get their scopes swapped in,
-            # and one compiled call searches every target (see _evaluate_goal); the other
-            # slots hold the objects already checked
-            prev = self._last
-            moved = [i for i in range(len(layout)) if layout[i] is not prev[i]]
-            for i in moved:
-                if not isinstance(layout[i], Camera):
-                    raise TypeError(
-                        f"layout entries must be Camera, got {type(layout[i]).__name__}"
-                    )
+            # an annealing step: only the slots holding new objects are checked (the others
+            # hold objects checked before), _set_layout swaps just their scopes, and one
+            # compiled call searches every target (see _evaluate_goal)
+            for cam, old in zip(layout, self._last, strict=True):
+                if cam is not old and not isinstance(cam, Camera):
+                    raise TypeError(f"layout entries must be Camera, got {type(cam).__name__}")
             if count:
                 self.n_evaluations += 1
-            if moved:
-                # every new scope first (a scope that raises leaves the slots as they were)
-                get = self._scopes.get
-                new = [get(layout[i]) for i in moved]
-                masks = self._masks
-                cov = self._cov
-                for i, mb in zip(moved, new, strict=True):
-                    ma = masks[i]
-                    if ma.base is not mb.base or ma.base is None:
-                        cov.replace_trusted(ma, mb)
-                        masks[i] = mb
-                self._last = layout
+            self._set_layout(layout)
             return self._evaluate_goal(self._cov.union, layout)
         layout = as_layout(layout)
         if count:
