@@ -684,6 +684,28 @@ def exact_sweep(layout, evaluation, ctx, rng, *, sigma_xy: float, limit: int, po
 
 
 RELOCATE_SITES = 24  # mount points kept by the path-cell prefilter of ``exact_relocate``
+# Bounds on what ``RelocationSites`` holds, so a site-sized plan cannot exhaust memory (an
+# unbounded build on the 200 x 120 concourse took over 20 GB: ~94,000 lattice points, each
+# with thousands of visible cells stored twice). The lattice is thinned to at most
+# RELOCATE_POINTS points, and a camera kind's windows stop at RELOCATE_ENTRIES cells in all,
+# the sites being taken in a spread order (every prefix covers the plan evenly). Every
+# built-in of the comparison study fits under both, so its runs are unchanged.
+RELOCATE_POINTS = 100_000
+RELOCATE_ENTRIES = 1 << 23
+
+
+def spread_order(n: int) -> np.ndarray:
+    """``0 .. n-1`` in bit-reversed order: every prefix of it is spread evenly over the
+    range (a van der Corput sequence), so a prefix of lattice points covers the plan."""
+    n = int(n)
+    if n <= 1:
+        return np.arange(n, dtype=np.int64)
+    bits = int(n - 1).bit_length()
+    i = np.arange(1 << bits, dtype=np.int64)
+    r = np.zeros_like(i)
+    for b in range(bits):
+        r |= ((i >> b) & 1) << (bits - 1 - b)
+    return r[r < n]
 
 
 class RelocationSites:
@@ -693,25 +715,47 @@ class RelocationSites:
 
     The scopes at a point depend on the camera's aperture and range only, so they are built
     once per camera kind (scope look-ups, cached, not objective evaluations) and kept as one
-    concatenated array: ``prefilter`` then scores every site at once.
+    concatenated array: ``prefilter`` then scores every site at once. Memory is bounded
+    (``RELOCATE_POINTS``, ``RELOCATE_ENTRIES``; docs/solvers.md, ``polish_relocate``): on a
+    large plan the points are thinned and a kind's windows cover a spread subset of them.
+    The points are built on first use, so a run that never relocates does not pay for them.
     """
 
     def __init__(self, space):
+        self._space = space
+        self._points = None
+        self._kinds: dict = {}
+        self._visited: set = set()
+
+    @property
+    def points(self) -> np.ndarray:
+        """The mount points, ``(n, 2)`` in metres."""
+        if self._points is None:
+            self._points = self._build_points(self._space)
+        return self._points
+
+    @staticmethod
+    def _build_points(space) -> np.ndarray:
         from .headings import wall_points
 
         g = space.grid
         if space.mount == "walls":
             pts = wall_points(space.scenario, g.h)
-        else:
-            half = 0.5 * g.h
-            xs = g.xmin + half * np.arange(int(round((g.xmax - g.xmin) / half)) + 1)
-            ys = g.ymin + half * np.arange(int(round((g.ymax - g.ymin) / half)) + 1)
-            pts = np.array(
-                [(x, y) for y in ys for x in xs if space.valid_point(float(x), float(y))]
-            ).reshape(-1, 2)
-        self.points = pts
-        self._kinds: dict = {}
-        self._visited: set = set()
+            if len(pts) > RELOCATE_POINTS:
+                pts = pts[:: -(-len(pts) // RELOCATE_POINTS)]
+            return pts
+        half = 0.5 * g.h
+        nxs = int(round((g.xmax - g.xmin) / half)) + 1
+        nys = int(round((g.ymax - g.ymin) / half)) + 1
+        # thin a lattice beyond the bound by a whole factor, keeping it a lattice
+        step = max(1, math.ceil(math.sqrt(nxs * nys / RELOCATE_POINTS)))
+        while -(-nxs // step) * -(-nys // step) > RELOCATE_POINTS:
+            step += 1
+        xs = g.xmin + half * np.arange(0, nxs, step)
+        ys = g.ymin + half * np.arange(0, nys, step)
+        return np.array(
+            [(x, y) for y in ys for x in xs if space.valid_point(float(x), float(y))]
+        ).reshape(-1, 2)
 
     def first_visit(self, layout, slot: int) -> bool:
         """Whether ``(layout, slot)`` is asked for the first time (then it is remembered)."""
@@ -725,24 +769,31 @@ class RelocationSites:
 
     def _kind(self, space, evaluator, cam):
         key = (float(cam.aperture), float(cam.range), cam.type)
-        got = self._kinds.get(key)
-        if got is not None:
-            return got
-        flats, starts, stops, sites = [], [], [], []
-        offset = 0
-        for k, (x, y) in enumerate(self.points):
+        if key in self._kinds:
+            return self._kinds[key]
+        built = {}
+        total = 0
+        for k in spread_order(len(self.points)):
+            x, y = self.points[int(k)]
             win = _windows(space, evaluator, cam.moved(x=float(x), y=float(y)))
             if win is None:
                 continue
-            # each site's cells twice round (windows wrap), at this site's offset
-            flats.append(np.concatenate([win.flat, win.flat]))
-            starts.append(win.start + offset)
-            stops.append(win.stop + offset)
-            sites.append(np.full(win.start.size, k))
-            offset += 2 * win.n
-        if not flats:
-            got = None
-        else:
+            if built and total + 2 * win.n > RELOCATE_ENTRIES:
+                break  # the bound on memory: the sites built so far are spread evenly
+            built[int(k)] = win
+            total += 2 * win.n
+        got = None
+        if built:
+            flats, starts, stops, sites = [], [], [], []
+            offset = 0
+            for k in sorted(built):  # site order, as ``prefilter`` breaks ties by it
+                win = built[k]
+                # each site's cells twice round (windows wrap), at this site's offset
+                flats.append(np.concatenate([win.flat, win.flat]))
+                starts.append(win.start + offset)
+                stops.append(win.stop + offset)
+                sites.append(np.full(win.start.size, k))
+                offset += 2 * win.n
             got = (
                 np.concatenate(flats),
                 np.concatenate(starts),

@@ -193,3 +193,62 @@ def test_exact_relocate_moves_one_camera_to_a_site_and_never_proposes_a_hopeless
             cams, _ = heading_choices(ctx, layout, i, ev, cam)
             assert any(abs(c.heading - cam.heading) < 1e-9 for c in cams)
     assert seen_any
+
+
+def test_spread_order_is_a_permutation_whose_prefixes_spread():
+    from placement.solvers.moves import spread_order
+
+    for n in (0, 1, 2, 7, 64, 1000):
+        o = spread_order(n)
+        assert sorted(o.tolist()) == list(range(n))
+    o = spread_order(1000)
+    # every prefix of length m leaves no gap wider than about 2 n / m
+    for m in (4, 16, 100):
+        gaps = np.diff(np.sort(np.concatenate([[-1], o[:m], [1000]])))
+        assert gaps.max() <= 2 * 1000 / m + 1
+
+
+def test_relocation_sites_bound_memory_and_prefilter_the_sites_kept(monkeypatch):
+    """Under a small bound the windows cover a spread subset of the points, never more than
+    the bound, and the prefilter ranks exactly those sites as brute force does."""
+    from placement.solvers import moves
+    from placement.solvers.moves import RelocationSites
+
+    p = Problem.from_scenario(cases.scenario("room"), space="continuous")
+    space = p.space
+    full = RelocationSites(space)
+    rng = np.random.default_rng(1)
+    cam = space.sample(rng)
+    whole = full._kind(space, p.evaluator, cam)
+    cap = whole[0].size // 5
+    monkeypatch.setattr(moves, "RELOCATE_ENTRIES", cap)
+    sites = RelocationSites(space)
+    flat, start, stop, site = sites._kind(space, p.evaluator, cam)
+    assert 0 < flat.size <= cap
+    kept = np.unique(site)
+    assert 1 < kept.size < len(np.unique(whole[3]))
+    n = len(sites.points)
+    assert kept.min() < n // 4 and kept.max() >= 3 * n // 4  # spread over the points
+    weights = rng.random(space.grid.ny * space.grid.nx)
+    best = np.full(n, -np.inf)
+    for k in kept:
+        c = cam.moved(x=float(sites.points[k][0]), y=float(sites.points[k][1]))
+        win = _windows(space, p.evaluator, c)
+        best[k] = win.sums(weights[win.flat]).max()
+    want = np.lexsort((np.arange(n), -best))[: min(5, kept.size)]
+    assert list(sites.prefilter(space, p.evaluator, cam, weights, 5)) == list(want)
+
+
+def test_relocation_points_are_thinned_to_a_lattice_under_the_bound(monkeypatch):
+    from placement.solvers import moves
+    from placement.solvers.moves import RelocationSites
+
+    p = Problem.from_scenario(cases.scenario("room"), space="continuous")
+    n_all = len(RelocationSites(p.space).points)
+    monkeypatch.setattr(moves, "RELOCATE_POINTS", n_all // 3)
+    pts = RelocationSites(p.space).points
+    assert 0 < len(pts) <= n_all // 3
+    half = 0.5 * p.space.grid.h
+    steps = np.diff(np.unique(pts[:, 0]))
+    assert np.allclose(steps / half, np.round(steps / half)) and steps.min() > half * 1.5
+    assert all(p.space.valid_point(float(x), float(y)) for x, y in pts)
