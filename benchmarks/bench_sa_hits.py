@@ -4,6 +4,7 @@ Usage::
 
     python benchmarks/bench_sa_hits.py            # quick: 10 seeds
     python benchmarks/bench_sa_hits.py --seeds 15 --workers 2
+    python benchmarks/bench_sa_hits.py --seeds 15 --study-seeds   # the study's generators
 
 For each built-in scenario of ``studies/compare.toml`` (tiny-corridor, paper-20, gallery,
 office; each at its own eta and camera count, continuous space, as the study runs it) and
@@ -19,7 +20,10 @@ the script prints (``--verbose``: also every run's ``J`` by seed):
 * the median regret (%), and evaluations per second (the whole ``solve`` call).
 
 ``J*`` is the best known value (from ``reports/compare``), raised when a run here beats it
-(that is printed). Both configurations run in the same invocation, interleaved over at most
+(that is printed). ``--study-seeds`` gives seed ``k`` the generator the compare study's
+"SA" row gets for seed ``k`` (derived from the run's key, ``RunSpec.seed_sequence``), for
+every configuration, so the study's hit rates can be reproduced without running it. Both
+configurations run in the same invocation, interleaved over at most
 ``--workers`` processes, so load on the shared cores hits both alike.
 """
 
@@ -32,7 +36,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-__all__ = ["BEST_KNOWN", "CONFIGS", "STUDY", "main", "run_one"]
+__all__ = ["BEST_KNOWN", "CONFIGS", "STUDY", "main", "run_one", "study_rng"]
 
 BEST_KNOWN = {"tiny-corridor": 3.4012, "paper-20": 2.5413, "gallery": 2.5943, "office": 3.3916}
 
@@ -65,9 +69,21 @@ OLD_DEFAULTS = {
 CONFIGS = {"old": OLD_DEFAULTS, "new": dict(STUDY)}
 
 
+def study_rng(name: str, seed: int, budget: int) -> np.random.Generator:
+    """The generator of the compare study's "SA" row for ``(name, seed)`` (as
+    ``RunSpec.rng``: a ``SeedSequence`` from the words of the run's key)."""
+    from placement.studies.spec import run_key
+
+    key = run_key(
+        scenario=name, sweep={}, solver="sa", params=STUDY, seed=seed, budget=budget, backend=None
+    )
+    words = [int(key[i : i + 8], 16) for i in range(0, len(key), 8)]
+    return np.random.default_rng(np.random.SeedSequence(words))
+
+
 def run_one(task):
     """One run: ``(scenario, config, seed, budget) -> (scenario, config, seed, J, J0, ev/s)``."""
-    name, config, seed, budget, options = task
+    name, config, seed, budget, options, study = task
     from placement.scenario import load
     from placement.solvers import Problem, registry
 
@@ -77,7 +93,8 @@ def run_one(task):
     problem.evaluator.J1  # noqa: B018 - bounds outside the timed solve, as the runner does
     solver = registry.create("sa", **options)
     t = time.perf_counter()
-    r = solver.solve(problem, budget=budget, rng=np.random.default_rng(seed))
+    rng = study_rng(name, seed, budget) if study else np.random.default_rng(seed)
+    r = solver.solve(problem, budget=budget, rng=rng)
     dt = time.perf_counter() - t
     return name, config, seed, float(r.objective), float(j0), r.n_evaluations / dt
 
@@ -95,6 +112,11 @@ def main(argv=None) -> int:
         metavar="NAME=JSON",
         help="an extra configuration: the study's options updated by a JSON object",
     )
+    ap.add_argument(
+        "--study-seeds",
+        action="store_true",
+        help="seed k gets the compare study's generator for its seed k (the SA row's key)",
+    )
     ap.add_argument("--verbose", action="store_true", help="print every run's J by seed")
     ap.add_argument("--configs", nargs="+", default=None, help="which configurations to run")
     a = ap.parse_args(argv)
@@ -104,7 +126,7 @@ def main(argv=None) -> int:
         configs[label] = {**STUDY, **json.loads(text)}
     a.configs = a.configs or list(configs)
     tasks = [
-        (name, cfg, seed, a.budget, configs[cfg])
+        (name, cfg, seed, a.budget, configs[cfg], a.study_seeds)
         for name in a.scenarios
         for seed in range(a.seeds)
         for cfg in a.configs
@@ -116,7 +138,8 @@ def main(argv=None) -> int:
     with ProcessPoolExecutor(max_workers=max(1, min(2, a.workers))) as pool:
         rows = list(pool.map(run_one, tasks))
     wall = time.perf_counter() - t
-    print(f"sa, budget {a.budget}, {a.seeds} seeds, continuous space; wall {wall:.0f} s")
+    seeds = "the study's generators" if a.study_seeds else "default_rng(seed)"
+    print(f"sa, budget {a.budget}, {a.seeds} seeds ({seeds}), continuous space; wall {wall:.0f} s")
     print(
         f"{'scenario':<14}{'config':<9}{'J*':>8}{'hit J*':>8}{'hit 99':>8}"
         f"{'regret med %':>14}{'J med':>8}{'J best':>8}{'ev/s':>8}"

@@ -498,15 +498,28 @@ class PathPool:
         pos = np.full(covered.size, -1, dtype=np.int64)
         pos[w.flat] = np.arange(w.flat.size)
         total = np.zeros(w.start.size)
+        eta = self.eta
         for p, paths in enumerate(self.paths):
-            best = np.full(w.start.size, np.inf)
+            # each path's cost without the new window first: the window only adds to it
+            # (added >= 0, and float addition is monotone), so once a path's base is at least
+            # every window's running minimum, it and every dearer path cannot lower any bound.
+            # The paths are taken cheapest first and each window's minimum only over the
+            # paths that can still lower it; min is exact, so the bounds are bit-identical to
+            # taking every path for every window (measured: most of an exact_relocate call)
+            based = []
             for cells, half, length in paths:
                 cov = covered[cells]
-                base = length + self.eta * float(np.sum(half[cov]))
+                based.append((length + eta * float(np.sum(half[cov])), cells, half, cov))
+            based.sort(key=lambda t: t[0])
+            best = np.full(w.start.size, np.inf)
+            for base, cells, half, cov in based:
+                live = best > base
+                if not live.any():
+                    break
                 k = pos[cells[~cov]]
                 hit = k >= 0
                 if not hit.any():
-                    best = np.minimum(best, base)
+                    best[live] = base
                     continue
                 # the path's visible uncovered cells by angular rank, twice round the circle
                 order = np.argsort(k[hit], kind="stable")
@@ -514,8 +527,9 @@ class PathPool:
                 ww = half[~cov][hit][order]
                 k2 = np.concatenate([kk, kk + w.n])
                 c2 = np.concatenate([[0.0], np.cumsum(np.concatenate([ww, ww]))])
-                added = c2[np.searchsorted(k2, w.stop)] - c2[np.searchsorted(k2, w.start)]
-                best = np.minimum(best, base + self.eta * added)
+                js = np.flatnonzero(live)
+                added = c2[np.searchsorted(k2, w.stop[js])] - c2[np.searchsorted(k2, w.start[js])]
+                best[js] = np.minimum(best[js], base + eta * added)
             total += best / self.norm[p]
         return total / len(self.paths)
 
@@ -708,6 +722,24 @@ def spread_order(n: int) -> np.ndarray:
     return r[r < n]
 
 
+@dataclass(frozen=True)
+class _KindSites:
+    """The windows of one camera kind at every built site of ``RelocationSites``, as one set
+    of arrays: ``flat`` (each site's visible cells twice round, at ``offset``, ``size`` cells),
+    ``start``/``stop`` into it and ``headings`` per window, the site index ``site``, the
+    first window ``first`` and the own cell ``own`` per built site (in site order)."""
+
+    flat: np.ndarray
+    start: np.ndarray
+    stop: np.ndarray
+    headings: np.ndarray
+    site: np.ndarray
+    first: np.ndarray
+    offset: np.ndarray
+    size: np.ndarray
+    own: np.ndarray
+
+
 class RelocationSites:
     """Mount points spread over the whole plan and the maximal heading-exact scopes at each,
     for ``exact_relocate``: wall points ``h`` apart (``mount = "walls"``, as the dense
@@ -784,24 +816,57 @@ class RelocationSites:
             total += 2 * win.n
         got = None
         if built:
-            flats, starts, stops, sites = [], [], [], []
-            offset = 0
+            flats, starts, stops, heads = [], [], [], []
+            ids, first, offsets, sizes, owns = [], [], [], [], []
+            offset = nwin = 0
             for k in sorted(built):  # site order, as ``prefilter`` breaks ties by it
                 win = built[k]
                 # each site's cells twice round (windows wrap), at this site's offset
                 flats.append(np.concatenate([win.flat, win.flat]))
                 starts.append(win.start + offset)
                 stops.append(win.stop + offset)
-                sites.append(np.full(win.start.size, k))
+                heads.append(win.headings)
+                ids.append(k)
+                first.append(nwin)
+                offsets.append(offset)
+                sizes.append(win.n)
+                owns.append(win.own)
                 offset += 2 * win.n
-            got = (
-                np.concatenate(flats),
-                np.concatenate(starts),
-                np.concatenate(stops),
-                np.concatenate(sites),
+                nwin += win.start.size
+            got = _KindSites(
+                flat=np.concatenate(flats),
+                start=np.concatenate(starts),
+                stop=np.concatenate(stops),
+                headings=np.concatenate(heads),
+                site=np.array(ids, dtype=np.int64),
+                first=np.array(first, dtype=np.int64),
+                offset=np.array(offsets, dtype=np.int64),
+                size=np.array(sizes, dtype=np.int64),
+                own=np.array(owns, dtype=np.int64),
             )
         self._kinds[key] = got
         return got
+
+    def windows(self, space, evaluator, cam, k: int):
+        """The ``Windows`` of ``cam``'s kind at site ``k`` (a site ``prefilter`` returned), as
+        ``_windows`` gives them at that point: rebuilt from the kind's arrays (views, no
+        copy), since the scopes at a point do not depend on the heading."""
+        got = self._kind(space, evaluator, cam)
+        if got is None:
+            return None
+        r = int(np.searchsorted(got.site, int(k)))
+        if r >= got.site.size or got.site[r] != int(k):
+            return None
+        a = int(got.first[r])
+        b = int(got.first[r + 1]) if r + 1 < got.first.size else got.start.size
+        off, n = int(got.offset[r]), int(got.size[r])
+        return Windows(
+            got.headings[a:b],
+            got.flat[off : off + n],
+            got.start[a:b] - off,
+            got.stop[a:b] - off,
+            int(got.own[r]),
+        )
 
     def prefilter(self, space, evaluator, cam, weights, keep: int) -> np.ndarray:
         """Indices of the ``keep`` sites whose best window holds most ``weights`` (flat, per
@@ -809,11 +874,12 @@ class RelocationSites:
         got = self._kind(space, evaluator, cam)
         if got is None:
             return np.zeros(0, dtype=np.int64)
-        flat, start, stop, site = got
-        c = np.concatenate([[0.0], np.cumsum(weights[flat])])
-        score = c[stop] - c[start]
+        c = np.concatenate([[0.0], np.cumsum(weights[got.flat])])
+        score = c[got.stop] - c[got.start]
         best = np.full(len(self.points), -np.inf)
-        np.maximum.at(best, site, score)
+        # each site's windows are contiguous: a segmented max (exact, as np.maximum.at was,
+        # which took a fifth of an exact_relocate call)
+        best[got.site] = np.maximum.reduceat(score, got.first)
         order = np.lexsort((np.arange(best.size), -best))
         order = order[np.isfinite(best[order])]
         return order[:keep]
@@ -853,7 +919,7 @@ def exact_relocate(layout, evaluation, ctx, rng, *, limit: int):
             c, r = _count_choices(ctx, layout, i, evaluation, spot)
             ranked.extend((float(r[j]), n, c[j].heading) for j in range(min(2, len(c))))
             continue
-        win = _windows(ctx.space, ctx.evaluator, spot)
+        win = sites.windows(ctx.space, ctx.evaluator, cam, int(k))
         if win is None:
             continue
         covered = covered0.copy()
@@ -868,6 +934,120 @@ def exact_relocate(layout, evaluation, ctx, rng, *, limit: int):
         x, y = sites.points[int(picked[n])]
         new = cam.moved(x=float(x), y=float(y), heading=float(heading))
         out.append(Proposal(_replace(layout, i, new), "exact_relocate"))
+    return out
+
+
+PAIR_SITES = 24  # mount points per camera kept by the prefilter of ``exact_relocate_pair``
+PAIR_HEADINGS = 3  # maximal scopes kept per mount point (best single-camera bounds first)
+
+
+def _pair_poses(ctx, cam, covered0, weights):
+    """Heading-exact poses of ``cam``'s kind over the relocation sites for one camera of a
+    pair: the ``PAIR_SITES`` sites whose best window holds most ``weights``, at each the
+    ``PAIR_HEADINGS`` windows with the highest single-camera pooled bound given ``covered0``
+    (ties: by heading). Returns ``(cameras, scopes)``: ``scopes`` a boolean ``(m, cells)``
+    matrix of each pose's scope (its window and its own cell, as ``PathPool.bounds`` counts
+    them)."""
+    sites, pool = ctx.sites, ctx.pool
+    picked = sites.prefilter(ctx.space, ctx.evaluator, cam, weights, PAIR_SITES)
+    cams, rows = [], []
+    for k in picked:
+        win = sites.windows(ctx.space, ctx.evaluator, cam, int(k))
+        if win is None:
+            continue
+        covered = covered0.copy()
+        covered[win.own] = True
+        ub = pool.bounds(covered, win)
+        top = np.lexsort((win.headings, -ub))[:PAIR_HEADINGS]
+        x, y = sites.points[int(k)]
+        for j in top:
+            cams.append(cam.moved(x=float(x), y=float(y), heading=float(win.headings[j])))
+            sel = np.arange(int(win.start[j]), int(win.stop[j])) % win.n
+            row = np.zeros(covered0.size, dtype=bool)
+            row[win.flat[sel]] = True
+            row[win.own] = True
+            rows.append(row)
+    if not rows:
+        return [], np.zeros((0, covered0.size), dtype=bool)
+    return cams, np.array(rows)
+
+
+def pair_bounds(pool, covered0: np.ndarray, scopes_a: np.ndarray, scopes_b: np.ndarray):
+    """Pooled-path upper bounds on ``J`` for every pair of poses ``(a, b)``: ``(ma, mb)``.
+
+    ``covered0`` is the flat coverage of the cameras that stay, ``scopes_a`` / ``scopes_b``
+    boolean ``(m, cells)`` scopes of the two moved cameras' candidate poses. As
+    ``PathPool.bounds``, for two cameras at once: per pooled path, its cost under
+    ``covered0`` plus ``eta`` times the half-lengths of its cells that either pose newly
+    covers (inclusion-exclusion: a's share plus b's minus their overlap, matrix products
+    over the path's cells); the cheapest path per pair of endpoints, normalised, averaged.
+    """
+    ma, mb = scopes_a.shape[0], scopes_b.shape[0]
+    total = np.zeros((ma, mb))
+    eta = pool.eta
+    for p, paths in enumerate(pool.paths):
+        best = np.full((ma, mb), np.inf)
+        for cells, half, length in paths:
+            cov = covered0[cells]
+            base = length + eta * float(np.sum(half[cov]))
+            u = np.where(cov, 0.0, half)
+            a = scopes_a[:, cells].astype(float)
+            b = scopes_b[:, cells].astype(float)
+            added = (a @ u)[:, None] + (b @ u)[None, :] - (a * u) @ b.T
+            np.minimum(best, base + eta * added, out=best)
+        total += best / pool.norm[p]
+    return total / len(pool.paths)
+
+
+def exact_relocate_pair(layout, evaluation, ctx, rng, *, limit: int):
+    """Several proposals that move two cameras at once anywhere on the plan: the ``limit``
+    pairs of heading-exact poses over ``ctx.sites`` with the highest pooled-path bound on
+    ``J`` for the pair (``pair_bounds``), pairs that cannot raise ``J`` dropped.
+
+    Two random slots; the poses of each are those of ``_pair_poses``, prefiltered by the
+    current paths' cells that the cameras staying leave uncovered. Why: on tiny-corridor
+    the misses are layouts where no single camera can move to a better place (each camera
+    blocks one side of the corridor, and the better pair blocks it differently), so any
+    one-camera kernel, ``exact_relocate`` included, is stuck there; the pair bound ranks
+    joint moves by the adversary's pooled escape routes before any evaluation. Needs a
+    ready ``ctx.pool`` (exposure model, graph backend); each ``(layout, pair)`` is proposed
+    once.
+    """
+    sites, pool = ctx.sites, ctx.pool
+    if sites is None or pool is None or not pool.ready or len(layout) < 2:
+        return []
+    i, j = sorted(int(v) for v in rng.choice(len(layout), size=2, replace=False))
+    if not sites.first_visit(layout, (i, j)):
+        return []
+    stay = tuple(c for k, c in enumerate(layout) if k not in (i, j))
+    covered0 = np.asarray(ctx.evaluator.coverage_mask(stay)).ravel().copy()
+    g = ctx.space.grid
+    w = np.full(g.ny * g.nx, AREA_WEIGHT)
+    path = _path_cells_flat(evaluation, g.nx)
+    w[path[~covered0[path]]] = 1.0
+    cams_a, sa = _pair_poses(ctx, layout[i], covered0, w)
+    if not cams_a:
+        return []
+    same = (layout[i].aperture, layout[i].range, layout[i].type) == (
+        layout[j].aperture,
+        layout[j].range,
+        layout[j].type,
+    )
+    cams_b, sb = (cams_a, sa) if same else _pair_poses(ctx, layout[j], covered0, w)
+    if not cams_b:
+        return []
+    ub = pair_bounds(pool, covered0, sa, sb)
+    if same:  # (a, b) and (b, a) are the same layout up to the order of two equal kinds
+        ub[np.tril_indices(ub.shape[0])] = -np.inf
+    flat = ub.ravel()
+    ok = np.flatnonzero(flat >= float(evaluation.objective) - 1e-9)
+    ok = ok[np.lexsort((ok, -flat[ok]))][:limit]
+    out = []
+    for f in ok:
+        a, b = divmod(int(f), ub.shape[1])
+        new = list(layout)
+        new[i], new[j] = cams_a[a], cams_b[b]
+        out.append(Proposal(tuple(new), "exact_relocate_pair"))
     return out
 
 
