@@ -451,6 +451,7 @@ class PathPool:
         self.paths: list[list[tuple[np.ndarray, np.ndarray, float]]] = []
         self.keys: list[dict] = []
         self.norm: np.ndarray | None = None
+        self._packs: dict = {}  # per pair, its paths as flat arrays (``_packed``)
 
     def add(self, evaluation) -> None:
         """Pool the paths of an evaluation (no objective evaluation is made)."""
@@ -477,6 +478,7 @@ class PathPool:
             half[:-1] += 0.5 * step
             half[1:] += 0.5 * step
             self.keys[p][key] = True
+            self._packs.pop(p, None)
             self.paths[p].append((flat, half, float(step.sum())))
             if len(self.paths[p]) > self.size:
                 old = self.paths[p].pop(0)
@@ -485,6 +487,23 @@ class PathPool:
     @property
     def ready(self) -> bool:
         return self.norm is not None and all(self.paths)
+
+    def _packed(self, p: int):
+        """Pair ``p``'s paths as flat arrays: ``(cells, half, lengths, row, first)``, path
+        ``r`` holding ``cells[first[r]:first[r + 1]]`` (``row`` the path of each entry)."""
+        got = self._packs.get(p)
+        if got is None:
+            paths = self.paths[p]
+            sizes = np.array([c.size for c, _, _ in paths], dtype=np.int64)
+            got = (
+                np.concatenate([c for c, _, _ in paths]),
+                np.concatenate([h for _, h, _ in paths]),
+                np.array([n for _, _, n in paths]),
+                np.repeat(np.arange(len(paths)), sizes),
+                np.concatenate([[0], np.cumsum(sizes)]),
+            )
+            self._packs[p] = got
+        return got
 
     def bounds(self, covered: np.ndarray, windows) -> np.ndarray:
         """Upper bounds on ``J`` for the poses of one camera given by ``windows``.
@@ -498,38 +517,47 @@ class PathPool:
         pos = np.full(covered.size, -1, dtype=np.int64)
         pos[w.flat] = np.arange(w.flat.size)
         total = np.zeros(w.start.size)
-        eta = self.eta
-        for p, paths in enumerate(self.paths):
-            # each path's cost without the new window first: the window only adds to it
-            # (added >= 0, and float addition is monotone), so once a path's base is at least
-            # every window's running minimum, it and every dearer path cannot lower any bound.
-            # The paths are taken cheapest first and each window's minimum only over the
-            # paths that can still lower it; min is exact, so the bounds are bit-identical to
-            # taking every path for every window (measured: most of an exact_relocate call)
-            based = []
-            for cells, half, length in paths:
-                cov = covered[cells]
-                based.append((length + eta * float(np.sum(half[cov])), cells, half, cov))
-            based.sort(key=lambda t: t[0])
-            best = np.full(w.start.size, np.inf)
-            for base, cells, half, cov in based:
-                live = best > base
-                if not live.any():
-                    break
-                k = pos[cells[~cov]]
-                hit = k >= 0
-                if not hit.any():
-                    best[live] = base
-                    continue
-                # the path's visible uncovered cells by angular rank, twice round the circle
-                order = np.argsort(k[hit], kind="stable")
-                kk = k[hit][order]
-                ww = half[~cov][hit][order]
-                k2 = np.concatenate([kk, kk + w.n])
-                c2 = np.concatenate([[0.0], np.cumsum(np.concatenate([ww, ww]))])
-                js = np.flatnonzero(live)
-                added = c2[np.searchsorted(k2, w.stop[js])] - c2[np.searchsorted(k2, w.start[js])]
-                best[js] = np.minimum(best[js], base + eta * added)
+        span = 2 * w.n + 1  # row keys: ranks (< 2 n) and queries (<= 2 n) stay in their row
+        for p in range(len(self.paths)):
+            # all of the pair's paths at once (rows), the arithmetic of one path at a time
+            # kept: each path's base sum over its own cells, each path's prefix sums along
+            # its row (cumsum is sequential), each window's min over the paths; so the bounds
+            # are bit-identical to a loop over the paths (which took most of an
+            # exact_relocate call in per-path NumPy overhead)
+            cells, half, lengths, row, first = self._packed(p)
+            cov = covered[cells]
+            base = np.array(
+                [
+                    lengths[r]
+                    + self.eta
+                    * float(np.sum(half[first[r] : first[r + 1]][cov[first[r] : first[r + 1]]]))
+                    for r in range(lengths.size)
+                ]
+            )
+            k = pos[cells]
+            vis = np.flatnonzero((k >= 0) & ~cov)
+            # the visible uncovered cells by path, then angular rank (stable: path order)
+            vis = vis[np.lexsort((k[vis], row[vis]))]
+            kr, kk, ww = row[vis], k[vis], half[vis]
+            count = np.bincount(kr, minlength=lengths.size)
+            # twice round the circle per path: ranks kk then kk + n, each row's own cells
+            start_r = np.concatenate([[0], np.cumsum(2 * count)])
+            within = np.arange(vis.size) - np.repeat(start_r[:-1] // 2, count)
+            rows2 = np.concatenate([kr, kr])
+            cols2 = np.concatenate([within, within + count[kr]])
+            keys2 = np.concatenate([kk, kk + w.n]) + rows2 * span
+            wts2 = np.concatenate([ww, ww])
+            order = np.lexsort((cols2, rows2))
+            keys2, rows2, cols2, wts2 = keys2[order], rows2[order], cols2[order], wts2[order]
+            c2 = np.zeros((lengths.size, 2 * int(count.max(initial=0)) + 1))
+            c2[rows2, cols2 + 1] = wts2
+            np.cumsum(c2, axis=1, out=c2)
+            rr = np.arange(lengths.size)[:, None] * span
+            hi = np.searchsorted(keys2, rr + w.stop[None, :]) - start_r[:-1, None]
+            lo = np.searchsorted(keys2, rr + w.start[None, :]) - start_r[:-1, None]
+            ar = np.arange(lengths.size)[:, None]
+            added = c2[ar, hi] - c2[ar, lo]
+            best = np.min(base[:, None] + self.eta * added, axis=0)
             total += best / self.norm[p]
         return total / len(self.paths)
 
