@@ -11,7 +11,7 @@ from placement.errors import PlacementInputError
 from placement.hj.stencils import GRAPH_BACKENDS
 
 from .base import BudgetExhausted, Outcome, Problem, Recorder, Solver
-from .moves import MOVES, MoveContext, propose
+from .moves import MOVES, MoveContext, Proposal, propose
 from .registry import register
 from .schedules import SCHEDULES, calibrate_t0, make_schedule, metropolis
 
@@ -136,7 +136,10 @@ def make_context(problem: Problem, space, opts) -> MoveContext:
 
         pool = PathPool(problem.scenario)
     sites = None
-    if float(getattr(opts, "polish_relocate", 0.0)) > 0 and isinstance(space, ContinuousSpace):
+    relocates = float(getattr(opts, "polish_relocate", 0.0)) + float(
+        getattr(opts, "polish_pair", 0.0)
+    )
+    if relocates > 0 and isinstance(space, ContinuousSpace):
         from .moves import RelocationSites
 
         sites = RelocationSites(space)
@@ -342,12 +345,14 @@ class SAOptions(AnnealingOptions):
     restart_from: str = "random"
     recombine: bool = True
     polish_relocate: float = 0.5
+    polish_pair: float = 0.2
 
     def validate(self) -> None:
         validate_annealing_options("sa", self)
         check_number("sa", "p_exact", self.p_exact, low=0.0)
         check_number("sa", "polish_exact", self.polish_exact, low=0.0, high=1.0)
         check_number("sa", "polish_relocate", self.polish_relocate, low=0.0, high=1.0)
+        check_number("sa", "polish_pair", self.polish_pair, low=0.0, high=1.0)
         check_number("sa", "chain_polish", self.chain_polish, low=0.0, high=0.9, allow_none=True)
         check_choice("sa", "move", self.move, MOVES)
         check_number("sa", "restarts", self.restarts, low=1, integer=True, allow_none=True)
@@ -432,9 +437,10 @@ def restart_count(o) -> int:
 
 
 EXACT_SWEEP_LIMIT = 4
+PAIR_ROUNDS = 6  # proposals (row-generation rounds) of one exact_relocate_pair call
 
 
-def _exact_polish_kernels(ctx, relocate: float = 0.0):
+def _exact_polish_kernels(ctx, relocate: float = 0.0, pair: float = 0.0):
     """The heading-exact kernels of the greedy phase (continuous space only).
 
     ``exact_sweep`` returns several proposals for one camera at one position (its own, or a
@@ -461,17 +467,26 @@ def _exact_polish_kernels(ctx, relocate: float = 0.0):
         (0.2, lambda lay, ev, rng: c_exact_aim(lay, ev, ctx, rng)),
         (0.2, lambda lay, ev, rng: c_exact_slide(lay, ev, ctx, rng)),
     ]
-    if relocate <= 0 or ctx.sites is None:
+    if ctx.sites is None:
         return kernels
-    from .moves import exact_relocate
+    from .moves import exact_relocate, exact_relocate_pair
 
-    def move_far(lay, ev, rng):
-        return exact_relocate(lay, ev, ctx, rng, limit=EXACT_SWEEP_LIMIT)
+    if relocate > 0:
 
-    return [(w * (1.0 - relocate), f) for w, f in kernels] + [(relocate, move_far)]
+        def move_far(lay, ev, rng):
+            return exact_relocate(lay, ev, ctx, rng, limit=EXACT_SWEEP_LIMIT)
+
+        kernels = [(w * (1.0 - relocate), f) for w, f in kernels] + [(relocate, move_far)]
+    if pair > 0:
+
+        def move_two(lay, ev, rng):
+            return exact_relocate_pair(lay, ev, ctx, rng, limit=PAIR_ROUNDS)
+
+        kernels = [(w * (1.0 - pair), f) for w, f in kernels] + [(pair, move_two)]
+    return kernels
 
 
-def _polish_kernels(ctx, exact_share: float = 0.0, relocate: float = 0.0):
+def _polish_kernels(ctx, exact_share: float = 0.0, relocate: float = 0.0, pair: float = 0.0):
     """``[(weight, propose(layout, evaluation, rng) -> Proposal | None)]`` of the greedy phase.
 
     Small steps around the incumbent: pose jitter at two scales (sub-cell and a couple of
@@ -485,7 +500,7 @@ def _polish_kernels(ctx, exact_share: float = 0.0, relocate: float = 0.0):
         return lambda lay, ev, rng: f(lay, ev, rng) if lay else None
 
     kernels = [(w, fixed_size(f)) for w, f in _fixed_size_polish_kernels(ctx, sp)]
-    exact = _exact_polish_kernels(ctx, relocate) if exact_share > 0 else []
+    exact = _exact_polish_kernels(ctx, relocate, pair) if exact_share > 0 else []
     if not exact:
         return kernels
     a = sum(w for w, _ in kernels)
@@ -611,6 +626,7 @@ def polish_phase(
     observe=None,
     exact_share: float = 0.0,
     relocate: float = 0.0,
+    pair: float = 0.0,
 ):
     """First-improvement local search until ``stop_at`` counted evaluations.
 
@@ -625,7 +641,7 @@ def polish_phase(
     accepted when it is at least as good as the current state. Returns the final
     ``(layout, evaluation)``.
     """
-    kernels = _polish_kernels(ctx, exact_share, relocate) + list(extra_kernels)
+    kernels = _polish_kernels(ctx, exact_share, relocate, pair) + list(extra_kernels)
     w = np.array([k[0] for k in kernels], dtype=float)
     w /= w.sum()
     cur_score = recorder.score_of(layout, evaluation.objective)
@@ -641,7 +657,9 @@ def polish_phase(
         got = kernel(layout, evaluation, rng)
         if got is None:
             continue
-        for prop in got if isinstance(got, list) else [got]:
+        # a list, or an iterator whose next proposal may depend on the pool as updated by
+        # the evaluations before it (exact_relocate_pair)
+        for prop in [got] if isinstance(got, Proposal) else got:
             if recorder.n_evaluations >= stop_at:
                 break
             if exact_share > 0:
@@ -759,6 +777,7 @@ class SimulatedAnnealing(Solver):
                         stop_at,
                         exact_share=float(o.polish_exact),
                         relocate=float(o.polish_relocate),
+                        pair=float(o.polish_pair),
                     )
                     elites[-1] = layout
             except BudgetExhausted:
@@ -780,6 +799,7 @@ class SimulatedAnnealing(Solver):
                     budget,
                     exact_share=float(o.polish_exact),
                     relocate=float(o.polish_relocate),
+                    pair=float(o.polish_pair),
                 )
             except BudgetExhausted:
                 pass

@@ -452,6 +452,7 @@ class PathPool:
         self.keys: list[dict] = []
         self.norm: np.ndarray | None = None
         self._packs: dict = {}  # per pair, its paths as flat arrays (``_packed``)
+        self._last_bases: dict = {}  # per pair, the last coverage and path costs (``_bases``)
 
     def add(self, evaluation) -> None:
         """Pool the paths of an evaluation (no objective evaluation is made)."""
@@ -479,6 +480,7 @@ class PathPool:
             half[1:] += 0.5 * step
             self.keys[p][key] = True
             self._packs.pop(p, None)
+            self._last_bases.pop(p, None)
             self.paths[p].append((flat, half, float(step.sum())))
             if len(self.paths[p]) > self.size:
                 old = self.paths[p].pop(0)
@@ -487,6 +489,26 @@ class PathPool:
     @property
     def ready(self) -> bool:
         return self.norm is not None and all(self.paths)
+
+    def _bases(self, p: int, cov: np.ndarray) -> np.ndarray:
+        """Each of pair ``p``'s paths' cost under the coverage ``cov`` (on its packed cells).
+
+        Summed path by path as ``np.sum`` sums one path (so bit-identical to it); only the
+        paths whose coverage differs from the previous call's are summed again (successive
+        calls differ in a camera's own cell, or not at all), which is exact too."""
+        cells, half, lengths, row, first = self._packed(p)
+        last = self._last_bases.get(p)
+        if last is None:
+            todo = range(lengths.size)
+            base = np.empty(lengths.size)
+        else:
+            todo = np.unique(row[cov != last[0]]).tolist()
+            base = last[1].copy()
+        for r in todo:
+            a, b = first[r], first[r + 1]
+            base[r] = lengths[r] + self.eta * float(np.sum(half[a:b][cov[a:b]]))
+        self._last_bases[p] = (cov, base)
+        return base
 
     def _packed(self, p: int):
         """Pair ``p``'s paths as flat arrays: ``(cells, half, lengths, row, first)``, path
@@ -526,14 +548,7 @@ class PathPool:
             # exact_relocate call in per-path NumPy overhead)
             cells, half, lengths, row, first = self._packed(p)
             cov = covered[cells]
-            base = np.array(
-                [
-                    lengths[r]
-                    + self.eta
-                    * float(np.sum(half[first[r] : first[r + 1]][cov[first[r] : first[r + 1]]]))
-                    for r in range(lengths.size)
-                ]
-            )
+            base = self._bases(p, cov)
             k = pos[cells]
             vis = np.flatnonzero((k >= 0) & ~cov)
             # the visible uncovered cells by path, then angular rank (stable: path order)
@@ -965,7 +980,9 @@ def exact_relocate(layout, evaluation, ctx, rng, *, limit: int):
     return out
 
 
-PAIR_SITES = 24  # mount points per camera kept by the prefilter of ``exact_relocate_pair``
+# mount points per camera kept by the prefilter of ``exact_relocate_pair`` (measured on a
+# tiny-corridor miss: 24 never reached the better basin, 48 did in the third round)
+PAIR_SITES = 48
 PAIR_HEADINGS = 3  # maximal scopes kept per mount point (best single-camera bounds first)
 
 
@@ -1064,19 +1081,32 @@ def exact_relocate_pair(layout, evaluation, ctx, rng, *, limit: int):
     cams_b, sb = (cams_a, sa) if same else _pair_poses(ctx, layout[j], covered0, w)
     if not cams_b:
         return []
-    ub = pair_bounds(pool, covered0, sa, sb)
+    return _pair_rounds(layout, evaluation, pool, covered0, (i, j), cams_a, sa, cams_b, sb, limit)
+
+
+def _pair_rounds(layout, evaluation, pool, covered0, slots, cams_a, sa, cams_b, sb, limit):
+    """Up to ``limit`` proposals, one at a time: each the pair with the highest pooled bound
+    under the pool as it is then (the caller evaluates a proposal and pools its paths
+    before asking for the next, so each evaluation cuts its pair's bound down to its value:
+    a row-generation round per proposal); stops when no pair's bound reaches ``J``."""
+    i, j = slots
+    same = cams_a is cams_b
+    tried = np.zeros((len(cams_a), len(cams_b)), dtype=bool)
     if same:  # (a, b) and (b, a) are the same layout up to the order of two equal kinds
-        ub[np.tril_indices(ub.shape[0])] = -np.inf
-    flat = ub.ravel()
-    ok = np.flatnonzero(flat >= float(evaluation.objective) - 1e-9)
-    ok = ok[np.lexsort((ok, -flat[ok]))][:limit]
-    out = []
-    for f in ok:
-        a, b = divmod(int(f), ub.shape[1])
+        tried[np.tril_indices(len(cams_a))] = True
+    target = float(evaluation.objective) - 1e-9
+    for _ in range(limit):
+        ub = pair_bounds(pool, covered0, sa, sb)
+        ub[tried] = -np.inf
+        flat = ub.ravel()
+        f = int(np.argmax(flat))  # ties: the first pair in order
+        if not flat[f] >= target:
+            return
+        a, b = divmod(f, ub.shape[1])
+        tried[a, b] = True
         new = list(layout)
         new[i], new[j] = cams_a[a], cams_b[b]
-        out.append(Proposal(tuple(new), "exact_relocate_pair"))
-    return out
+        yield Proposal(tuple(new), "exact_relocate_pair")
 
 
 def _c_path_guided(layout, evaluation, ctx, rng):

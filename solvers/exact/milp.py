@@ -27,7 +27,6 @@ any other MIP-capable solver installed for cvxpy (``"SCIPY"``, ``"GLPK_MI"``, ..
 through cvxpy instead; the HiGHS dual bound is read from ``solver_stats.extra_stats``.
 """
 
-
 from __future__ import annotations
 
 import math
@@ -585,8 +584,6 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
     return status, ub, info
 
 
-
-
 @dataclass(frozen=True, kw_only=True)
 class MilpOptions:
     """Options of ``milp``.
@@ -678,7 +675,6 @@ class Interdiction:
     status: Status
     message: str
     extra: dict
-
 
 
 def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
