@@ -147,9 +147,7 @@ def _pair_rounds(problem: Problem) -> bool:
 
 def _path_cells(ev) -> np.ndarray:
     nx = ev.coverage.shape[1]
-    flat = [
-        np.asarray(c, dtype=np.int64).reshape(-1, 2) @ np.array([nx, 1]) for c in ev.path_cells()
-    ]
+    flat = [np.asarray(c, dtype=np.int64).reshape(-1, 2) @ np.array([nx, 1]) for c in ev.path_cells()]
     return np.unique(np.concatenate(flat)) if flat else np.zeros(0, dtype=np.int64)
 
 

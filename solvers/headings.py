@@ -289,7 +289,9 @@ def exact_headings(
     """
     return [
         (hd, cells_to_mask(c, grid.shape))
-        for hd, c in exact_heading_cells(grid, opaque, free, x, y, aperture, range, cache=cache)
+        for hd, c in exact_heading_cells(
+            grid, opaque, free, x, y, aperture, range, cache=cache
+        )
     ]
 
 
@@ -466,9 +468,7 @@ def heading_exact_candidates(
             break
         if max_entries is not None and done:
             projected = entries / done * len(pts)
-            if entries > max_entries or (
-                done >= max(10, len(pts) // 10) and projected > 2 * max_entries
-            ):
+            if entries > max_entries or (done >= max(10, len(pts) // 10) and projected > 2 * max_entries):
                 raise _too_big(scenario, entries, done, len(pts), max_entries)
         for name, aperture, rng_ in types:
             for heading, c in exact_heading_cells(

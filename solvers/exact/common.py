@@ -46,6 +46,7 @@ __all__ = [
 ]
 
 
+
 # Shares of the time limit by which the candidates' scopes must be done, and their pruning.
 # What follows the scopes (matrix, pruning, network) costs about as much again, linear in
 # the scope entries, and cannot be interrupted; stopping the scopes at this share leaves
@@ -78,6 +79,7 @@ class Clock:
         res = solve_mip(model, time_limit=given, **kw)
         self.slack = max(self.slack, time.perf_counter() - t - given)
         return res
+
 
 
 class Tracker:
@@ -343,6 +345,7 @@ def local_search(
             if improved:
                 break
     return current
+
 
 
 def pad_layout(cset: CandidateSet, layout: tuple[Camera, ...], count: int, net: Network):

@@ -27,6 +27,7 @@ any other MIP-capable solver installed for cvxpy (``"SCIPY"``, ``"GLPK_MI"``, ..
 through cvxpy instead; the HiGHS dual bound is read from ``solver_stats.extra_stats``.
 """
 
+
 from __future__ import annotations
 
 import math
@@ -584,6 +585,8 @@ def _run_benders(net, tracker, count, opts, deadline, start_set):
     return status, ub, info
 
 
+
+
 @dataclass(frozen=True, kw_only=True)
 class MilpOptions:
     """Options of ``milp``.
@@ -675,6 +678,7 @@ class Interdiction:
     status: Status
     message: str
     extra: dict
+
 
 
 def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:

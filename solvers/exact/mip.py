@@ -20,7 +20,6 @@ from placement.errors import PlacementInputError
 
 __all__ = ["MipModel", "MipResult", "check_mip_solver", "solve_mip"]
 
-
 @dataclass
 class MipModel:
     """``min c @ x`` s.t. ``row_lo <= A @ x <= row_hi``, ``col_lo <= x <= col_hi``.
@@ -321,3 +320,4 @@ def check_mip_solver(solver: str) -> None:
             f"mip_solver {solver!r} is not an installed MIP-capable solver; valid: HIGHS, "
             + ", ".join(f"cvxpy:{s}" for s in ok)
         )
+

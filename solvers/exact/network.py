@@ -32,6 +32,7 @@ def check_supported(evaluator) -> None:
         )
 
 
+
 class Network:
     """The adversary's graph over the free cells, with the candidates' coverage.
 
@@ -86,7 +87,9 @@ class Network:
         from ..exact_kernels import transpose_pattern
 
         C.sum_duplicates()
-        rptr, rind = transpose_pattern(C.indptr.astype(np.int64), C.indices.astype(np.int64), n)
+        rptr, rind = transpose_pattern(
+            C.indptr.astype(np.int64), C.indices.astype(np.int64), n
+        )
         A = sp.csr_matrix((np.ones(rind.size), rind, rptr), shape=C.shape)
         A.has_sorted_indices = True
         coverable = (np.diff(rptr) > 0) & ~self.fixed
@@ -221,3 +224,4 @@ class Network:
                     assign[p] = (pos, t if best == s else s)
                     remaining.discard(p)
         return chosen, [assign[p] for p in range(self.P)]
+

@@ -86,7 +86,8 @@ class ExactPolishOptions:
         check_candidate_options(self, "exactpolish")
         if self.exact not in EXACT_SOLVERS:
             raise PlacementInputError(
-                f"exactpolish: exact must be one of {', '.join(EXACT_SOLVERS)}, got {self.exact!r}"
+                f"exactpolish: exact must be one of {', '.join(EXACT_SOLVERS)}, "
+                f"got {self.exact!r}"
             )
         if not (isinstance(self.time_limit, int | float) and self.time_limit > 0):
             raise PlacementInputError(

@@ -102,7 +102,9 @@ class Links:
         own = np.where(self.z_cand >= 0, x[np.maximum(self.z_cand, 0)], 1.0)
         other = np.minimum(1.0, self.z_fixed_partners + self.partners @ x)
         z = np.minimum(own, other)
-        y = np.minimum(1.0, np.bincount(self.z_row, weights=z, minlength=self.sub.shape[0]) / 2.0)
+        y = np.minimum(
+            1.0, np.bincount(self.z_row, weights=z, minlength=self.sub.shape[0]) / 2.0
+        )
         return y, z
 
 
