@@ -244,6 +244,10 @@ class SAOptions(AnnealingOptions):
     Hence ``exact_relocate`` in the greedy phases (``polish_relocate``), an exchange of
     cameras between the chains' bests (``recombine``), and six chains instead of four.
 
+    Then the last misses (tiny-corridor) were two-camera basins: hence ``exact_relocate_pair``
+    (``polish_pair``), two cameras relocated at once, ranked by the pooled-path bound of the
+    pair.
+
     Attributes
     ----------
     t0
@@ -327,6 +331,15 @@ class SAOptions(AnnealingOptions):
         best-ranked heading-exact poses over mount points ``h`` apart on the walls (or the
         half-cell lattice, free mount), ranked by the adversary's pooled paths (at most 4
         evaluations). Continuous space; needs ``polish_exact > 0``. 0 disables it.
+    polish_pair
+        Share in [0, 1] of the greedy phases' heading-exact kernel weight (after
+        ``polish_relocate`` took its own) given to ``exact_relocate_pair`` (default 0.2): two
+        cameras moved at once to the pair of heading-exact site poses with the highest
+        pooled-path bound, one proposal at a time (at most 6), each evaluated and its paths
+        pooled before the pairs are ranked again. Why: tiny-corridor's misses are layouts that
+        no one-camera move improves (each camera blocks one side; the better pair blocks it
+        differently). Continuous space, exposure model with a graph backend; needs
+        ``polish_exact > 0``. 0 disables it.
     space
         ``None`` (the problem's), ``continuous`` or ``candidates``.
     n_calibration
@@ -637,9 +650,11 @@ def polish_phase(
     ``observe(layout, evaluation)`` is called after each evaluation. ``exact_share`` is the
     share of the kernel weight given to the heading-exact kernels (``_exact_polish_kernels``;
     0: none), ``relocate`` the share of those given to ``exact_relocate`` (moves one camera
-    anywhere on the plan; needs ``ctx.sites``). A kernel may return a list of proposals: they are evaluated in turn, each
-    accepted when it is at least as good as the current state. Returns the final
-    ``(layout, evaluation)``.
+    anywhere on the plan; needs ``ctx.sites``), ``pair`` the share given to
+    ``exact_relocate_pair`` (two cameras at once). A kernel may return a list of proposals,
+    or an iterator of them (drawn one at a time, after the previous one was evaluated and
+    pooled): they are evaluated in turn, each accepted when it is at least as good as the
+    current state. Returns the final ``(layout, evaluation)``.
     """
     kernels = _polish_kernels(ctx, exact_share, relocate, pair) + list(extra_kernels)
     w = np.array([k[0] for k in kernels], dtype=float)

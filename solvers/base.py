@@ -235,7 +235,7 @@ class Solver(ABC):
         >>> sa = registry.create("sa")
         >>> res = sa.solve(Problem.from_scenario(scenario), budget=50, rng=np.random.default_rng(0))
         >>> res.status.value, res.n_evaluations, round(res.objective, 4)
-        ('feasible', 50, 3.2372)
+        ('feasible', 50, 3.3633)
         """
         budget = check_budget(budget)
         self.check_model(getattr(problem.evaluator, "model", None))
