@@ -37,7 +37,9 @@ def _direct_pair_bound(pool, covered0, scope_a, scope_b):
     cov = covered0 | scope_a | scope_b
     total = 0.0
     for p, paths in enumerate(pool.paths):
-        best = min(length + pool.eta * float(np.sum(half[cov[cells]])) for cells, half, length in paths)
+        best = min(
+            length + pool.eta * float(np.sum(half[cov[cells]])) for cells, half, length in paths
+        )
         total += best / pool.norm[p]
     return total / len(pool.paths)
 
