@@ -220,13 +220,14 @@ def test_relocation_sites_bound_memory_and_prefilter_the_sites_kept(monkeypatch)
     rng = np.random.default_rng(1)
     cam = space.sample(rng)
     whole = full._kind(space, p.evaluator, cam)
-    cap = whole[0].size // 5
+    cap = whole.flat.size // 5
     monkeypatch.setattr(moves, "RELOCATE_ENTRIES", cap)
     sites = RelocationSites(space)
-    flat, start, stop, site = sites._kind(space, p.evaluator, cam)
-    assert 0 < flat.size <= cap
-    kept = np.unique(site)
-    assert 1 < kept.size < len(np.unique(whole[3]))
+    got = sites._kind(space, p.evaluator, cam)
+    assert 0 < got.flat.size <= cap
+    kept = got.site  # the sites built, one entry each, in site order
+    assert np.array_equal(kept, np.unique(kept))
+    assert 1 < kept.size < whole.site.size
     n = len(sites.points)
     assert kept.min() < n // 4 and kept.max() >= 3 * n // 4  # spread over the points
     weights = rng.random(space.grid.ny * space.grid.nx)
