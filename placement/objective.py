@@ -24,8 +24,18 @@ from .scenario_types import Pair, Scenario
 from .visibility import ScopeCache
 from .wind import full_drift, headwind_drift
 
-__all__ = ["Evaluation", "Evaluator", "EXPOSURE_BACKENDS", "HEADWIND_BACKENDS"]
+__all__ = ["Evaluation", "Evaluator", "EXPOSURE_BACKENDS", "HEADWIND_BACKENDS", "PREFIX_MAX_CELLS"]
 
+PREFIX_MAX_CELLS = 10_000
+"""Largest plan (cells) on which ``Evaluator(search="auto")`` uses the prefix solver.
+
+Measured on SA replays (``benchmarks/bench_evaluate.py --sa``): on paper-20 (400 cells) and
+office (6000) the early-exit Dijkstra settles most of what A* settles, and the prefix solver
+is faster; on concourse (24 000) A* settles far fewer cells and stays faster."""
+
+SEARCH_CHOICES = ("auto", "astar", "prefix")
+
+_NO_MASK = np.zeros(0, np.bool_)  # PrefixSolver.step without a scope to swap
 
 
 @dataclass(frozen=True, eq=False)
@@ -242,6 +252,14 @@ class Evaluator:
         changed since the previous call was popped by it or lies next to a popped cell (the
         search would repeat itself step for step). Exact; ``False`` searches every target on
         every call. ``Evaluator.goal_solver.searches`` / ``.reuses`` count both outcomes.
+    search
+        With ``goal_directed``: how the values at the starts are found. ``"astar"``: A* from
+        each target (:class:`placement.hj.graph.GoalSolver`). ``"prefix"``: Dial's early-exit
+        Dijkstra that restarts from the unchanged prefix of its previous search
+        (:class:`placement.hj.prefix.PrefixSolver`; needs an arc-cost span Dial's queue
+        takes). ``"auto"`` (default): ``"prefix"`` on plans of at most
+        :data:`PREFIX_MAX_CELLS` cells, where the early-exit Dijkstra settles most of the
+        plan anyway, else ``"astar"``. Same values and paths, bit for bit, either way.
 
     Examples
     --------
@@ -271,10 +289,15 @@ class Evaluator:
         full_fields: bool = False,
         goal_directed: bool = True,
         incremental: bool = True,
+        search: str = "auto",
     ):
         for name, flag in (("goal_directed", goal_directed), ("incremental", incremental)):
             if not isinstance(flag, bool):
                 raise PlacementInputError(f"{name} must be True or False, got {flag!r}")
+        if search not in SEARCH_CHOICES:
+            raise PlacementInputError(
+                f"search must be one of {', '.join(SEARCH_CHOICES)}, got {search!r}"
+            )
         self.incremental = incremental
         self.scenario = scenario
         model = scenario.model
@@ -364,8 +387,21 @@ class Evaluator:
             self._field_args = (self.free, model.eta, self.grid, self.backend, self._keys,
                                 self._targets, None if self.full_fields else self._stop,
                                 self._plan)  # fmt: skip
+        self._search = search
+        if self._use_goal and search == "auto":
+            self._search = "astar"
+            if self.grid.size <= PREFIX_MAX_CELLS:
+                from .hj.graph import MAX_BUCKET_SPAN, _table
+
+                table = _table(self._plan.lengths, float(model.eta))
+                if 2.0 * float(table.max()) / float(table.min()) <= MAX_BUCKET_SPAN:
+                    self._search = "prefix"
         # the lean path of ``evaluate``: goal-directed solves on the plain union of scopes
         self._lean = self._use_goal and not self._views
+        # the annealing step in one compiled call (coverage update and search): the prefix
+        # solver's ``step``, on the coverage's own flat arrays
+        self._fused = self._lean and self._search == "prefix" and incremental
+        self._flat_cov = (self._cov._counts.reshape(-1), self._cov._union.reshape(-1))
         self.n_evaluations = 0
         self._J0: float | None = None
         self._J1: float | None = None
@@ -377,14 +413,22 @@ class Evaluator:
 
     @property
     def goal_solver(self):
-        """The :class:`placement.hj.graph.GoalSolver` of goal-directed evaluations, or None.
+        """The solver of goal-directed evaluations, or None.
 
-        Built on first use (here or by the first evaluation).
+        A :class:`placement.hj.graph.GoalSolver` or (``search="prefix"``) a
+        :class:`placement.hj.prefix.PrefixSolver`. Built on first use (here or by the first
+        evaluation).
         """
         if self._goal is None and self._use_goal:
-            from .hj.graph import SPLIT_RATIO, GoalSolver
+            if self._search == "prefix":
+                from .hj.prefix import PrefixSolver
 
-            goal = GoalSolver(*self._goal_args, split=SPLIT_RATIO)
+                plan, groups, eta, _ = self._goal_args
+                goal = PrefixSolver(plan, groups, eta)
+            else:
+                from .hj.graph import SPLIT_RATIO, GoalSolver
+
+                goal = GoalSolver(*self._goal_args, split=SPLIT_RATIO)
             # where each pair's value and path come out of the solver
             slot = {}
             j = 0
@@ -515,34 +559,43 @@ class Evaluator:
     def _evaluate_goal(self, v_bool: np.ndarray, layout: Layout) -> Evaluation:
         # values at the starts only; fields on request (see _LazyFields)
         goal = self._goal if self._goal is not None else self.goal_solver
-        at_starts, flat, ptr = goal.solve(v_bool, reuse=self.incremental)
+        return self._goal_result(goal.solve(v_bool, reuse=self.incremental), v_bool, layout)
+
+    def _goal_result(self, solved: tuple, v_bool: np.ndarray, layout: Layout) -> Evaluation:
+        at_starts, flat, ptr = solved
         slot = self._pair_slot
         values = at_starts if slot is None else at_starts[slot]
         normalised = values / self._norm
-        # np.mean's own arithmetic (pairwise sum, then one division): the same bits
-        total = np.add.reduce(normalised)
-        if not math.isfinite(total):
-            self._score({}, values)  # raises, naming the first unreachable pair
-        J = float(total / normalised.size)
+        if normalised.size == 1:
+            # np.mean of one term is that term: the same bits without two numpy calls
+            J = float(normalised[0])
+            if not math.isfinite(J):
+                self._score({}, values)  # raises, naming the unreachable pair
+        else:
+            # np.mean's own arithmetic (pairwise sum, then one division): the same bits
+            total = np.add.reduce(normalised)
+            if not math.isfinite(total):
+                self._score({}, values)  # raises, naming the first unreachable pair
+            J = float(total / normalised.size)
         # the hot path builds the frozen record directly (its __init__ would set each of
-        # its fields through object.__setattr__); the fields are exactly those of __init__
+        # its fields through object.__setattr__); the fields are exactly those of __init__,
+        # stored one by one (cheaper than a keyword update)
         e = object.__new__(Evaluation)
-        e.__dict__.update(
-            objective=J,
-            gain=self._gain(J) if self._J1 is not None and self._J0 is not None else math.nan,
-            values=values,
-            normalised=normalised,
-            layout=layout,
-            fields=_LazyFields(self._field_args, v_bool),
-            coverage=v_bool,
-            pairs=self.pairs,
-            start_cells=self.start_cells,
-            backend=self.backend,
-            drifts=(),
-            _cells=None,
-            _graph=self._graph_info,
-            _split=(flat, ptr, self._pair_order),
-        )
+        d = e.__dict__
+        d["objective"] = J
+        d["gain"] = self._gain(J) if self._J1 is not None and self._J0 is not None else math.nan
+        d["values"] = values
+        d["normalised"] = normalised
+        d["layout"] = layout
+        d["fields"] = _LazyFields(self._field_args, v_bool)
+        d["coverage"] = v_bool
+        d["pairs"] = self.pairs
+        d["start_cells"] = self.start_cells
+        d["backend"] = self.backend
+        d["drifts"] = ()
+        d["_cells"] = None
+        d["_graph"] = self._graph_info
+        d["_split"] = (flat, ptr, self._pair_order)
         return e
 
     def _evaluate_v(
@@ -587,15 +640,20 @@ class Evaluator:
         """
         if self._J1 is None or self._J0 is None:
             self._ensure_bounds()
-        if self._lean and type(layout) is tuple and len(layout) == len(self._last):
+        last = self._last
+        if self._lean and type(layout) is tuple and len(layout) == len(last):
             # an annealing step: only the slots holding new objects are checked (the others
-            # hold objects checked before), _set_layout swaps just their scopes, and one
-            # compiled call searches every target (see _evaluate_goal)
-            for cam, old in zip(layout, self._last, strict=True):
-                if cam is not old and not isinstance(cam, Camera):
-                    raise TypeError(f"layout entries must be Camera, got {type(cam).__name__}")
+            # hold objects checked before), just their scopes are swapped, and one compiled
+            # call searches every target (see _step and _evaluate_goal)
+            moved = [i for i, cam in enumerate(layout) if cam is not last[i]]
+            for i in moved:
+                if not isinstance(layout[i], Camera):
+                    name = type(layout[i]).__name__
+                    raise TypeError(f"layout entries must be Camera, got {name}")
             if count:
                 self.n_evaluations += 1
+            if self._fused:
+                return self._step(layout, moved)
             self._set_layout(layout)
             return self._evaluate_goal(self._cov.union, layout)
         layout = as_layout(layout)
@@ -605,6 +663,34 @@ class Evaluator:
             self._set_layout(layout)
             return self._evaluate_goal(self._cov.union, layout)
         return self._evaluate_layout(layout)
+
+    def _step(self, layout: Layout, moved: list) -> Evaluation:
+        # the annealing step of the prefix solver: the moved slots' scopes swapped, the last
+        # swap and every target's search in one compiled call (PrefixSolver.step) on the
+        # coverage's own arrays. As _set_layout: every new scope first, so a scope that
+        # raises leaves the coverage and the slots as they were.
+        get = self._scopes.get
+        masks = self._masks
+        swaps = []
+        for i in moved:
+            mb = get(layout[i])
+            ma = masks[i]
+            # the cache hands out views of its stored masks: the same base, the same scope
+            if ma.base is not mb.base or ma.base is None:
+                swaps.append((i, ma, mb))
+        self._last = layout
+        old = new = _NO_MASK
+        if swaps:
+            for i, ma, mb in swaps[:-1]:
+                self._cov.replace_trusted(ma, mb)
+                masks[i] = mb
+            i, ma, mb = swaps[-1]
+            masks[i] = mb
+            old, new = ma.reshape(-1), mb.reshape(-1)
+        goal = self._goal if self._goal is not None else self.goal_solver
+        counts, union = self._flat_cov
+        solved = goal.step(counts, union, old, new)
+        return self._goal_result(solved, self._cov._union.copy(), layout)
 
     def _evaluate_layout(self, layout: Layout) -> Evaluation:
         self._set_layout(layout)

@@ -530,6 +530,20 @@ class ScopeCache:
 
     @staticmethod
     def _key(camera: Camera) -> tuple:
+        if (
+            camera.pixels is None
+            and camera.height is None
+            and camera.tilt is None
+            and camera.vertical_aperture is None
+        ):
+            # no optics, the common case (an annealing step's lookup): the key of the
+            # general branch below, without building the pose and optics tuples first
+            aperture = camera.aperture
+            heading = 0.0 if aperture >= 360.0 else camera.heading % 360.0
+            return (
+                float(camera.x), float(camera.y), float(heading), float(aperture),
+                float(camera.range),
+            )  # fmt: skip
         pose = camera.pose
         x, y, heading, aperture, rng = pose[:5]
         # With the full circle the heading is irrelevant: one entry for every heading.

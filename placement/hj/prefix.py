@@ -1,0 +1,435 @@
+"""Values at start cells by Dial's Dijkstra that keeps the unchanged prefix of its last search.
+
+The annealing step of a small plan: one camera moved, and the early-exit Dijkstra of a target
+settles most of the plan, so A*'s heuristic saves little and its heap costs more per cell
+than Dial's buckets (see the notes in :mod:`placement.hj.graph`). :class:`PrefixSolver` runs
+Dial's early-exit Dijkstra from each target until all its starts are settled, and on the next
+call starts again not from the target but from the part of the last search that the change of
+coverage cannot have touched.
+
+Exactness of the prefix. Let ``D`` be the cells whose ``v`` differs from the coverage the
+last search ran on, ``N[D]`` those cells and their neighbours (the cells with an arc whose
+cost changed), and ``L`` the least old value in ``N[D]``. Every cell whose old value is
+below ``L`` keeps it, and every cell whose new value is below ``L`` had it before: the old
+predecessor chain of such a cell runs through values below ``L``, so off ``N[D]``, on arcs of
+unchanged cost, and gives the same sum; and a first cell whose new value fell below its old
+one would have a new predecessor below ``L`` with its old value, joined by an arc of
+unchanged cost, which the old value already allowed. So the cells the last search settled in
+the buckets below both ``L``'s bucket and its last bucket (all of whose cells it settled) are
+exactly the cells of those buckets under the new ``v``, with the same values. The search then
+continues Dial's way from that bucket: the settled prefix's arcs are relaxed once (its cells
+are not popped again) and the queue goes on as it would have. Values are the fixpoint the
+notes in :mod:`placement.hj.graph` describe, the same bits as every other solve, and paths are
+the canonical ones (the same walk).
+
+When no cell of ``N[D]`` was settled (``L`` infinite), the search would repeat itself step
+for step and is kept whole, paths included (the first reuse rule of
+:class:`~placement.hj.graph.GoalSolver`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .graph import MAX_BUCKET_SPAN, GraphPlan, _table, _walk, dijkstra_grid
+
+__all__ = ["PrefixSolver"]
+
+
+@njit(cache=True)
+def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
+    """One call of :meth:`PrefixSolver.solve` or :meth:`PrefixSolver.step`; the state arrays
+    are packed (see below) because on a small plan the call itself would otherwise cost
+    about as much as the search.
+
+    ``step``'s coverage update comes first: ``counts`` (int32) and ``vb`` (the union, uint8)
+    lose the scope ``old`` and gain ``new`` (flat bool masks, both empty for ``solve``), as
+    :meth:`placement.coverage.Coverage.replace_trusted` does.
+
+    * ``ints``: ``nmove, n, T, m, nx, reuse, ring_mask, cap``; the move offsets; the ``T``
+      targets; the ``T + 1`` start pointers; the ``m`` starts; the ``m`` path lengths; per
+      target whether a search is on record, its settled count, its reached count, whether
+      this call searched it, and how many settled cells it kept from its record; the running
+      totals of searches, targets kept whole, settled cells and settled cells kept.
+    * ``u8``: the previous call's coverage (n), the start marks (n), per target the cells
+      from which a start can be reached (n), per target the settled flags (n).
+    * ``i32``: the changed cells (n), the paths (``m * n``, start ``j``'s at ``j * n``), per
+      target the settled cells in order (n) and the reached ones (n), the bucket entries'
+      cells and links (``cap`` each) and the ring's heads.
+    * ``flt``: the arc-cost table (``3 nmove``), the move directions (``2 nmove``), the
+      inverse bucket width, the ``m`` values, per target the labels (n, inf unreached).
+
+    Returns ``(status, searched, values, paths, ptr)`` as :meth:`GoalSolver.solve` does.
+    """
+    nmove = ints[0]
+    n = ints[1]
+    T = ints[2]
+    m = ints[3]
+    nx = ints[4]
+    reuse = ints[5]
+    ring_mask = ints[6]
+    cap = ints[7]
+    o = 8
+    offsets = ints[o : o + nmove]
+    o += nmove
+    targets = ints[o : o + T]
+    o += T
+    start_ptr = ints[o : o + T + 1]
+    o += T + 1
+    starts = ints[o : o + m]
+    o += m
+    path_len = ints[o : o + m]
+    o += m
+    have = ints[o : o + T]
+    o += T
+    npopped = ints[o : o + T]
+    o += T
+    ntouched = ints[o : o + T]
+    o += T
+    searched = ints[o : o + T]
+    o += T
+    kept_cells = ints[o : o + T]
+    o += T
+    totals = ints[o : o + 4]
+    vlast = u8[0:n]
+    isstart = u8[n : 2 * n]
+    changed = i32[0:n]
+    paths = i32[n : n + m * n]
+    lists0 = n + m * n
+    bnode = i32[lists0 + 2 * T * n : lists0 + 2 * T * n + cap]
+    bnext = i32[lists0 + 2 * T * n + cap : lists0 + 2 * T * n + 2 * cap]
+    head = i32[lists0 + 2 * T * n + 2 * cap : lists0 + 2 * T * n + 2 * cap + ring_mask + 1]
+    f = 0
+    table = flt[f : f + 3 * nmove]
+    f += 3 * nmove
+    align = flt[f : f + 2 * nmove]
+    f += 2 * nmove
+    inv_width = flt[f]
+    f += 1
+    values = flt[f : f + m]
+    f += m
+    status = 0
+    if old.size > 0:
+        for q in range(n):
+            if old[q]:
+                c = counts[q] - 1
+                counts[q] = c
+                vb[q] = 1 if c > 0 else 0
+        for q in range(n):
+            if new[q]:
+                c = counts[q] + 1
+                counts[q] = c
+                vb[q] = 1 if c > 0 else 0
+    nchanged = 0
+    for q in range(n):
+        if vb[q] != vlast[q]:
+            changed[nchanged] = q
+            nchanged += 1
+            vlast[q] = vb[q]
+    for ti in range(T):
+        src = targets[ti]
+        reach = u8[(2 + ti) * n : (3 + ti) * n]
+        popped = u8[(2 + T + ti) * n : (3 + T + ti) * n]
+        plist = i32[lists0 + 2 * ti * n : lists0 + (2 * ti + 1) * n]
+        touched = i32[lists0 + (2 * ti + 1) * n : lists0 + (2 * ti + 2) * n]
+        g = flt[f + ti * n : f + (ti + 1) * n]
+        j0 = start_ptr[ti]
+        j1 = start_ptr[ti + 1]
+        npop = npopped[ti]
+        keep = 0
+        if have[ti] == 1 and reuse == 1:
+            # the least settled value next to or on a changed cell
+            low = np.inf
+            for i in range(nchanged):
+                c = changed[i]
+                if popped[c] != 0 and g[c] < low:
+                    low = g[c]
+                lm = legal[c]
+                for k in range(nmove):
+                    if (lm >> k) & 1:
+                        w = c + offsets[k]
+                        if popped[w] != 0 and g[w] < low:
+                            low = g[w]
+            if low == np.inf:
+                # nothing the search read has changed: it would repeat itself
+                searched[ti] = 0
+                kept_cells[ti] = npop
+                continue
+            if npop > 0:
+                # the buckets below both low's and the last settled cell's (the last search
+                # emptied every bucket below its last one) hold the same cells and values
+                b0 = np.int64(low * inv_width)
+                blast = np.int64(g[plist[npop - 1]] * inv_width)
+                if blast < b0:
+                    b0 = blast
+                while keep < npop and np.int64(g[plist[keep]] * inv_width) < b0:
+                    keep += 1
+        searched[ti] = 1
+        kept_cells[ti] = keep
+        # forget the rest of the record: its settled flags, then every label not kept
+        for i in range(keep, npop):
+            popped[plist[i]] = 0
+        for i in range(ntouched[ti]):
+            q = touched[i]
+            if popped[q] == 0:
+                g[q] = np.inf
+        ntouch = 0
+        for i in range(keep):
+            touched[i] = plist[i]
+        ntouch = keep
+        npop = keep
+        for b in range(ring_mask + 1):
+            head[b] = -1
+        ne = 0
+        remaining = 0
+        for j in range(j0, j1):
+            s = starts[j]
+            if isstart[s] == 0 and reach[s] != 0 and popped[s] == 0:
+                isstart[s] = 1
+                remaining += 1
+        cur = 0
+        if keep == 0:
+            if reach[src] != 0 and remaining > 0:
+                g[src] = 0.0
+                touched[0] = src
+                ntouch = 1
+                bnode[0] = src
+                bnext[0] = -1
+                head[0] = 0
+                ne = 1
+        else:
+            # the frontier of the kept prefix, as the search had it when it left bucket b0 - 1
+            cur = np.int64(g[plist[keep - 1]] * inv_width)
+            if remaining > 0:
+                for i in range(keep):
+                    u = plist[i]
+                    gu = g[u]
+                    lm = legal[u]
+                    vu = vb[u]
+                    for k in range(nmove):
+                        if (lm >> k) & 1:
+                            w = u + offsets[k]
+                            if popped[w] != 0:
+                                continue
+                            nd = gu + table[3 * k + vu + vb[w]]
+                            gw = g[w]
+                            if nd < gw:
+                                if reach[w] == 0:
+                                    continue
+                                nb = np.int64(nd * inv_width)
+                                if gw == np.inf:
+                                    touched[ntouch] = w
+                                    ntouch += 1
+                                elif np.int64(gw * inv_width) == nb:
+                                    g[w] = nd  # its entry is in that bucket already
+                                    continue
+                                g[w] = nd
+                                s2 = nb & ring_mask
+                                bnode[ne] = w
+                                bnext[ne] = head[s2]
+                                head[s2] = ne
+                                ne += 1
+        count = ne
+        while count > 0 and remaining > 0:
+            slot = cur & ring_mask
+            e = head[slot]
+            while e == -1:
+                cur += 1
+                slot = cur & ring_mask
+                e = head[slot]
+            head[slot] = bnext[e]
+            count -= 1
+            u = bnode[e]
+            if popped[u] != 0:  # an entry left behind by a cheaper one
+                continue
+            popped[u] = 1
+            plist[npop] = u
+            npop += 1
+            if isstart[u] == 1:
+                isstart[u] = 2
+                remaining -= 1
+                if remaining == 0:
+                    break
+            gu = g[u]
+            lm = legal[u]
+            vu = vb[u]
+            for k in range(nmove):
+                if (lm >> k) & 1:
+                    w = u + offsets[k]
+                    nd = gu + table[3 * k + vu + vb[w]]
+                    gw = g[w]
+                    if nd < gw:
+                        if reach[w] == 0:  # no start beyond w: never worth queueing
+                            continue
+                        nb = np.int64(nd * inv_width)
+                        if gw == np.inf:
+                            touched[ntouch] = w
+                            ntouch += 1
+                        elif np.int64(gw * inv_width) == nb:
+                            g[w] = nd
+                            continue
+                        g[w] = nd
+                        s2 = nb & ring_mask
+                        bnode[ne] = w
+                        bnext[ne] = head[s2]
+                        head[s2] = ne
+                        ne += 1
+                        count += 1
+        for j in range(j0, j1):
+            isstart[starts[j]] = 0
+        npopped[ti] = npop
+        ntouched[ti] = ntouch
+        have[ti] = 1
+        for j in range(j0, j1):
+            s = starts[j]
+            values[j] = g[s] if popped[s] != 0 else np.inf
+            k = _walk(g, vb, legal, offsets, table, align, nx, src, s, paths, j * n)
+            if k < 0:
+                status = -1
+                k = 0
+            path_len[j] = k
+    ptr = np.empty(m + 1, np.int64)
+    ptr[0] = 0
+    for j in range(m):
+        ptr[j + 1] = ptr[j] + path_len[j]
+    flat = np.empty(ptr[m], np.int32)
+    for j in range(m):
+        flat[ptr[j] : ptr[j + 1]] = paths[j * n : j * n + path_len[j]]
+    nsearched = 0
+    for ti in range(T):
+        nsearched += searched[ti]
+        totals[2] += npopped[ti]
+        totals[3] += kept_cells[ti]
+    totals[0] += nsearched
+    totals[1] += T - nsearched
+    return status, nsearched, values.copy(), flat, ptr
+
+
+class PrefixSolver:
+    """Values at given start cells and their canonical paths, by Dial's early-exit Dijkstra
+    that restarts from the unchanged prefix of its previous search (see the module notes).
+
+    A drop-in for :class:`placement.hj.graph.GoalSolver` (same :meth:`solve`, same outputs,
+    bit for bit) on plans where most of the plan is settled anyway. One search per distinct
+    target, for all of its starts.
+
+    Parameters
+    ----------
+    plan
+        The :class:`~placement.hj.graph.GraphPlan` of the grid.
+    groups
+        ``[(target_cell, [start_cell, ...]), ...]``: one entry per distinct target.
+    eta
+        Exposure weight, finite and ``>= 0``; the arcs' cost span must suit Dial's queue
+        (``max arc / min arc <= MAX_BUCKET_SPAN / 2``), else ``ValueError``.
+
+    Attributes
+    ----------
+    searches, reuses : int
+        Targets searched (from the target or from a kept prefix) and kept whole.
+    kept_cells, settled_cells : int
+        Settled cells taken over from the previous search, and settled cells in all.
+    """
+
+    def __init__(self, plan: GraphPlan, groups, eta: float):
+        self.plan = plan
+        ny, nx = plan.shape
+        eta = float(eta)
+        if not (math.isfinite(eta) and eta >= 0.0):
+            raise ValueError(f"eta must be finite and >= 0, got {eta!r}")
+        self.eta = eta
+        n = ny * nx
+        self.groups = [((int(t[0]), int(t[1])), [(int(a), int(b)) for a, b in ss])
+                       for t, ss in groups]  # fmt: skip
+        groups = self.groups
+        T = len(groups)
+        table = _table(plan.lengths, eta)
+        cmin, cmax = float(table.min()), float(table.max())
+        span = 2.0 * cmax / cmin
+        if span > MAX_BUCKET_SPAN:
+            raise ValueError(f"PrefixSolver needs max arc / min arc <= {MAX_BUCKET_SPAN // 2}")
+        ring = 1 << max(4, int(span + 3.0).bit_length())
+        k = plan.offsets.size
+        # the cells from which a start can be reached (the graph is symmetric): the search
+        # never queues the others
+        reach = np.zeros((T, n), np.uint8)
+        zero = np.zeros(plan.shape, bool)
+        for ti, (_, starts) in enumerate(groups):
+            for st in starts:
+                if plan.free[st]:
+                    d = dijkstra_grid(plan.free, zero, 1.0, plan.h, st, plan.backend)[0]
+                    reach[ti] |= np.isfinite(d.reshape(-1))
+        targets = [t[0] * nx + t[1] for t, _ in groups]
+        ptr = [0]
+        flat = []
+        for _, starts in groups:
+            flat += [s[0] * nx + s[1] for s in starts]
+            ptr.append(len(flat))
+        m = len(flat)
+        self._T, self._m, self._n = T, m, n
+        cap = k * n + 2  # one entry per improving relaxation, at most k per settled cell
+        self._ints = np.concatenate(
+            [[k, n, T, m, nx, 1, ring - 1, cap], plan.offsets, targets, ptr, flat,
+             np.zeros(m + 5 * T + 4, np.int64)]  # fmt: skip
+        ).astype(np.int64)
+        self._totals = 8 + k + T + T + 1 + m + m + 5 * T
+        self._u8 = np.zeros((2 + 2 * T) * n, np.uint8)
+        self._u8[2 * n : (2 + T) * n] = reach.ravel()
+        self._i32 = np.zeros(n + m * n + 2 * T * n + 2 * cap + ring, np.int32)
+        self._flt = np.concatenate(
+            [table, plan.align, [2.0 / cmin], np.full(m, np.inf), np.full(T * n, np.inf)]
+        )
+
+    # the counters live in the kernel's state: no per-call Python work
+    @property
+    def searches(self) -> int:
+        return int(self._ints[self._totals])
+
+    @property
+    def reuses(self) -> int:
+        return int(self._ints[self._totals + 1])
+
+    @property
+    def settled_cells(self) -> int:
+        return int(self._ints[self._totals + 2])
+
+    @property
+    def kept_cells(self) -> int:
+        return int(self._ints[self._totals + 3])
+
+    def solve(self, v, *, reuse: bool = True):
+        """As :meth:`placement.hj.graph.GoalSolver.solve`: ``(values, paths, ptr)``."""
+        self._ints[5] = 1 if reuse else 0
+        if not v.flags.writeable:  # one compiled specialisation (step writes the union)
+            v = v.copy()
+        status, _, values, flat, ptr = _prefix_kernel(
+            self.plan.legal, v.reshape(-1).view(np.uint8), self._u8, self._i32, self._flt,
+            self._ints, _NO_COUNTS, _NO_MASK, _NO_MASK,
+        )  # fmt: skip
+        if status < 0:  # pragma: no cover - would mean a label was not exact
+            raise RuntimeError("canonical path walk failed: a value is not exact")
+        return values, flat, ptr
+
+    def step(self, counts, union, old, new):
+        """One camera's scope replaced, then :meth:`solve` (with reuse) on the new union.
+
+        ``counts`` (int32) and ``union`` (bool) are the flat arrays of a
+        :class:`~placement.coverage.Coverage`, updated in place: ``old`` (a scope it holds)
+        removed and ``new`` added, all flat C-contiguous bool. The evaluator's annealing
+        step: one compiled call instead of two.
+        """
+        self._ints[5] = 1
+        status, _, values, flat, ptr = _prefix_kernel(
+            self.plan.legal, union.view(np.uint8), self._u8, self._i32, self._flt, self._ints,
+            counts, old, new,
+        )  # fmt: skip
+        if status < 0:  # pragma: no cover - would mean a label was not exact
+            raise RuntimeError("canonical path walk failed: a value is not exact")
+        return values, flat, ptr
+
+
+_NO_COUNTS = np.zeros(0, np.int32)
+_NO_MASK = np.zeros(0, np.bool_)
