@@ -49,7 +49,7 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
     lose the scope ``old`` and gain ``new`` (flat bool masks, both empty for ``solve``), as
     :meth:`placement.coverage.Coverage.replace_trusted` does.
 
-    * ``ints``: ``nmove, n, T, m, nx, reuse, ring_mask, cap``; the move offsets; the ``T``
+    * ``ints``: ``nmove, n, T, m, nx, reuse, ring_mask, cap, band``; the move offsets; the ``T``
       targets; the ``T + 1`` start pointers; the ``m`` starts; the ``m`` path lengths; per
       target whether a search is on record, its settled count, its reached count, whether
       this call searched it, and how many settled cells it kept from its record; the running
@@ -72,7 +72,8 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
     reuse = ints[5]
     ring_mask = ints[6]
     cap = ints[7]
-    o = 8
+    band = ints[8]
+    o = 9
     offsets = ints[o : o + nmove]
     o += nmove
     targets = ints[o : o + T]
@@ -140,6 +141,7 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
         j1 = start_ptr[ti + 1]
         npop = npopped[ti]
         keep = 0
+        b0 = 0
         if have[ti] == 1 and reuse == 1:
             # the least settled value next to or on a changed cell
             low = np.inf
@@ -156,7 +158,6 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
             if low == np.inf:
                 # nothing the search read has changed: it would repeat itself
                 searched[ti] = 0
-                kept_cells[ti] = npop
                 continue
             if npop > 0:
                 # the buckets below both low's and the last settled cell's (the last search
@@ -204,7 +205,12 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
             # the frontier of the kept prefix, as the search had it when it left bucket b0 - 1
             cur = np.int64(g[plist[keep - 1]] * inv_width)
             if remaining > 0:
-                for i in range(keep):
+                # only cells within the costliest arc of b0 can have a neighbour outside the
+                # prefix (any cell cheaper than that is in a bucket below b0, so kept)
+                i0 = keep
+                while i0 > 0 and np.int64(g[plist[i0 - 1]] * inv_width) >= b0 - band:
+                    i0 -= 1
+                for i in range(i0, keep):
                     u = plist[i]
                     gu = g[u]
                     lm = legal[u]
@@ -301,8 +307,9 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
     nsearched = 0
     for ti in range(T):
         nsearched += searched[ti]
-        totals[2] += npopped[ti]
-        totals[3] += kept_cells[ti]
+        if searched[ti] == 1:
+            totals[2] += npopped[ti] - kept_cells[ti]
+            totals[3] += kept_cells[ti]
     totals[0] += nsearched
     totals[1] += T - nsearched
     return status, nsearched, values.copy(), flat, ptr
@@ -331,7 +338,8 @@ class PrefixSolver:
     searches, reuses : int
         Targets searched (from the target or from a kept prefix) and kept whole.
     kept_cells, settled_cells : int
-        Settled cells taken over from the previous search, and settled cells in all.
+        Over all searches: the settled cells taken over from the previous search, and the
+        cells the searches settled themselves.
     """
 
     def __init__(self, plan: GraphPlan, groups, eta: float):
@@ -372,10 +380,10 @@ class PrefixSolver:
         self._T, self._m, self._n = T, m, n
         cap = k * n + 2  # one entry per improving relaxation, at most k per settled cell
         self._ints = np.concatenate(
-            [[k, n, T, m, nx, 1, ring - 1, cap], plan.offsets, targets, ptr, flat,
+            [[k, n, T, m, nx, 1, ring - 1, cap, int(span) + 2], plan.offsets, targets, ptr, flat,
              np.zeros(m + 5 * T + 4, np.int64)]  # fmt: skip
         ).astype(np.int64)
-        self._totals = 8 + k + T + T + 1 + m + m + 5 * T
+        self._totals = 9 + k + T + T + 1 + m + m + 5 * T
         self._u8 = np.zeros((2 + 2 * T) * n, np.uint8)
         self._u8[2 * n : (2 + T) * n] = reach.ravel()
         self._i32 = np.zeros(n + m * n + 2 * T * n + 2 * cap + ring, np.int32)
