@@ -13,7 +13,6 @@ from placement.hj.graph import GoalSolver, GraphPlan, canonical_path, dijkstra_g
 from placement.hj.prefix import PrefixSolver
 from placement.objective import PREFIX_MAX_CELLS, Evaluator
 from placement.scenario import Model, Pair, PlacementRules, Scenario, validate
-
 from tests.test_goal_directed import _camera, _plan
 
 BACKENDS = ["dijkstra4", "dijkstra8", "dijkstra16"]

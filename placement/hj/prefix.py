@@ -380,8 +380,14 @@ class PrefixSolver:
         self._T, self._m, self._n = T, m, n
         cap = k * n + 2  # one entry per improving relaxation, at most k per settled cell
         self._ints = np.concatenate(
-            [[k, n, T, m, nx, 1, ring - 1, cap, int(span) + 2], plan.offsets, targets, ptr, flat,
-             np.zeros(m + 5 * T + 4, np.int64)]  # fmt: skip
+            [
+                [k, n, T, m, nx, 1, ring - 1, cap, int(span) + 2],
+                plan.offsets,
+                targets,
+                ptr,
+                flat,
+                np.zeros(m + 5 * T + 4, np.int64),
+            ]
         ).astype(np.int64)
         self._totals = 9 + k + T + T + 1 + m + m + 5 * T
         self._u8 = np.zeros((2 + 2 * T) * n, np.uint8)
