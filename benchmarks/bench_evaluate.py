@@ -15,18 +15,30 @@ evaluation and their ratio (issue target: at most 1.5 at 300 x 300).
 
 ``--sa``: the cost of one SA-step evaluation on built-in scenarios. One SA run (default
 options, seed 0) is recorded, and the layouts it evaluated are replayed, in order, through
-four evaluators in the same process, alternating their order between repeats: *today*
+five evaluators in the same process, alternating their order between repeats: *today*
 (``goal_directed=False`` and the Counter layout update of before, kept in this file: the
 early-exit Dijkstra of every target on every call, the evaluator as it was before
-goal-directed solves), *A** (``incremental=False``: every target searched on every call),
-*general path* (the default evaluator with its lean per-call path switched off) and *new*
-(the default evaluator). The scope kernel is the same in all of them (its faster call is
-not counted as a gain). Only ``Evaluator.evaluate`` is timed (the replay makes the same
-calls an annealing run makes, without the proposal work); all must give the same
-objectives, bit for bit. The table gives each column's median time per evaluation and the
-median over repeats of the ratios ``today / column`` (each repeat's columns are measured
-back to back, so the ratios survive a changing load), and the share of target searches
-kept. A ``site`` scenario is included when the built-ins have one.
+goal-directed solves), *A** (``search="astar", incremental=False``: every target searched by
+A* on every call), *A* kept* (``search="astar"``: A* with its reuse rules, the default
+before the prefix solver), *general path* (the default evaluator with its lean per-call
+path switched off) and *new* (the default evaluator: on plans of at most
+``PREFIX_MAX_CELLS`` cells the prefix solver in one compiled call per annealing step). The
+scope kernel is the same in all of them (its faster call is not counted as a gain). Only
+``Evaluator.evaluate`` is timed (the replay makes the same calls an annealing run makes,
+without the proposal work); all must give the same objectives, bit for bit. The table gives
+each column's median time per evaluation and the median over repeats of the ratios
+``today / column`` (each repeat's columns are measured back to back, so the ratios survive a
+changing load), and the share of target searches kept whole. A ``site`` scenario is
+included when the built-ins have one. A second table splits *new*'s time per evaluation:
+the scope look-ups of the moved cameras (cache hits), the solver alone on the replay's
+coverages (its Python call included), and the rest (layout diff, coverage bookkeeping, the
+``Evaluation`` record).
+
+Measured (2 shared cores, load 2-5, ``--budget 300 --repeats 3``; ratios from one run):
+paper-20 (20 x 20) today / new 5.3-5.6 (was 4.0-4.4 with A* kept), office (100 x 60)
+today / new 2.1-2.2 (was 1.6-1.8). The 10x target on paper-20 is not reached: the
+search itself (Dial's queue over about 300 of the 331 free cells, then the canonical
+walk) costs about 11 us of the 19-20 us, the Python around it about 7 us.
 
 Plan per size ``n``: an ``n x n`` grid (h = 0.1 m) with random rectangular obstacles
 covering about 10 % of the cells (all opaque), one pair from the lower-left to the
@@ -268,12 +280,13 @@ def run_sa(name: str, budget: int, repeats: int, seed: int = 0):
     def general(sc):
         # the default evaluator through the general per-call path (no lean path)
         e = Evaluator(sc)
-        e._lean = False
+        e._lean = e._fused = False
         return e
 
     makers = {
         "today": _today_evaluator,
-        "goal": lambda sc: Evaluator(sc, incremental=False),
+        "goal": lambda sc: Evaluator(sc, search="astar", incremental=False),
+        "astar": lambda sc: Evaluator(sc, search="astar"),
         "general": general,
         "new": Evaluator,
     }
@@ -302,7 +315,50 @@ def run_sa(name: str, budget: int, repeats: int, seed: int = 0):
     ratio = {k: float(np.median([a / b for a, b in zip(times["today"], times[k], strict=True)]))
              for k in times}  # fmt: skip
     med = {k: float(np.median(v)) for k, v in times.items()}
-    return f"{nx}x{ny}", len(log), med, ratio, kept, same
+    return f"{nx}x{ny}", len(log), med, ratio, kept, same, _phases(sc, log, repeats)
+
+
+def _phases(sc, log, repeats):
+    """``(scope s, solver s, new s)`` per evaluation of the default evaluator's replay."""
+    from placement.objective import Evaluator
+
+    ev = Evaluator(sc)
+    ev.J0  # noqa: B018
+    # the coverages the replay solves, and the moved cameras it looks up
+    covs, moved, last = [], [], ()
+    for lay in log:
+        ev._set_layout(lay)
+        covs.append(ev._cov.union)
+        n = len(lay) if len(lay) != len(last) else 0
+        moved.append([c for i, c in enumerate(lay) if n or c is not last[i]])
+        last = lay
+    solver = type(ev.goal_solver)
+    plan, groups, eta, base = ev._goal_args
+    fresh = solver(plan, groups, eta) if solver.__name__ == "PrefixSolver" else None
+    if fresh is None:
+        from placement.hj.graph import SPLIT_RATIO
+
+        fresh = solver(plan, groups, eta, base, split=SPLIT_RATIO)
+    get = ev.scope_cache.get
+    t_scope, t_solve, t_new = [], [], []
+    for _ in range(repeats):
+        t0 = _CLOCK()
+        for cams in moved:
+            for c in cams:
+                get(c)
+        t_scope.append((_CLOCK() - t0) / len(log))
+        fresh.solve(ev.fixed_mask.copy())
+        t0 = _CLOCK()
+        for v in covs:
+            fresh.solve(v)
+        t_solve.append((_CLOCK() - t0) / len(log))
+        ev.evaluate(())
+        t0 = _CLOCK()
+        for lay in log:
+            ev.evaluate(lay)
+        t_new.append((_CLOCK() - t0) / len(log))
+    # the least of the repeats: a split of one time, so the least disturbed replay of each
+    return tuple(float(np.min(t)) for t in (t_scope, t_solve, t_new))
 
 
 def main_sa(a) -> int:
@@ -317,19 +373,30 @@ def main_sa(a) -> int:
     )
     print()
     print(
-        "| scenario | grid | evaluations | today us | A* us | general path us | new us "
-        "| today / A* | today / general | today / new | general / new | searches kept "
-        "| same J |"
+        "| scenario | grid | evaluations | today us | A* us | A* kept us | general path us "
+        "| new us | today / A* | today / A* kept | today / general | today / new "
+        "| A* kept / new | searches kept | same J |"
     )
-    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
+    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
+          "| ---: | ---: | --- |")  # fmt: skip
+    phases = []
     for name in names:
-        grid, n, t, r, kept, same = run_sa(name, a.budget, a.repeats, a.seed)
+        grid, n, t, r, kept, same, ph = run_sa(name, a.budget, a.repeats, a.seed)
+        phases.append((name, ph))
         print(
             f"| {name} | {grid} | {n} | {t['today'] * 1e6:.0f} | {t['goal'] * 1e6:.0f} "
-            f"| {t['general'] * 1e6:.0f} | {t['new'] * 1e6:.0f} | {r['goal']:.2f} "
-            f"| {r['general']:.2f} | {r['new']:.2f} | {r['new'] / r['general']:.2f} "
-            f"| {kept:.0%} | {'yes' if same else 'NO'} |",
+            f"| {t['astar'] * 1e6:.0f} | {t['general'] * 1e6:.0f} | {t['new'] * 1e6:.0f} "
+            f"| {r['goal']:.2f} | {r['astar']:.2f} | {r['general']:.2f} | {r['new']:.2f} "
+            f"| {r['new'] / r['astar']:.2f} | {kept:.0%} | {'yes' if same else 'NO'} |",
             flush=True,
+        )
+    print()
+    print("| scenario | new us | scope look-ups us | solver us | rest us |")
+    print("| --- | ---: | ---: | ---: | ---: |")
+    for name, (sc_t, so_t, new_t) in phases:
+        print(
+            f"| {name} | {new_t * 1e6:.1f} | {sc_t * 1e6:.1f} | {so_t * 1e6:.1f} "
+            f"| {(new_t - sc_t - so_t) * 1e6:.1f} |"
         )
     return 0
 

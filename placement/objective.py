@@ -401,7 +401,7 @@ class Evaluator:
         # the annealing step in one compiled call (coverage update and search): the prefix
         # solver's ``step``, on the coverage's own flat arrays
         self._fused = self._lean and self._search == "prefix" and incremental
-        self._flat_cov = (self._cov._counts.reshape(-1), self._cov._union.reshape(-1))
+        self._flat_cov = self._flat_coverage()
         self.n_evaluations = 0
         self._J0: float | None = None
         self._J1: float | None = None
@@ -664,6 +664,11 @@ class Evaluator:
             return self._evaluate_goal(self._cov.union, layout)
         return self._evaluate_layout(layout)
 
+    def _flat_coverage(self) -> tuple:
+        # what PrefixSolver.step updates in place: the coverage's counts and union, flat
+        cov = self._cov
+        return cov._counts.reshape(-1), cov._union.reshape(-1).view(np.uint8)
+
     def _step(self, layout: Layout, moved: list) -> Evaluation:
         # the annealing step of the prefix solver: the moved slots' scopes swapped, the last
         # swap and every target's search in one compiled call (PrefixSolver.step) on the
@@ -689,6 +694,8 @@ class Evaluator:
             old, new = ma.reshape(-1), mb.reshape(-1)
         goal = self._goal if self._goal is not None else self.goal_solver
         counts, union = self._flat_cov
+        if counts.base is not self._cov._counts:  # a copied evaluator: views of its own
+            counts, union = self._flat_cov = self._flat_coverage()
         solved = goal.step(counts, union, old, new)
         return self._goal_result(solved, self._cov._union.copy(), layout)
 

@@ -125,7 +125,7 @@ def test_step_updates_the_coverage_as_replace_trusted_and_answers_as_solve():
     for m in masks:
         cov.add(m)
         ref.add(m)
-    counts, union = cov._counts.reshape(-1), cov._union.reshape(-1)
+    counts, union = cov._counts.reshape(-1), cov._union.reshape(-1).view(np.uint8)
     for _ in range(40):
         i = int(rng.integers(2))
         new = ev.scope(_camera(rng, sc.grid, sc.blocked))
@@ -190,6 +190,25 @@ def test_a_camera_that_raises_in_the_fused_step_changes_nothing():
     assert np.array_equal(again.values, first.values)
     moved = (layout[0], _camera(rng, sc.grid, sc.blocked), layout[2])
     assert np.array_equal(ev.evaluate(moved).values, Evaluator(sc).evaluate(moved).values)
+
+
+def test_a_copied_evaluator_steps_on_its_own_coverage():
+    # the fused step writes the coverage's arrays through flat views; a deep copy's views
+    # must be its own, not copies that no longer alias its coverage
+    import copy
+
+    rng = np.random.default_rng(76)
+    sc = _plan(rng, 14, 18, 0.5, "dijkstra8", 2.0, n_fixed=1)
+    ev = Evaluator(sc)
+    layout = tuple(_camera(rng, sc.grid, sc.blocked) for _ in range(3))
+    ev.evaluate(layout)
+    twin = copy.deepcopy(ev)
+    for _ in range(10):
+        layout = (_camera(rng, sc.grid, sc.blocked),) + layout[1:]
+        a, b = twin.evaluate(layout), Evaluator(sc).evaluate(layout)
+        assert np.array_equal(a.coverage, b.coverage)
+        assert np.array_equal(twin.coverage_mask(layout), b.coverage)
+        assert np.array_equal(a.values, b.values)
 
 
 @pytest.mark.parametrize("move", ["mixed", "resample"])

@@ -416,13 +416,17 @@ class PrefixSolver:
 
     def solve(self, v, *, reuse: bool = True):
         """As :meth:`placement.hj.graph.GoalSolver.solve`: ``(values, paths, ptr)``."""
-        self._ints[5] = 1 if reuse else 0
         if not v.flags.writeable:  # one compiled specialisation (step writes the union)
             v = v.copy()
-        status, _, values, flat, ptr = _prefix_kernel(
-            self.plan.legal, v.reshape(-1).view(np.uint8), self._u8, self._i32, self._flt,
-            self._ints, _NO_COUNTS, _NO_MASK, _NO_MASK,
-        )  # fmt: skip
+        # the reuse flag stays 1 between calls (step does not set it)
+        self._ints[5] = 1 if reuse else 0
+        try:
+            status, _, values, flat, ptr = _prefix_kernel(
+                self.plan.legal, v.reshape(-1).view(np.uint8), self._u8, self._i32, self._flt,
+                self._ints, _NO_COUNTS, _NO_MASK, _NO_MASK,
+            )  # fmt: skip
+        finally:
+            self._ints[5] = 1
         if status < 0:  # pragma: no cover - would mean a label was not exact
             raise RuntimeError("canonical path walk failed: a value is not exact")
         return values, flat, ptr
@@ -430,14 +434,13 @@ class PrefixSolver:
     def step(self, counts, union, old, new):
         """One camera's scope replaced, then :meth:`solve` (with reuse) on the new union.
 
-        ``counts`` (int32) and ``union`` (bool) are the flat arrays of a
-        :class:`~placement.coverage.Coverage`, updated in place: ``old`` (a scope it holds)
-        removed and ``new`` added, all flat C-contiguous bool. The evaluator's annealing
-        step: one compiled call instead of two.
+        ``counts`` (int32) and ``union`` (its bool array viewed as uint8) are the flat
+        arrays of a :class:`~placement.coverage.Coverage`, updated in place: ``old`` (a scope
+        it holds) removed and ``new`` added, both flat C-contiguous bool (empty: no change).
+        The evaluator's annealing step: one compiled call instead of two.
         """
-        self._ints[5] = 1
         status, _, values, flat, ptr = _prefix_kernel(
-            self.plan.legal, union.view(np.uint8), self._u8, self._i32, self._flt, self._ints,
+            self.plan.legal, union, self._u8, self._i32, self._flt, self._ints,
             counts, old, new,
         )  # fmt: skip
         if status < 0:  # pragma: no cover - would mean a label was not exact
