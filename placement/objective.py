@@ -391,10 +391,9 @@ class Evaluator:
         if self._use_goal and search == "auto":
             self._search = "astar"
             if self.grid.size <= PREFIX_MAX_CELLS:
-                from .hj.graph import MAX_BUCKET_SPAN, _table
+                from .hj.prefix import PrefixSolver
 
-                table = _table(self._plan.lengths, float(model.eta))
-                if 2.0 * float(table.max()) / float(table.min()) <= MAX_BUCKET_SPAN:
+                if PrefixSolver.fits(self._plan, model.eta):
                     self._search = "prefix"
         # the lean path of ``evaluate``: goal-directed solves on the plain union of scopes
         self._lean = self._use_goal and not self._views

@@ -1368,3 +1368,9 @@ def canonical_predecessors(values, v, plan: GraphPlan, eta: float, target_cell, 
         plan.shape[1], src, fb, out,
     )  # fmt: skip
     return out.reshape(plan.shape)
+
+
+# For placement.hj.prefix (PrefixSolver): the arc-cost table and the canonical walk under
+# public names, so that both solvers build the same costs and walk the same paths.
+arc_cost_table = _table
+walk_canonical = _walk

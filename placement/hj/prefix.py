@@ -34,7 +34,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .graph import MAX_BUCKET_SPAN, GraphPlan, _table, _walk, dijkstra_grid
+from .graph import MAX_BUCKET_SPAN, GraphPlan, arc_cost_table, dijkstra_grid, walk_canonical
 
 __all__ = ["PrefixSolver"]
 
@@ -292,7 +292,7 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
         for j in range(j0, j1):
             s = starts[j]
             values[j] = g[s] if popped[s] != 0 else np.inf
-            k = _walk(g, vb, legal, offsets, table, align, nx, src, s, paths, j * n)
+            k = walk_canonical(g, vb, legal, offsets, table, align, nx, src, s, paths, j * n)
             if k < 0:
                 status = -1
                 k = 0
@@ -354,10 +354,10 @@ class PrefixSolver:
                        for t, ss in groups]  # fmt: skip
         groups = self.groups
         T = len(groups)
-        table = _table(plan.lengths, eta)
+        table = arc_cost_table(plan.lengths, eta)
         cmin, cmax = float(table.min()), float(table.max())
         span = 2.0 * cmax / cmin
-        if span > MAX_BUCKET_SPAN:
+        if not self.fits(plan, eta):
             raise ValueError(f"PrefixSolver needs max arc / min arc <= {MAX_BUCKET_SPAN // 2}")
         ring = 1 << max(4, int(span + 3.0).bit_length())
         k = plan.offsets.size
@@ -396,6 +396,12 @@ class PrefixSolver:
         self._flt = np.concatenate(
             [table, plan.align, [2.0 / cmin], np.full(m, np.inf), np.full(T * n, np.inf)]
         )
+
+    @staticmethod
+    def fits(plan: GraphPlan, eta: float) -> bool:
+        """Whether the plan's arc costs suit Dial's queue (the solver can be built)."""
+        table = arc_cost_table(plan.lengths, float(eta))
+        return 2.0 * float(table.max()) / float(table.min()) <= MAX_BUCKET_SPAN
 
     # the counters live in the kernel's state: no per-call Python work
     @property
