@@ -34,11 +34,13 @@ the scope look-ups of the moved cameras (cache hits), the solver alone on the re
 coverages (its Python call included), and the rest (layout diff, coverage bookkeeping, the
 ``Evaluation`` record).
 
-Measured (2 shared cores, load 2-5, ``--budget 300 --repeats 3``; ratios from one run):
-paper-20 (20 x 20) today / new 5.3-5.6 (was 4.0-4.4 with A* kept), office (100 x 60)
-today / new 2.1-2.2 (was 1.6-1.8). The 10x target on paper-20 is not reached: the
-search itself (Dial's queue over about 300 of the 331 free cells, then the canonical
-walk) costs about 11 us of the 19-20 us, the Python around it about 7 us.
+Measured (2 shared cores, load 3-5, ``--budget 300 --repeats 3``; ratios from one run
+each, two runs): paper-20 (20 x 20) today / new 5.1-5.2 (today / A* kept, the default
+before the prefix solver, 4.3-4.4); office (100 x 60) today / new 2.1-2.3 (A* kept 1.7).
+The 10x target on paper-20 is not reached: of its 20-21 us the search itself is about
+10 us (Dial's queue over about 300 of the 331 free cells), the canonical walk 1.4 us, the
+compiled call's own cost 2.4 us, the scope look-up 1.2 us and the Python around them
+4-5 us (docs/solvers.md, "The prefix solver on small plans").
 
 Plan per size ``n``: an ``n x n`` grid (h = 0.1 m) with random rectangular obstacles
 covering about 10 % of the cells (all opaque), one pair from the lower-left to the
