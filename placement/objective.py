@@ -31,7 +31,9 @@ PREFIX_MAX_CELLS = 10_000
 
 Measured on SA replays (``benchmarks/bench_evaluate.py --sa``): on paper-20 (400 cells) and
 office (6000) the early-exit Dijkstra settles most of what A* settles, and the prefix solver
-is faster; on concourse (24 000) A* settles far fewer cells and stays faster."""
+is faster (1.2x and 1.3x per evaluation). Larger plans keep A*: on concourse (24 000 cells)
+A* settles 0.37 of the free cells per target against 0.84 for the early-exit Dijkstra (the
+notes in :mod:`placement.hj.graph`); the prefix solver was not timed there."""
 
 SEARCH_CHOICES = ("auto", "astar", "prefix")
 
