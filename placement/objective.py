@@ -37,7 +37,7 @@ notes in :mod:`placement.hj.graph`); the prefix solver was not timed there."""
 
 SEARCH_CHOICES = ("auto", "astar", "prefix")
 
-_NO_MASK = np.zeros(0, np.bool_)  # PrefixSolver.step without a scope to swap
+_NO_MASK = np.zeros((0, 0), np.bool_)  # PrefixSolver.step without a scope to swap
 
 
 @dataclass(frozen=True, eq=False)
@@ -692,7 +692,7 @@ class Evaluator:
                 masks[i] = mb
             i, ma, mb = swaps[-1]
             masks[i] = mb
-            old, new = ma.reshape(-1), mb.reshape(-1)
+            old, new = ma, mb
         goal = self._goal if self._goal is not None else self.goal_solver
         counts, union = self._flat_cov
         if counts.base is not self._cov._counts:  # a copied evaluator: views of its own

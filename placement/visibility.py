@@ -537,13 +537,12 @@ class ScopeCache:
             and camera.vertical_aperture is None
         ):
             # no optics, the common case (an annealing step's lookup): the key of the
-            # general branch below, without building the pose and optics tuples first
+            # general branch below, without building the pose and optics tuples first and
+            # without the float() calls (an int or numpy number equals, and hashes as, the
+            # float of it, so the look-up finds the same entry)
             aperture = camera.aperture
             heading = 0.0 if aperture >= 360.0 else camera.heading % 360.0
-            return (
-                float(camera.x), float(camera.y), float(heading), float(aperture),
-                float(camera.range),
-            )  # fmt: skip
+            return (camera.x, camera.y, heading, aperture, camera.range)
         pose = camera.pose
         x, y, heading, aperture, rng = pose[:5]
         # With the full circle the heading is irrelevant: one entry for every heading.

@@ -129,7 +129,7 @@ def test_step_updates_the_coverage_as_replace_trusted_and_answers_as_solve():
     for _ in range(40):
         i = int(rng.integers(2))
         new = ev.scope(_camera(rng, sc.grid, sc.blocked))
-        got = fused.step(counts, union, masks[i].reshape(-1), new.reshape(-1))
+        got = fused.step(counts, union, masks[i], new)
         ref.replace_trusted(masks[i], new)
         masks[i] = new
         assert np.array_equal(cov.counts, ref.counts)

@@ -46,7 +46,8 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
     about as much as the search.
 
     ``step``'s coverage update comes first: ``counts`` (int32) and ``vb`` (the union, uint8)
-    lose the scope ``old`` and gain ``new`` (flat bool masks, both empty for ``solve``), as
+    lose the scope ``old`` and gain ``new`` (``(ny, nx)`` bool masks, both empty for
+    ``solve``), as
     :meth:`placement.coverage.Coverage.replace_trusted` does.
 
     * ``ints``: ``nmove, n, T, m, nx, reuse, ring_mask, cap, band``; the move offsets; the ``T``
@@ -114,6 +115,8 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
     f += m
     status = 0
     if old.size > 0:
+        old = old.reshape(n)
+        new = new.reshape(n)
         for q in range(n):
             if old[q]:
                 c = counts[q] - 1
@@ -442,7 +445,8 @@ class PrefixSolver:
 
         ``counts`` (int32) and ``union`` (its bool array viewed as uint8) are the flat
         arrays of a :class:`~placement.coverage.Coverage`, updated in place: ``old`` (a scope
-        it holds) removed and ``new`` added, both flat C-contiguous bool (empty: no change).
+        it holds) removed and ``new`` added, both C-contiguous bool ``(ny, nx)`` (``(0, 0)``:
+        no change).
         The evaluator's annealing step: one compiled call instead of two.
         """
         status, _, values, flat, ptr = _prefix_kernel(
@@ -455,4 +459,4 @@ class PrefixSolver:
 
 
 _NO_COUNTS = np.zeros(0, np.int32)
-_NO_MASK = np.zeros(0, np.bool_)
+_NO_MASK = np.zeros((0, 0), np.bool_)
