@@ -35,12 +35,12 @@ coverages (its Python call included), and the rest (layout diff, coverage bookke
 ``Evaluation`` record).
 
 Measured (2 shared cores, load 3-5, ``--budget 300 --repeats 3``; ratios from one run
-each, two runs): paper-20 (20 x 20) today / new 5.1-5.2 (today / A* kept, the default
-before the prefix solver, 4.3-4.4); office (100 x 60) today / new 2.1-2.3 (A* kept 1.7).
-The 10x target on paper-20 is not reached: of its 20-21 us the search itself is about
-10 us (Dial's queue over about 300 of the 331 free cells), the canonical walk 1.4 us, the
-compiled call's own cost 2.4 us, the scope look-up 1.2 us and the Python around them
-4-5 us (docs/solvers.md, "The prefix solver on small plans").
+each, four runs): paper-20 (20 x 20) today / new 4.5-5.5 (today / A* kept, the default
+before the prefix solver, 3.8-4.4 in the same runs); office (100 x 60) today / new
+2.1-2.4 (A* kept 1.7-1.8). The 10x target on paper-20 is not reached: of its 20 us the
+scope look-up is 0.7-0.9 us, the compiled call 14.5 us (the search about 10 us over about
+300 of the 331 free cells, the canonical walk 1.4 us, the call's own cost 2.4 us) and the
+Python around it 4.7-4.8 us (docs/solvers.md, "The prefix solver on small plans").
 
 Plan per size ``n``: an ``n x n`` grid (h = 0.1 m) with random rectangular obstacles
 covering about 10 % of the cells (all opaque), one pair from the lower-left to the
