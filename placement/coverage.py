@@ -154,6 +154,14 @@ class Coverage:
         counts, union = self._counts.reshape(-1), self._union.reshape(-1)
         _replace(counts, union, old.reshape(-1), new.reshape(-1))
 
+    def flat_views(self) -> tuple[np.ndarray, np.ndarray]:
+        """Writable flat views ``(counts, union)`` of the state (int32, and uint8 over bool).
+
+        For a compiled caller that updates both in place exactly as :meth:`replace_trusted`
+        does (the evaluator's annealing step, :meth:`placement.hj.prefix.PrefixSolver.step`).
+        """
+        return self._counts.reshape(-1), self._union.reshape(-1).view(np.uint8)
+
     def union_into(self, out: np.ndarray) -> np.ndarray:
         """Write the union into ``out`` (bool, the grid's shape) and return it."""
         np.copyto(out, self._union)

@@ -667,8 +667,7 @@ class Evaluator:
 
     def _flat_coverage(self) -> tuple:
         # what PrefixSolver.step updates in place: the coverage's counts and union, flat
-        cov = self._cov
-        return cov._counts.reshape(-1), cov._union.reshape(-1).view(np.uint8)
+        return self._cov.flat_views()
 
     def _step(self, layout: Layout, moved: list) -> Evaluation:
         # the annealing step of the prefix solver: the moved slots' scopes swapped, the last
@@ -698,7 +697,7 @@ class Evaluator:
         if counts.base is not self._cov._counts:  # a copied evaluator: views of its own
             counts, union = self._flat_cov = self._flat_coverage()
         solved = goal.step(counts, union, old, new)
-        return self._goal_result(solved, self._cov._union.copy(), layout)
+        return self._goal_result(solved, self._cov.union, layout)  # union: a copy
 
     def _evaluate_layout(self, layout: Layout) -> Evaluation:
         self._set_layout(layout)

@@ -125,7 +125,7 @@ def test_step_updates_the_coverage_as_replace_trusted_and_answers_as_solve():
     for m in masks:
         cov.add(m)
         ref.add(m)
-    counts, union = cov._counts.reshape(-1), cov._union.reshape(-1).view(np.uint8)
+    counts, union = cov.flat_views()
     for _ in range(40):
         i = int(rng.integers(2))
         new = ev.scope(_camera(rng, sc.grid, sc.blocked))
@@ -133,7 +133,7 @@ def test_step_updates_the_coverage_as_replace_trusted_and_answers_as_solve():
         ref.replace_trusted(masks[i], new)
         masks[i] = new
         assert np.array_equal(cov.counts, ref.counts)
-        assert np.array_equal(cov._union, ref._union)
+        assert np.array_equal(cov.union, ref.union)
         want = plain.solve(ref.union)
         for a, b in zip(got, want, strict=True):
             assert np.array_equal(a, b)
