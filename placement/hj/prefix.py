@@ -17,12 +17,13 @@ one would have a new predecessor below ``L`` with its old value, joined by an ar
 unchanged cost, which the old value already allowed. So the cells the last search settled in
 the buckets below both ``L``'s bucket and its last bucket (all of whose cells it settled) are
 exactly the cells of those buckets under the new ``v``, with the same values. The search then
-continues Dial's way from that bucket: the settled prefix's arcs are relaxed once (its cells
-are not popped again) and the queue goes on as it would have. Values are the fixpoint the
+continues Dial's way from that bucket: the arcs of the prefix's cells within the costliest
+arc of it are relaxed once (a cheaper cell has all its neighbours in the prefix; no prefix
+cell is popped again) and the queue goes on as it would have. Values are the fixpoint the
 notes in :mod:`placement.hj.graph` describe, the same bits as every other solve, and paths are
 the canonical ones (the same walk).
 
-When no cell of ``N[D]`` was settled (``L`` infinite), the search would repeat itself step
+When no settled cell is in ``N[D]`` (``L`` infinite), the search would repeat itself step
 for step and is kept whole, paths included (the first reuse rule of
 :class:`~placement.hj.graph.GoalSolver`).
 """
@@ -322,9 +323,10 @@ class PrefixSolver:
     """Values at given start cells and their canonical paths, by Dial's early-exit Dijkstra
     that restarts from the unchanged prefix of its previous search (see the module notes).
 
-    A drop-in for :class:`placement.hj.graph.GoalSolver` (same :meth:`solve`, same outputs,
-    bit for bit) on plans where most of the plan is settled anyway. One search per distinct
-    target, for all of its starts.
+    A drop-in for :class:`placement.hj.graph.GoalSolver` (same :meth:`solve`, the same
+    values and paths, bit for bit) on plans where most of the plan is settled anyway. One
+    search per entry of ``groups``, for all of its starts (never split: Dial's search from a
+    target settles its starts in one pass); the outputs follow :attr:`groups`.
 
     Parameters
     ----------
