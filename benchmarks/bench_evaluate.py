@@ -15,11 +15,12 @@ evaluation and their ratio (issue target: at most 1.5 at 300 x 300).
 
 ``--sa``: the cost of one SA-step evaluation on built-in scenarios. One SA run (default
 options, seed 0) is recorded, and the layouts it evaluated are replayed, in order, through
-four evaluators in the same process, alternating their order between repeats: *today*
+five evaluators in the same process, alternating their order between repeats: *today*
 (``goal_directed=False`` and the Counter layout update of before, kept in this file: the
 early-exit Dijkstra of every target on every call, the evaluator as it was before
 goal-directed solves), *A** (``incremental=False``: every target searched on every call),
-*general path* (the default evaluator with its lean per-call path switched off) and *new*
+*general path* (the default evaluator with its lean per-call path switched off), *one-way*
+(the default evaluator with ``GoalSolver(search="oneway")``: no two-way searches) and *new*
 (the default evaluator). The scope kernel is the same in all of them (its faster call is
 not counted as a gain). Only ``Evaluator.evaluate`` is timed (the replay makes the same
 calls an annealing run makes, without the proposal work); all must give the same
@@ -271,10 +272,20 @@ def run_sa(name: str, budget: int, repeats: int, seed: int = 0):
         e._lean = False
         return e
 
+    def oneway(sc):
+        # the default evaluator with the one-way searches only (before the two-way search)
+        from placement.hj.graph import SPLIT_RATIO, GoalSolver
+
+        e = Evaluator(sc)
+        e.goal_solver  # noqa: B018 - builds the default solver and the pairs' slots
+        e._goal = GoalSolver(*e._goal_args, split=SPLIT_RATIO, search="oneway")
+        return e
+
     makers = {
         "today": _today_evaluator,
         "goal": lambda sc: Evaluator(sc, incremental=False),
         "general": general,
+        "oneway": oneway,
         "new": Evaluator,
     }
     evs = {k: f(sc) for k, f in makers.items()}
@@ -317,17 +328,21 @@ def main_sa(a) -> int:
     )
     print()
     print(
-        "| scenario | grid | evaluations | today us | A* us | general path us | new us "
-        "| today / A* | today / general | today / new | general / new | searches kept "
-        "| same J |"
+        "| scenario | grid | evaluations | today us | A* us | general path us | one-way us "
+        "| new us | today / A* | today / general | today / one-way | today / new "
+        "| general / new | one-way / new | searches kept | same J |"
     )
-    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
+    print(
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
+        "| ---: | ---: | ---: | --- |"
+    )
     for name in names:
         grid, n, t, r, kept, same = run_sa(name, a.budget, a.repeats, a.seed)
         print(
             f"| {name} | {grid} | {n} | {t['today'] * 1e6:.0f} | {t['goal'] * 1e6:.0f} "
-            f"| {t['general'] * 1e6:.0f} | {t['new'] * 1e6:.0f} | {r['goal']:.2f} "
-            f"| {r['general']:.2f} | {r['new']:.2f} | {r['new'] / r['general']:.2f} "
+            f"| {t['general'] * 1e6:.0f} | {t['oneway'] * 1e6:.0f} | {t['new'] * 1e6:.0f} "
+            f"| {r['goal']:.2f} | {r['general']:.2f} | {r['oneway']:.2f} | {r['new']:.2f} "
+            f"| {r['new'] / r['general']:.2f} | {r['new'] / r['oneway']:.2f} "
             f"| {kept:.0%} | {'yes' if same else 'NO'} |",
             flush=True,
         )

@@ -644,9 +644,16 @@ SA replays: searching apart the starts of the ``site`` targets (pairwise ratios 
 made its searches 4 times faster; searching apart office's two starts of one target (ratio
 0.76) made them 1.4 times slower."""
 
-SEARCHES = ("auto", "astar", "dial")
-"""How :class:`GoalSolver` searches each target: ``auto`` picks A* or Dial's queue per target
-from its previous search (see ``_dial_search``); the others fix one (tests compare them)."""
+SEARCHES = ("auto", "astar", "dial", "twoway", "oneway")
+"""How :class:`GoalSolver` searches each target: ``auto`` picks per target between the
+one-way search (A* or Dial's queue, from its previous search, see ``_dial_search``) and,
+for a target searched toward a single start, the two-way search (see the notes above), by
+the cells each settled when last measured; ``oneway`` is ``auto`` without the two-way
+search (the evaluator before it); the others fix one (tests compare them)."""
+
+TWOWAY_RETRY = 16
+"""``auto``: a target's searches between two measurements of the way (one-way or two-way)
+it does not use."""
 
 HEURISTIC_SLACK = 1e-6
 """Relative amount by which the A* heuristic is shrunk (see the notes above)."""
@@ -842,6 +849,160 @@ def _dial_search(legal, vb, offsets, table, src, hh, g, isstart, remaining, popp
 
 
 @njit(cache=True)
+def _astar_to_target(legal, vb, offsets, table, s, t, ht, g1, touched1, pos, hnode, hkey,
+                     popped, plist, npop):  # fmt: skip
+    """Phase 1 of the two-way search: A* from the start ``s`` toward the target ``t``.
+
+    ``ht`` is the target's shrunk base distance (inf where ``t`` cannot be reached). Leaves in
+    ``g1`` the exact start-rooted value of every settled cell scaled by ``1 - HEURISTIC_SLACK``
+    and ``inf`` everywhere else (the phase-2 heuristic, see the notes above), marks the
+    settled cells in ``popped`` / ``plist`` (the search reads v there and next to them) and
+    returns ``(npop, ntouch1, value at t)``; ``touched1[:ntouch1]`` lists the cells to reset.
+    """
+    nmove = offsets.size
+    g1[s] = 0.0
+    touched1[0] = s
+    ntouch = 1
+    hnode[0] = s
+    hkey[0] = ht[s]
+    pos[s] = 0
+    size = 1
+    while size > 0:
+        u = hnode[0]
+        size -= 1
+        if size > 0:
+            _sift_down(hnode, hkey, pos, size, hnode[size], hkey[size])
+        pos[u] = -1
+        if popped[u] == 0:
+            popped[u] = 1
+            plist[npop] = u
+            npop += 1
+        if u == t:
+            break
+        gu = g1[u]
+        lm = legal[u]
+        vu = vb[u]
+        for k in range(nmove):
+            if (lm >> k) & 1:
+                w = u + offsets[k]
+                nd = gu + table[3 * k + vu + vb[w]]
+                gw = g1[w]
+                if nd < gw:
+                    hw = ht[w]
+                    if hw == np.inf:  # the target is not beyond w
+                        continue
+                    if gw == np.inf:
+                        touched1[ntouch] = w
+                        ntouch += 1
+                    g1[w] = nd
+                    key = nd + hw
+                    pw = pos[w]
+                    if pw >= 0:
+                        _sift_up(hnode, hkey, pos, pw, w, key)
+                    else:
+                        _sift_up(hnode, hkey, pos, size, w, key)
+                        size += 1
+    for i in range(size):
+        pos[hnode[i]] = -1
+    d1 = g1[t]
+    # settled: the exact value, shrunk; reached but not settled: only an upper bound, so
+    # no heuristic (and outside the corridor the second phase searches)
+    for i in range(ntouch):
+        q = touched1[i]
+        if popped[q]:
+            g1[q] = g1[q] * (1.0 - HEURISTIC_SLACK)
+        else:
+            g1[q] = np.inf
+    return npop, ntouch, d1
+
+
+@njit(cache=True)
+def _dial_pruned(legal, vb, offsets, table, src, hs, ub, g, isstart, remaining, touched, pos,
+                 link, head, ring_mask, inv_width):  # fmt: skip
+    """Phase 2 of the two-way search: Dial's Dijkstra from the target, pruned.
+
+    A cell ``w`` is queued only when its tentative value plus ``hs[w]`` (phase 1's shrunk
+    exact distance to the start; inf outside its settled set) is below ``ub``, an upper bound
+    of the start's value: the cells of every near-cheapest path pass, and each such cell's
+    cheapest predecessors pass before it (``hs`` is consistent), so their labels are the full
+    solve's (see the notes above). Stops when the start is settled. Labels go into ``g``,
+    the reached cells into ``touched``; ``pos`` marks settled cells with -3 (reset by the
+    caller through ``touched``). Returns ``(settled, reached)``.
+    """
+    nmove = offsets.size
+    for b in range(ring_mask + 1):
+        head[b] = -1
+    g[src] = 0.0
+    touched[0] = src
+    ntouch = 1
+    npop = 0
+    head[0] = src
+    link[2 * src] = -1
+    link[2 * src + 1] = -1
+    count = 1
+    cur = 0
+    while count > 0:
+        slot = cur & ring_mask
+        u = head[slot]
+        while u == -1:
+            cur += 1
+            slot = cur & ring_mask
+            u = head[slot]
+        nu = link[2 * u]
+        head[slot] = nu
+        if nu != -1:
+            link[2 * nu + 1] = -1
+        count -= 1
+        pos[u] = -3
+        npop += 1
+        if isstart[u] == 1:
+            isstart[u] = 2
+            remaining -= 1
+            if remaining == 0:
+                break
+        gu = g[u]
+        lm = legal[u]
+        vu = vb[u]
+        for k in range(nmove):
+            if (lm >> k) & 1:
+                w = u + offsets[k]
+                if pos[w] == -3:
+                    continue
+                nd = gu + table[3 * k + vu + vb[w]]
+                gw = g[w]
+                if nd < gw:
+                    if not nd + hs[w] < ub:  # on no near-cheapest path (or outside)
+                        continue
+                    nb = np.int64(nd * inv_width)
+                    if gw == np.inf:
+                        touched[ntouch] = w
+                        ntouch += 1
+                        count += 1
+                    else:
+                        ob = np.int64(gw * inv_width)
+                        if ob == nb:
+                            g[w] = nd
+                            continue
+                        nw = link[2 * w]
+                        pw = link[2 * w + 1]
+                        if pw == -1:
+                            head[ob & ring_mask] = nw
+                        else:
+                            link[2 * pw] = nw
+                        if nw != -1:
+                            link[2 * nw + 1] = pw
+                    g[w] = nd
+                    s2 = nb & ring_mask
+                    h2 = head[s2]
+                    link[2 * w] = h2
+                    link[2 * w + 1] = -1
+                    if h2 != -1:
+                        link[2 * h2 + 1] = w
+                    head[s2] = w
+    return npop, ntouch
+
+
+@njit(cache=True)
 def _astar_kernel(legal, vb, u8, ints, i32, flt):
     """A* (or Dial) from each target toward its starts; canonical paths; see the notes above.
 
@@ -905,6 +1066,14 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
     policy = ints[o]
     o += 1
     ndirty = ints[o : o + T]
+    o += T
+    way = ints[o : o + T]
+    o += T
+    cost1 = ints[o : o + T]
+    o += T
+    cost2 = ints[o : o + T]
+    o += T
+    age = ints[o : o + T]
     isstart = u8[0:n]
     vlast = u8[n : 2 * n]
     mark = u8[(2 + 2 * T) * n : (3 + 2 * T) * n]
@@ -918,6 +1087,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
     link0 = dirty0 + T * n
     link = i32[link0 : link0 + 2 * n]
     head = i32[link0 + 2 * n : link0 + 2 * n + ring_mask + 1]
+    touched1 = i32[link0 + 2 * n + ring_mask + 1 : link0 + 3 * n + ring_mask + 1]
     g = flt[0:n]
     hkey = flt[n : 2 * n + 1]
     f = 2 * n + 1
@@ -928,6 +1098,8 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
     values = flt[f : f + m]
     f += m
     inv_width = flt[f + T * n]
+    g1 = flt[f + T * n + 1 : f + T * n + 1 + n]
+    fb = f + T * n + 1 + n  # the targets' shrunk base distances (two-way policies only)
     status = 0
     nchanged = 0
     for q in range(n):
@@ -1014,8 +1186,52 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             if isstart[s] == 0 and legal[s] != 0:
                 isstart[s] = 1
                 remaining += 1
-        dialed = mode[ti] == 1 and remaining > 0 and hh[src] < np.inf
-        if dialed:
+        # the two-way search (phase 1 from the start, phase 2 from the target, see the
+        # notes above): a single start, another cell than the target, reachable
+        two = False
+        if (
+            (policy == 0 or policy == 3)
+            and j1 - j0 == 1
+            and ring_mask > 0
+            and remaining == 1
+            and starts[j0] != src
+            and hh[src] < np.inf
+        ):
+            if policy == 3:
+                two = True
+            else:
+                # the way measured cheaper; the other one again after TWOWAY_RETRY searches
+                # (or when never measured), as the plan's cameras move on
+                other = 1 - way[ti]
+                if (cost1[ti] if other == 0 else cost2[ti]) < 0 or age[ti] >= TWOWAY_RETRY:
+                    two = other == 1
+                    age[ti] = 0
+                else:
+                    two = way[ti] == 1
+                    age[ti] += 1
+        dialed = (not two) and mode[ti] == 1 and remaining > 0 and hh[src] < np.inf
+        if two:
+            s0 = starts[j0]
+            ht = flt[fb + ti * n : fb + (ti + 1) * n]
+            npop, ntouch1, d1 = _astar_to_target(
+                legal, vb, offsets, table, s0, src, ht, g1, touched1, pos, hnode, hkey,
+                popped, plist, 0,
+            )  # fmt: skip
+            # an upper bound of the start's target-rooted value with room for the round-off
+            # of two sums in different orders
+            ub = d1 * (1.0 + 1e-8)
+            npop2, ntouch = _dial_pruned(
+                legal, vb, offsets, table, src, g1, ub, g, isstart, remaining, touched, pos,
+                link, head, ring_mask, inv_width,
+            )  # fmt: skip
+            for i in range(ntouch):
+                pos[touched[i]] = -1
+            for i in range(ntouch1):
+                g1[touched1[i]] = np.inf
+            # heap pops cost about 1.8 times bucket pops (see the notes above)
+            cost2[ti] = 100 * npop + 55 * npop2
+            size = 0
+        elif dialed:
             npop, ntouch = _dial_search(
                 legal, vb, offsets, table, src, hh, g, isstart, remaining, popped, plist,
                 touched, link, head, ring_mask, inv_width,
@@ -1031,7 +1247,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
                 q = plist[i]
                 if g[q] + hh[q] < top:
                     fewer += 1
-            if policy == 0 and 2 * fewer < npop:
+            if (policy == 0 or policy == 4) and 2 * fewer < npop:
                 mode[ti] = 0
             size = 0
         else:
@@ -1039,7 +1255,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             touched[0] = src
             ntouch = 1
             size = 0
-        if not dialed and remaining > 0 and hh[src] < np.inf:
+        if not dialed and not two and remaining > 0 and hh[src] < np.inf:
             hnode[0] = src
             hkey[0] = hh[src]
             pos[src] = 0
@@ -1087,8 +1303,14 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             pos[hnode[i]] = -1
         # to Dial's queue when A* settles most of what it can reach: the heuristic then
         # saves fewer cells than the heap costs
-        if policy == 0 and not dialed and ring_mask > 0 and 10 * npop > 6 * ncells[ti]:
+        if (policy == 0 or policy == 4) and not dialed and not two and ring_mask > 0 and (
+            10 * npop > 6 * ncells[ti]
+        ):
             mode[ti] = 1
+        if not two:
+            cost1[ti] = (55 if dialed else 100) * npop
+        if cost1[ti] >= 0 and cost2[ti] >= 0:
+            way[ti] = 1 if cost2[ti] < cost1[ti] else 0
         if popped[src] == 0:  # the walk reads v at the target too
             popped[src] = 1
             plist[npop] = src
@@ -1284,16 +1506,28 @@ class GoalSolver:
         self._ints = np.concatenate(
             [[k, n, T, m, nx, 1], plan.offsets, self.targets, self.start_ptr, self.starts,
              np.zeros(m + 3 * T, np.int64), np.zeros(T, np.int64), ncells,
-             [max(ring - 1, 0)], np.zeros(T, np.int64), [SEARCHES.index(search)], np.zeros(T, np.int64)]  # fmt: skip
+             [max(ring - 1, 0)], np.zeros(T, np.int64), [SEARCHES.index(search)], np.zeros(T, np.int64),
+             np.zeros(T, np.int64), np.full(2 * T, -1, np.int64), np.zeros(T, np.int64)]  # fmt: skip
         ).astype(np.int64)
         self._mode_at = 6 + k + T + T + 1 + m + m + 3 * T
         if search == "dial":
             self._ints[self._mode_at : self._mode_at + T] = 1
-        self._i32 = np.empty(4 * n + 1 + m * n + 2 * T * n + 2 * n + max(ring, 1), np.int32)
+        self._i32 = np.empty(4 * n + 1 + m * n + 2 * T * n + 3 * n + max(ring, 1), np.int32)
         self._i32[:n] = -1
+        # the two-way search's phase 1 heads for the target: its base distance, shrunk, for
+        # each target with a single start (one full solve each, once)
+        twoway = search in ("auto", "twoway") and ring > 0
+        tfield = np.full((T if twoway else 0, n), np.inf)
+        tcache = {}
+        for ti, (t, starts) in enumerate(groups if twoway else ()):
+            if len(starts) == 1 and plan.free[t]:
+                if t not in tcache:
+                    d = dijkstra_grid(plan.free, base, eta, plan.h, t, plan.backend)[0]
+                    tcache[t] = d.reshape(-1) * (1.0 - HEURISTIC_SLACK)
+                tfield[ti] = tcache[t]
         self._flt = np.concatenate(
             [np.full(n, np.inf), np.empty(n + 1), table, plan.align,
-             np.empty(m), hfield.ravel(), [2.0 / cmin]]  # fmt: skip
+             np.empty(m), hfield.ravel(), [2.0 / cmin], np.full(n, np.inf), tfield.ravel()]  # fmt: skip
         )
         self._u8 = np.zeros((3 + 2 * T) * n, np.uint8)
         self.searches = 0
