@@ -562,3 +562,114 @@ def test_long_runs_of_kept_records_stay_exact(backend):
                 )
                 j += 1
     assert solver.reuses > 100 and solver.searches > 100
+
+
+def _ways(solver):
+    """Per target ``(way, cost1, cost2)`` of a solver (way 1: two-way; costs -1: never)."""
+    T, at = len(solver.groups), solver._way_at
+    ints = solver._ints
+    return [(int(ints[at + t]), int(ints[at + T + t]), int(ints[at + 2 * T + t])) for t in range(T)]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_twoway_search_equals_dijkstra_on_random_plans_and_moves(backend):
+    # random plans and many random coverage changes: the two-way search (alone, and as auto
+    # picks it) gives the full solve's values bit for bit and its canonical paths; the
+    # targets are shared by several single-start groups and by one group of two starts, one
+    # start is the target itself, and some plans wall a start off
+    rng = np.random.default_rng({"dijkstra4": 71, "dijkstra8": 72, "dijkstra16": 73}[backend])
+    ran = 0
+    for _ in range(6):
+        ny, nx = (int(a) for a in rng.integers(8, 26, 2))
+        free = rng.random((ny, nx)) > 0.2
+        if rng.random() < 0.3:
+            free[:, nx // 2] = False  # a wall: some starts are cut off from their targets
+        fc = np.argwhere(free)
+        if len(fc) < 6:
+            continue
+        eta = float(rng.choice([0.0, 1.0, 2.0, 6.0]))
+        h = float(rng.choice([0.25, 0.5, 1.0]))
+        c = [tuple(int(a) for a in x) for x in fc[rng.choice(len(fc), size=6, replace=False)]]
+        groups = [(c[0], [c[1]]), (c[0], [c[2]]), (c[3], [c[4], c[5]]), (c[4], [c[4]]),
+                  (c[5], [c[0]])]  # fmt: skip
+        base = (rng.random((ny, nx)) < 0.1) & free
+        plan = GraphPlan(free, backend, h)
+        solvers = {s: GoalSolver(plan, groups, eta, base, search=s) for s in ("twoway", "auto")}
+        v = base.copy()
+        for step in range(40):
+            if step % 10 == 9:
+                v[:, nx // 3] = not v[0, nx // 3]  # a whole corridor seen, then unseen
+            else:
+                y, x = rng.integers(0, ny), rng.integers(0, nx)
+                v[y : y + 3, x : x + 3] = rng.random() < 0.5
+            v |= base
+            v &= free
+            refs = {t: dijkstra_grid(free, v, eta, h, t, backend)[0] for t, _ in groups}
+            want = np.array([refs[t][s] for t, ss in groups for s in ss])
+            for name, solver in solvers.items():
+                values, flat, ptr = solver.solve(v)
+                assert np.array_equal(values, want), name
+                j = 0
+                for t, ss in groups:
+                    for s in ss:
+                        p = flat[ptr[j] : ptr[j + 1]]
+                        if np.isfinite(refs[t][s]):
+                            assert np.array_equal(p, canonical_path(refs[t], v, plan, eta, t, s))
+                        else:
+                            assert p.size == 0
+                        j += 1
+        # the two-way search really ran on the reachable single-start targets of both
+        for name, solver in solvers.items():
+            for (t, ss), (_, _, cost2) in zip(solver.groups, _ways(solver), strict=True):
+                reachable = len(ss) == 1 and ss[0] != t and np.isfinite(refs[t][ss[0]])
+                if reachable:
+                    assert cost2 >= 0, name
+                    ran += 1
+                elif len(ss) > 1 or ss[0] == t:
+                    assert cost2 == -1, name
+    assert ran > 0
+
+
+def test_twoway_search_is_chosen_where_the_cameras_guard_the_start():
+    # an open 24 x 60 hall, the start at the east end inside a watched band, the target at
+    # the west end: every route from the start pays for the band, so A* from the target
+    # (whose heuristic knows no camera) settles every cell with a detour below that price,
+    # most of the hall, while A* from the start finds most cells dearer than the price and
+    # phase 2 settles the straight corridor. auto measures both and keeps the two-way search;
+    # same answers as the full solve
+    ny, nx = 24, 60
+    free = np.ones((ny, nx), bool)
+    plan = GraphPlan(free, "dijkstra8", 0.5)
+    target, start = (12, 0), (12, nx - 1)
+    v = np.zeros((ny, nx), bool)
+    v[:, 45:] = True
+    solvers = {s: GoalSolver(plan, [(target, [start])], 4.0, search=s)
+               for s in ("astar", "twoway", "auto")}  # fmt: skip
+    ref, _ = dijkstra_grid(free, v, 4.0, 0.5, target, "dijkstra8")
+    path = canonical_path(ref, v, plan, 4.0, target, start)
+    for _ in range(3):
+        for solver in solvers.values():
+            values, flat, _ = solver.solve(v, reuse=False)
+            assert values[0] == ref[start]
+            assert np.array_equal(flat, path)
+    astar_cells = _ways(solvers["astar"])[0][1]
+    twoway_cells = _ways(solvers["twoway"])[0][2]
+    assert twoway_cells < astar_cells
+    assert _ways(solvers["auto"])[0][0] == 1
+
+
+def test_twoway_phase_two_settles_only_the_cheapest_corridor():
+    # a 1-cell-wide corridor (dijkstra4, no cameras): every cell between the two ends is on
+    # the only path, so phase 2 settles exactly those cells and nothing behind the target;
+    # phase 1 settles the same cells (its heuristic is exact on a corridor): the weighted
+    # count is 100 per heap pop and 55 per bucket pop
+    ny, nx = 3, 20
+    free = np.zeros((ny, nx), bool)
+    free[1, :] = True
+    plan = GraphPlan(free, "dijkstra4", 1.0)
+    target, start = (1, 5), (1, 15)
+    solver = GoalSolver(plan, [(target, [start])], 1.0, search="twoway")
+    values, flat, _ = solver.solve(np.zeros((ny, nx), bool))
+    assert values[0] == 10.0
+    assert flat.tolist() == [1 * nx + x for x in range(15, 4, -1)]
+    assert _ways(solver)[0][2] == 100 * 11 + 55 * 11

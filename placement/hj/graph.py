@@ -631,6 +631,35 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
 # under half as many (counted exactly on the settled labels). Both are exact, so values and
 # canonical paths do not depend on the choice.
 #
+# Two-way search. Where the cameras make the direct route dear, the heuristic (which knows
+# only the fixed cameras) is far below the true cost and A* from the target settles most of
+# the plan; on concourse's platform-2 pair A* from the *start* toward the target (heuristic:
+# the target's base distance) settles 0.22 of the free cells where the one from the target
+# settles 0.56. For a target searched toward a single start, phase 1 runs that A* from the
+# start s to the target t (_astar_to_target): its settled cells S get exact start-rooted
+# labels d1. Phase 2 is Dial's Dijkstra from t pruned by them (_dial_bounded): a cell is
+# queued only when its tentative value plus (1 - HEURISTIC_SLACK) d1 (inf outside S) is
+# below ub = d1(t) (1 + 1e-8). Values come from phase 2, so the start's value is a sum in the
+# target-rooted order like every other solve's. Why it is the full solve's: call a cell
+# near-cheapest when the cheapest paths through it cost at most the start's value plus the
+# round-off of a sum (about 1e-12 relative). Every near-cheapest x other than t has
+# d_s(x) + (1 - slack) h_t(x) below d1(t) by about slack * h_t(x), far above the round-off,
+# so phase 1 settles it before t (the argument of the A* above, from the other end): S holds
+# every near-cheapest cell. Every near-cheapest cell w then passes phase 2's test once its
+# label is exact (g(w) + (1 - slack) d1(w) < ub), and its cheapest predecessors are
+# near-cheapest too, so by induction in Dijkstra's order its label is exact; the start's
+# value, the minimum over paths of the target-rooted sum, is attained by a near-cheapest
+# path, hence it is the full solve's. Other cells may keep upper bounds, which the canonical
+# walk cannot mistake: a neighbour with an inflated label never attains (the value is
+# monotone in its label), and one that truly attains is near-cheapest, hence exact. The
+# record of cells read is phase 1's settled set (phase 2 settles a subset of it and reads v
+# only next to it), so both reuse rules hold unchanged. ``auto`` measures each way per target
+# (heap pops weighted 1.8 times bucket pops) and uses the cheaper, measuring the other again
+# every TWOWAY_RETRY searches. Phase 1 in Dial's queue, pruned by the cost of the recorded
+# path under the new v, was measured and dropped: the recorded path often runs through the
+# moved camera's new view, the bound is then far above the value, and the search settled
+# more cells (1.1 times slower on concourse); the same held for the one-way A*.
+#
 # A full dynamic repair of the
 # shortest-path tree (invalidate the subtrees behind costlier arcs, propagate the cheaper
 # ones) was measured first and not built: on concourse annealing steps 59 % of the cells A*
@@ -917,17 +946,19 @@ def _astar_to_target(legal, vb, offsets, table, s, t, ht, g1, touched1, pos, hno
 
 
 @njit(cache=True)
-def _dial_pruned(legal, vb, offsets, table, src, hs, ub, g, isstart, remaining, touched, pos,
-                 link, head, ring_mask, inv_width):  # fmt: skip
-    """Phase 2 of the two-way search: Dial's Dijkstra from the target, pruned.
+def _dial_bounded(legal, vb, offsets, table, src, hs, ub, g, isstart, remaining, stop, touched,
+                  pos, mark, popped, plist, npop, link, head, ring_mask, inv_width):  # fmt: skip
+    """Dial's Dijkstra from ``src`` pruned by a heuristic and an upper bound (A* in buckets).
 
-    A cell ``w`` is queued only when its tentative value plus ``hs[w]`` (phase 1's shrunk
-    exact distance to the start; inf outside its settled set) is below ``ub``, an upper bound
-    of the start's value: the cells of every near-cheapest path pass, and each such cell's
-    cheapest predecessors pass before it (``hs`` is consistent), so their labels are the full
-    solve's (see the notes above). Stops when the start is settled. Labels go into ``g``,
-    the reached cells into ``touched``; ``pos`` marks settled cells with -3 (reset by the
-    caller through ``touched``). Returns ``(settled, reached)``.
+    A cell ``w`` is queued only when its tentative value plus ``hs[w]`` (a lower bound of
+    its distance to the goal, consistent or exact, inf where there is none) is below ``ub``,
+    an upper bound of the goal's value: every cell of a near-cheapest path passes, with its
+    cheapest predecessors before it, so its label is the full solve's, and every settled
+    label is exact where ``hs`` is consistent (see the notes above). Stops when the cell
+    ``stop`` is settled or, for ``stop < 0``, when the ``remaining`` starts (``isstart``) are.
+    Labels go into ``g``, the reached cells into ``touched``; ``pos`` marks settled cells
+    with -3 (the caller resets it through ``touched``); with ``mark``, settled cells are
+    also recorded in ``popped`` / ``plist`` from ``npop`` on. Returns ``(settled, reached)``.
     """
     nmove = offsets.size
     for b in range(ring_mask + 1):
@@ -935,7 +966,7 @@ def _dial_pruned(legal, vb, offsets, table, src, hs, ub, g, isstart, remaining, 
     g[src] = 0.0
     touched[0] = src
     ntouch = 1
-    npop = 0
+    nset = 0
     head[0] = src
     link[2 * src] = -1
     link[2 * src + 1] = -1
@@ -954,8 +985,15 @@ def _dial_pruned(legal, vb, offsets, table, src, hs, ub, g, isstart, remaining, 
             link[2 * nu + 1] = -1
         count -= 1
         pos[u] = -3
-        npop += 1
-        if isstart[u] == 1:
+        nset += 1
+        if mark and popped[u] == 0:
+            popped[u] = 1
+            plist[npop] = u
+            npop += 1
+        if stop >= 0:
+            if u == stop:
+                break
+        elif isstart[u] == 1:
             isstart[u] = 2
             remaining -= 1
             if remaining == 0:
@@ -971,7 +1009,7 @@ def _dial_pruned(legal, vb, offsets, table, src, hs, ub, g, isstart, remaining, 
                 nd = gu + table[3 * k + vu + vb[w]]
                 gw = g[w]
                 if nd < gw:
-                    if not nd + hs[w] < ub:  # on no near-cheapest path (or outside)
+                    if not nd + hs[w] < ub:  # on no near-cheapest path
                         continue
                     nb = np.int64(nd * inv_width)
                     if gw == np.inf:
@@ -999,12 +1037,12 @@ def _dial_pruned(legal, vb, offsets, table, src, hs, ub, g, isstart, remaining, 
                     if h2 != -1:
                         link[2 * h2 + 1] = w
                     head[s2] = w
-    return npop, ntouch
+    return nset, ntouch
 
 
 @njit(cache=True)
 def _astar_kernel(legal, vb, u8, ints, i32, flt):
-    """A* (or Dial) from each target toward its starts; canonical paths; see the notes above.
+    """A*, Dial or two-way from each target toward its starts; canonical paths; see the notes.
 
     The arguments are packed (one array per dtype) because the call itself, on a small
     plan, would otherwise cost more than the search.
@@ -1017,15 +1055,20 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
       whether its previous search is on record and how many cells it popped; ``searched``
       per target; per target the search (``mode``: 0 A*, 1 Dial) and the most cells it can
       settle; the Dial ring's mask (0: no Dial); per target whether ``vref`` is ``vlast``;
-      the policy (index in :data:`SEARCHES`); per target the length of its dirty list.
+      the policy (index in :data:`SEARCHES`); per target the length of its dirty list; per
+      target the way it is searched (``way``: 0 one-way, 1 two-way), the weighted cells each
+      way settled when last measured (``cost1``, ``cost2``; -1 never) and the searches since
+      the other way was last measured (``age``).
     * ``i32``: ``pos`` (n, -1), ``touched`` (n), ``hnode`` (n + 1), ``changed`` (n), the
       path buffer (``m * n``: start ``j``'s path at ``j * n``), one popped list (n) per
       target, one dirty list (n) per target (where ``v`` differed from ``vref`` at the
       previous call, for a record that is not current), Dial's bucket links (2 n) and ring
-      heads.
+      heads, the two-way search's phase-1 touched list (n).
     * ``flt``: ``g`` (n, inf), ``hkey`` (n + 1), the ``3 nmove`` arc-cost table, ``2 nmove``
       move directions, the ``m`` values, the ``T`` heuristic fields (already shrunk; inf
-      where no start can be reached), Dial's inverse bucket width.
+      where no start can be reached), Dial's inverse bucket width, the phase-1 labels ``g1``
+      (n, inf), and with a two-way policy the ``T`` targets' base distances (shrunk; inf for
+      a target with several starts).
 
     Reuse (``reuse`` = 1): the two rules of the notes above. Returns ``(status, searched,
     values, paths, ptr)``: status -1 if a walk failed (a label was not exact), else 0; how
@@ -1220,9 +1263,9 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             # an upper bound of the start's target-rooted value with room for the round-off
             # of two sums in different orders
             ub = d1 * (1.0 + 1e-8)
-            npop2, ntouch = _dial_pruned(
-                legal, vb, offsets, table, src, g1, ub, g, isstart, remaining, touched, pos,
-                link, head, ring_mask, inv_width,
+            npop2, ntouch = _dial_bounded(
+                legal, vb, offsets, table, src, g1, ub, g, isstart, remaining, -1, touched,
+                pos, False, popped, plist, 0, link, head, ring_mask, inv_width,
             )  # fmt: skip
             for i in range(ntouch):
                 pos[touched[i]] = -1
@@ -1303,8 +1346,8 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             pos[hnode[i]] = -1
         # to Dial's queue when A* settles most of what it can reach: the heuristic then
         # saves fewer cells than the heap costs
-        if (policy == 0 or policy == 4) and not dialed and not two and ring_mask > 0 and (
-            10 * npop > 6 * ncells[ti]
+        if (policy == 0 or policy == 4) and not (dialed or two) and (
+            ring_mask > 0 and 10 * npop > 6 * ncells[ti]
         ):
             mode[ti] = 1
         if not two:
@@ -1427,8 +1470,13 @@ class GoalSolver:
         seen. One full solve per distinct start, once.
     search
         ``"auto"`` (default): each target by A* or by Dial's early-exit Dijkstra, whichever
-        its previous search suggests is cheaper; ``"astar"`` or ``"dial"`` fix one (same
-        values and paths; ``"dial"`` needs ``max arc / min arc <= MAX_BUCKET_SPAN / 2``).
+        its previous search suggests is cheaper, or, for a target with a single start, by
+        the two-way search (A* from the start, then Dial's Dijkstra from the target pruned
+        by its exact labels; see the notes above) when that settled fewer cells when last
+        measured; ``"oneway"``: ``"auto"`` without the two-way search; ``"astar"`` or
+        ``"dial"`` fix one, ``"twoway"`` the two-way search wherever a target has a single
+        start (A* elsewhere). Same values and paths; ``"dial"`` needs ``max arc / min arc <=
+        MAX_BUCKET_SPAN / 2``, and without it the two-way search is not used.
     split
         ``None`` (default): one search per entry of ``groups``. A ratio ``r``: a target's
         starts are searched in clusters instead, a start joining a cluster when its base
@@ -1441,7 +1489,9 @@ class GoalSolver:
     Notes
     -----
     Memory: two plan-sized arrays per distinct target (the heuristic, float64, and the
-    coverage its kept search was run on, uint8) besides the workspace.
+    coverage its kept search was run on, uint8) besides the workspace, and with ``"auto"``
+    or ``"twoway"`` a third (the target's base distance, float64; one more full solve per
+    distinct single-start target, once).
     """
 
     def __init__(
@@ -1510,6 +1560,8 @@ class GoalSolver:
              np.zeros(T, np.int64), np.full(2 * T, -1, np.int64), np.zeros(T, np.int64)]  # fmt: skip
         ).astype(np.int64)
         self._mode_at = 6 + k + T + T + 1 + m + m + 3 * T
+        # per target: way, cost1, cost2, age (see _astar_kernel)
+        self._way_at = self._ints.size - 4 * T
         if search == "dial":
             self._ints[self._mode_at : self._mode_at + T] = 1
         self._i32 = np.empty(4 * n + 1 + m * n + 2 * T * n + 3 * n + max(ring, 1), np.int32)
