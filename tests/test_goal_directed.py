@@ -661,8 +661,8 @@ def test_twoway_search_is_chosen_where_the_cameras_guard_the_start():
 def test_twoway_phase_two_settles_only_the_cheapest_corridor():
     # a 1-cell-wide corridor (dijkstra4, no cameras): every cell between the two ends is on
     # the only path, so phase 2 settles exactly those cells and nothing behind the target;
-    # phase 1 settles the same cells (its heuristic is exact on a corridor): the weighted
-    # count is 100 per heap pop and 55 per bucket pop
+    # phase 1 pops the same cells, once each (its heuristic is exact on a corridor, and
+    # nothing is improved after its pop): the weighted count is 55 per bucket pop
     ny, nx = 3, 20
     free = np.zeros((ny, nx), bool)
     free[1, :] = True
@@ -672,4 +672,4 @@ def test_twoway_phase_two_settles_only_the_cheapest_corridor():
     values, flat, _ = solver.solve(np.zeros((ny, nx), bool))
     assert values[0] == 10.0
     assert flat.tolist() == [1 * nx + x for x in range(15, 4, -1)]
-    assert _ways(solver)[0][2] == 100 * 11 + 55 * 11
+    assert _ways(solver)[0][2] == 55 * (11 + 11)

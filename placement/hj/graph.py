@@ -878,71 +878,102 @@ def _dial_search(legal, vb, offsets, table, src, hh, g, isstart, remaining, popp
 
 
 @njit(cache=True)
-def _astar_to_target(legal, vb, offsets, table, s, t, ht, g1, touched1, pos, hnode, hkey,
-                     popped, plist, npop):  # fmt: skip
-    """Phase 1 of the two-way search: A* from the start ``s`` toward the target ``t``.
+def _astar_buckets(legal, vb, offsets, table, src, hs, g, touched, pos, popped, plist, npop,
+                   link, head, ring_mask, inv_width, stops):  # fmt: skip
+    """A* from ``src`` in Dial's buckets keyed by ``g + hs`` (label-correcting), to ``stops``.
 
-    ``ht`` is the target's shrunk base distance (inf where ``t`` cannot be reached). Leaves in
-    ``g1`` the exact start-rooted value of every settled cell scaled by ``1 - HEURISTIC_SLACK``
-    and ``inf`` everywhere else (the phase-2 heuristic, see the notes above), marks the
-    settled cells in ``popped`` / ``plist`` (the search reads v there and next to them) and
-    returns ``(npop, ntouch1, value at t)``; ``touched1[:ntouch1]`` lists the cells to reset.
+    The keys of a consistent heuristic never fall along an arc, but may stay in the same
+    bucket, so a cell popped from a bucket may still improve through another cell of it:
+    it is then queued again. Once every bucket up to that of the largest label among the
+    ``stops`` (``hs`` is 0 there) is empty, every cell whose key lies there has been expanded
+    with its exact label (by induction along its cheapest path, whose keys do not fall);
+    the search stops there, so every near-cheapest cell (key below the stops' values by the
+    heuristic's margin) is settled with its exact value, and so is every cell it popped
+    (each one's exact key is at most its popped one). Labels go into ``g``, the reached
+    cells into ``touched``, the popped ones into ``popped`` / ``plist`` from ``npop`` on;
+    ``pos`` is used as an in-queue flag (1) and left at -1. Returns ``(npop, ntouch, pops)``,
+    ``pops`` counting re-expansions too.
     """
     nmove = offsets.size
-    g1[s] = 0.0
-    touched1[0] = s
+    for b in range(ring_mask + 1):
+        head[b] = -1
+    g[src] = 0.0
+    touched[0] = src
     ntouch = 1
-    hnode[0] = s
-    hkey[0] = ht[s]
-    pos[s] = 0
-    size = 1
-    while size > 0:
-        u = hnode[0]
-        size -= 1
-        if size > 0:
-            _sift_down(hnode, hkey, pos, size, hnode[size], hkey[size])
+    cur = np.int64(hs[src] * inv_width)
+    head[cur & ring_mask] = src
+    link[2 * src] = -1
+    link[2 * src + 1] = -1
+    pos[src] = 1
+    count = 1
+    pops = 0
+    while count > 0:
+        slot = cur & ring_mask
+        u = head[slot]
+        while u == -1:
+            cur += 1
+            slot = cur & ring_mask
+            u = head[slot]
+        top = 0.0
+        for i in range(stops.size):
+            if g[stops[i]] > top:
+                top = g[stops[i]]
+        if top < np.inf and cur > np.int64(top * inv_width):
+            break
+        nu = link[2 * u]
+        head[slot] = nu
+        if nu != -1:
+            link[2 * nu + 1] = -1
+        count -= 1
         pos[u] = -1
+        pops += 1
         if popped[u] == 0:
             popped[u] = 1
             plist[npop] = u
             npop += 1
-        if u == t:
-            break
-        gu = g1[u]
+        gu = g[u]
         lm = legal[u]
         vu = vb[u]
         for k in range(nmove):
             if (lm >> k) & 1:
                 w = u + offsets[k]
                 nd = gu + table[3 * k + vu + vb[w]]
-                gw = g1[w]
+                gw = g[w]
                 if nd < gw:
-                    hw = ht[w]
-                    if hw == np.inf:  # the target is not beyond w
+                    hw = hs[w]
+                    if hw == np.inf:  # no stop beyond w
                         continue
+                    nb = np.int64((nd + hw) * inv_width)
                     if gw == np.inf:
-                        touched1[ntouch] = w
+                        touched[ntouch] = w
                         ntouch += 1
-                    g1[w] = nd
-                    key = nd + hw
-                    pw = pos[w]
-                    if pw >= 0:
-                        _sift_up(hnode, hkey, pos, pw, w, key)
+                    if pos[w] == 1:
+                        ob = np.int64((gw + hw) * inv_width)
+                        if ob == nb:
+                            g[w] = nd
+                            continue
+                        nw = link[2 * w]
+                        pw = link[2 * w + 1]
+                        if pw == -1:
+                            head[ob & ring_mask] = nw
+                        else:
+                            link[2 * pw] = nw
+                        if nw != -1:
+                            link[2 * nw + 1] = pw
                     else:
-                        _sift_up(hnode, hkey, pos, size, w, key)
-                        size += 1
-    for i in range(size):
-        pos[hnode[i]] = -1
-    d1 = g1[t]
-    # settled: the exact value, shrunk; reached but not settled: only an upper bound, so
-    # no heuristic (and outside the corridor the second phase searches)
+                        pos[w] = 1
+                        count += 1
+                    g[w] = nd
+                    s2 = nb & ring_mask
+                    h2 = head[s2]
+                    link[2 * w] = h2
+                    link[2 * w + 1] = -1
+                    if h2 != -1:
+                        link[2 * h2 + 1] = w
+                    head[s2] = w
     for i in range(ntouch):
-        q = touched1[i]
-        if popped[q]:
-            g1[q] = g1[q] * (1.0 - HEURISTIC_SLACK)
-        else:
-            g1[q] = np.inf
-    return npop, ntouch, d1
+        pos[touched[i]] = -1
+    return npop, ntouch, pops
 
 
 @njit(cache=True)
@@ -1256,10 +1287,19 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
         if two:
             s0 = starts[j0]
             ht = flt[fb + ti * n : fb + (ti + 1) * n]
-            npop, ntouch1, d1 = _astar_to_target(
-                legal, vb, offsets, table, s0, src, ht, g1, touched1, pos, hnode, hkey,
-                popped, plist, 0,
+            npop, ntouch1, pops1 = _astar_buckets(
+                legal, vb, offsets, table, s0, ht, g1, touched1, pos, popped, plist, 0, link,
+                head, ring_mask, inv_width, targets[ti : ti + 1],
             )  # fmt: skip
+            d1 = g1[src]
+            # settled: the exact value, shrunk; reached but not popped: only an upper
+            # bound, so no heuristic (outside the cells phase 2 may queue)
+            for i in range(ntouch1):
+                q = touched1[i]
+                if popped[q]:
+                    g1[q] = g1[q] * (1.0 - HEURISTIC_SLACK)
+                else:
+                    g1[q] = np.inf
             # an upper bound of the start's target-rooted value with room for the round-off
             # of two sums in different orders
             ub = d1 * (1.0 + 1e-8)
@@ -1272,7 +1312,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             for i in range(ntouch1):
                 g1[touched1[i]] = np.inf
             # heap pops cost about 1.8 times bucket pops (see the notes above)
-            cost2[ti] = 100 * npop + 55 * npop2
+            cost2[ti] = 55 * (pops1 + npop2)
             size = 0
         elif dialed:
             npop, ntouch = _dial_search(
@@ -1298,7 +1338,30 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             touched[0] = src
             ntouch = 1
             size = 0
-        if not dialed and not two and remaining > 0 and hh[src] < np.inf:
+        # auto and twoway run A* in buckets (_astar_buckets), the others in the heap below
+        bucketed = (
+            (policy == 0 or policy == 3)
+            and not (dialed or two)
+            and ring_mask > 0
+            and remaining > 0
+            and hh[src] < np.inf
+        )
+        pops = 0
+        if bucketed:
+            stops = np.empty(remaining, np.int64)
+            i = 0
+            for j in range(j0, j1):
+                if isstart[starts[j]] == 1:
+                    stops[i] = starts[j]
+                    isstart[starts[j]] = 3  # listed once
+                    i += 1
+            for i in range(remaining):
+                isstart[stops[i]] = 1
+            npop, ntouch, pops = _astar_buckets(
+                legal, vb, offsets, table, src, hh, g, touched, pos, popped, plist, 0, link,
+                head, ring_mask, inv_width, stops,
+            )  # fmt: skip
+        elif not dialed and not two and remaining > 0 and hh[src] < np.inf:
             hnode[0] = src
             hkey[0] = hh[src]
             pos[src] = 0
@@ -1350,7 +1413,9 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             ring_mask > 0 and 10 * npop > 6 * ncells[ti]
         ):
             mode[ti] = 1
-        if not two:
+        if bucketed:
+            cost1[ti] = 55 * pops
+        elif not two:
             cost1[ti] = (55 if dialed else 100) * npop
         if cost1[ti] >= 0 and cost2[ti] >= 0:
             way[ti] = 1 if cost2[ti] < cost1[ti] else 0
@@ -1548,7 +1613,8 @@ class GoalSolver:
         # Dial's queue (see _dial_search) when its ring is short, as for dijkstra_grid
         cmin, cmax = float(table.min()), float(table.max())
         span = 2.0 * cmax / cmin
-        ring = 1 << max(4, int(span + 3.0).bit_length()) if span <= MAX_BUCKET_SPAN else 0
+        # (twice the span: the two-way search's phase 1 keys g + h spread over two arcs)
+        ring = 1 << max(4, int(2.0 * span + 3.0).bit_length()) if span <= MAX_BUCKET_SPAN else 0
         if search == "dial" and ring == 0:
             raise ValueError(f"search='dial' needs max arc / min arc <= {MAX_BUCKET_SPAN // 2}")
         # the cells a search can settle at most: free, with some start beyond them
