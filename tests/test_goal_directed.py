@@ -673,3 +673,40 @@ def test_twoway_phase_two_settles_only_the_cheapest_corridor():
     assert values[0] == 10.0
     assert flat.tolist() == [1 * nx + x for x in range(15, 4, -1)]
     assert _ways(solver)[0][2] == 55 * (11 + 11)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_astar_in_buckets_equals_the_full_solve_with_several_starts(backend):
+    # auto's A* keeps its queue in buckets of g + h and corrects labels inside a bucket;
+    # with several starts per target (searched together: no split), large and small eta,
+    # and random views every call, every value and path is the full solve's, the same as
+    # the heap A*'s; and auto's searches ran in buckets (its one-way counts are weighted 55
+    # per pop, the heap's 100)
+    rng = np.random.default_rng({"dijkstra4": 81, "dijkstra8": 82, "dijkstra16": 83}[backend])
+    for eta in (0.5, 8.0):
+        ny, nx = 18, 30
+        free = rng.random((ny, nx)) > 0.15
+        fc = [tuple(int(a) for a in x) for x in np.argwhere(free)]
+        pick = rng.choice(len(fc), size=7, replace=False)
+        c = [fc[i] for i in pick]
+        groups = [(c[0], [c[1], c[2], c[3]]), (c[4], [c[5], c[6]])]
+        plan = GraphPlan(free, backend, 0.5)
+        auto = GoalSolver(plan, groups, eta, search="auto")
+        heap = GoalSolver(plan, groups, eta, search="astar")
+        v = np.zeros((ny, nx), bool)
+        for _ in range(25):
+            v ^= (rng.random((ny, nx)) < 0.05) & free
+            a = auto.solve(v, reuse=False)
+            b = heap.solve(v, reuse=False)
+            j = 0
+            for t, ss in groups:
+                ref, _ = dijkstra_grid(free, v, eta, 0.5, t, backend)
+                for s in ss:
+                    assert a[0][j] == ref[s] and b[0][j] == ref[s]
+                    if np.isfinite(ref[s]):
+                        want = canonical_path(ref, v, plan, eta, t, s)
+                        assert np.array_equal(a[1][a[2][j] : a[2][j + 1]], want)
+                        assert np.array_equal(b[1][b[2][j] : b[2][j + 1]], want)
+                    j += 1
+        for (_, c1, _), (_, h1, _) in zip(_ways(auto), _ways(heap), strict=True):
+            assert c1 > 0 and c1 % 55 == 0 and h1 % 100 == 0

@@ -636,7 +636,7 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
 # the plan; on concourse's platform-2 pair A* from the *start* toward the target (heuristic:
 # the target's base distance) settles 0.22 of the free cells where the one from the target
 # settles 0.56. For a target searched toward a single start, phase 1 runs that A* from the
-# start s to the target t (_astar_to_target): its settled cells S get exact start-rooted
+# start s to the target t (in buckets, as below): its settled cells S get exact start-rooted
 # labels d1. Phase 2 is Dial's Dijkstra from t pruned by them (_dial_bounded): a cell is
 # queued only when its tentative value plus (1 - HEURISTIC_SLACK) d1 (inf outside S) is
 # below ub = d1(t) (1 + 1e-8). Values come from phase 2, so the start's value is a sum in the
@@ -655,10 +655,27 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
 # record of cells read is phase 1's settled set (phase 2 settles a subset of it and reads v
 # only next to it), so both reuse rules hold unchanged. ``auto`` measures each way per target
 # (heap pops weighted 1.8 times bucket pops) and uses the cheaper, measuring the other again
-# every TWOWAY_RETRY searches. Phase 1 in Dial's queue, pruned by the cost of the recorded
+# every TWOWAY_RETRY searches (one search of concourse's platform-2 pair: 0.56 of the plan
+# by A* from the target, 0.22 in phase 1 and 0.11 in phase 2). Phase 1 in Dial's queue
+# keyed by g alone, pruned by the cost of the recorded
 # path under the new v, was measured and dropped: the recorded path often runs through the
 # moved camera's new view, the bound is then far above the value, and the search settled
 # more cells (1.1 times slower on concourse); the same held for the one-way A*.
+#
+# A* in buckets. With ``auto`` and ``twoway``, A* (one-way, and phase 1) keeps its queue in
+# Dial's buckets (half the cheapest arc wide) keyed by f = g + H (_astar_buckets) instead of
+# the heap. A consistent H never lets a key fall along an arc, but a key may stay in its
+# bucket, so the order inside a bucket is not the order of f and a cell popped early may
+# still improve through another cell of the same bucket: it is then queued again (label
+# correcting). The search stops once every bucket up to that of the largest value among its
+# starts is empty. Then every cell whose exact key lies in those buckets has been expanded
+# with its exact label: along its cheapest path the keys do not fall, so each cell of the
+# path is pushed with its exact label into one of those buckets after its predecessor was,
+# and popped again later. That covers every near-cheapest cell (key below the starts' values
+# by the heuristic's margin) and every popped cell (its exact key is at most the one it was
+# popped with), so the walk reads exact values as before. On the concourse replay it made
+# the searches 1.6 times faster than the heap (O(1) pushes and pops; re-expansions are about
+# a tenth of the pops). The previous attempt, a heap inside each bucket, was no faster (0.92-1.08 times).
 #
 # A full dynamic repair of the
 # shortest-path tree (invalidate the subtrees behind costlier arcs, propagate the cheaper
