@@ -1365,15 +1365,18 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
         )
         pops = 0
         if bucketed:
-            stops = np.empty(remaining, np.int64)
-            i = 0
-            for j in range(j0, j1):
-                if isstart[starts[j]] == 1:
-                    stops[i] = starts[j]
-                    isstart[starts[j]] = 3  # listed once
-                    i += 1
-            for i in range(remaining):
-                isstart[stops[i]] = 1
+            if remaining == j1 - j0:
+                stops = starts[j0:j1]  # every start searched for (the common case)
+            else:
+                stops = np.empty(remaining, np.int64)
+                i = 0
+                for j in range(j0, j1):
+                    if isstart[starts[j]] == 1:
+                        stops[i] = starts[j]
+                        isstart[starts[j]] = 3  # listed once
+                        i += 1
+                for i in range(remaining):
+                    isstart[stops[i]] = 1
             npop, ntouch, pops = _astar_buckets(
                 legal, vb, offsets, table, src, hh, g, touched, pos, popped, plist, 0, link,
                 head, ring_mask, inv_width, stops,
