@@ -636,16 +636,17 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
 # the plan; on concourse's platform-2 pair A* from the *start* toward the target (heuristic:
 # the target's base distance) settles 0.22 of the free cells where the one from the target
 # settles 0.56. For a target searched toward a single start, phase 1 runs that A* from the
-# start s to the target t (in buckets, as below): its settled cells S get exact start-rooted
-# labels d1. Phase 2 is Dial's Dijkstra from t pruned by them (_dial_bounded): a cell is
+# start s to the target t (in buckets, as below): its popped cells S get start-rooted labels
+# d1, exact on every near-cheapest cell (defined below) and upper bounds at worst on others
+# (which only prune more where phase 2 needs nothing). Phase 2 is Dial's Dijkstra from t pruned by them (_dial_bounded): a cell is
 # queued only when its tentative value plus (1 - HEURISTIC_SLACK) d1 (inf outside S) is
 # below ub = d1(t) (1 + 1e-8). Values come from phase 2, so the start's value is a sum in the
 # target-rooted order like every other solve's. Why it is the full solve's: call a cell
 # near-cheapest when the cheapest paths through it cost at most the start's value plus the
 # round-off of a sum (about 1e-12 relative). Every near-cheapest x other than t has
 # d_s(x) + (1 - slack) h_t(x) below d1(t) by about slack * h_t(x), far above the round-off,
-# so phase 1 settles it before t (the argument of the A* above, from the other end): S holds
-# every near-cheapest cell. Every near-cheapest cell w then passes phase 2's test once its
+# so phase 1 settles it with its exact label (the argument of A* in buckets below, from the
+# other end): S holds every near-cheapest cell. Every near-cheapest cell w then passes phase 2's test once its
 # label is exact (g(w) + (1 - slack) d1(w) < ub), and its cheapest predecessors are
 # near-cheapest too, so by induction in Dijkstra's order its label is exact; the start's
 # value, the minimum over paths of the target-rooted sum, is attained by a near-cheapest
@@ -654,7 +655,7 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
 # monotone in its label), and one that truly attains is near-cheapest, hence exact. The
 # record of cells read is phase 1's settled set (phase 2 settles a subset of it and reads v
 # only next to it), so both reuse rules hold unchanged. ``auto`` measures each way per target
-# (heap pops weighted 1.8 times bucket pops) and uses the cheaper, measuring the other again
+# (its pops; heap pops weighted 1.8 times bucket pops) and uses the cheaper, measuring the other again
 # every TWOWAY_RETRY searches (one search of concourse's platform-2 pair: 0.56 of the plan
 # by A* from the target, 0.22 in phase 1 and 0.11 in phase 2). Phase 1 in Dial's queue
 # keyed by g alone, pruned by the cost of the recorded
@@ -672,10 +673,12 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
 # with its exact label: along its cheapest path the keys do not fall, so each cell of the
 # path is pushed with its exact label into one of those buckets after its predecessor was,
 # and popped again later. That covers every near-cheapest cell (key below the starts' values
-# by the heuristic's margin) and every popped cell (its exact key is at most the one it was
-# popped with), so the walk reads exact values as before. On the concourse replay it made
-# the searches 1.6 times faster than the heap (O(1) pushes and pops; re-expansions are about
-# a tenth of the pops). The previous attempt, a heap inside each bucket, was no faster (0.92-1.08 times).
+# by the heuristic's margin), so the walk reads exact values as before. (A cell popped from
+# the last, unfinished bucket may keep an upper bound; it is no near-cheapest cell, and the
+# walk cannot mistake an inflated label, see Paths.) On the concourse replay it made the
+# searches 1.6 times faster than the heap (O(1) pushes and pops; re-expansions are about a
+# tenth of the pops). The previous attempt, a heap inside each bucket, was no faster
+# (0.92-1.08 times).
 #
 # A full dynamic repair of the
 # shortest-path tree (invalidate the subtrees behind costlier arcs, propagate the cheaper
@@ -905,8 +908,8 @@ def _astar_buckets(legal, vb, offsets, table, src, hs, g, touched, pos, popped, 
     ``stops`` (``hs`` is 0 there) is empty, every cell whose key lies there has been expanded
     with its exact label (by induction along its cheapest path, whose keys do not fall);
     the search stops there, so every near-cheapest cell (key below the stops' values by the
-    heuristic's margin) is settled with its exact value, and so is every cell it popped
-    (each one's exact key is at most its popped one). Labels go into ``g``, the reached
+    heuristic's margin) is settled with its exact value; a cell popped from the last bucket
+    may keep an upper bound (see the notes above). Labels go into ``g``, the reached
     cells into ``touched``, the popped ones into ``popped`` / ``plist`` from ``npop`` on;
     ``pos`` is used as an in-queue flag (1) and left at -1. Returns ``(npop, ntouch, pops)``,
     ``pops`` counting re-expansions too.
@@ -1309,8 +1312,9 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
                 head, ring_mask, inv_width, targets[ti : ti + 1],
             )  # fmt: skip
             d1 = g1[src]
-            # settled: the exact value, shrunk; reached but not popped: only an upper
-            # bound, so no heuristic (outside the cells phase 2 may queue)
+            # popped: the value, shrunk (exact on every near-cheapest cell; a cell of the last
+            # bucket may keep an upper bound, which only prunes more where phase 2 needs
+            # nothing); reached but not popped: no heuristic (phase 2 never queues them)
             for i in range(ntouch1):
                 q = touched1[i]
                 if popped[q]:
