@@ -695,10 +695,11 @@ made its searches 4 times faster; searching apart office's two starts of one tar
 
 SEARCHES = ("auto", "astar", "dial", "twoway", "oneway")
 """How :class:`GoalSolver` searches each target: ``auto`` picks per target between the
-one-way search (A* or Dial's queue, from its previous search, see ``_dial_search``) and,
-for a target searched toward a single start, the two-way search (see the notes above), by
-the cells each settled when last measured; ``oneway`` is ``auto`` without the two-way
-search (the evaluator before it); the others fix one (tests compare them)."""
+one-way search (A* in buckets or Dial's queue, from its previous search, see
+``_dial_search``) and, for a target searched toward a single start, the two-way search (see
+the notes above), by the cells each settled when last measured; ``oneway`` is the policy
+before those two (heap A* or Dial's queue, no two-way search); ``astar`` (heap) and
+``dial`` fix one, ``twoway`` the two-way search (tests compare them all)."""
 
 TWOWAY_RETRY = 16
 """``auto``: a target's searches between two measurements of the way (one-way or two-way)
@@ -1558,13 +1559,14 @@ class GoalSolver:
         consistent, and unlike the move-set distance it knows the walls. Default: nothing
         seen. One full solve per distinct start, once.
     search
-        ``"auto"`` (default): each target by A* or by Dial's early-exit Dijkstra, whichever
-        its previous search suggests is cheaper, or, for a target with a single start, by
-        the two-way search (A* from the start, then Dial's Dijkstra from the target pruned
-        by its exact labels; see the notes above) when that settled fewer cells when last
-        measured; ``"oneway"``: ``"auto"`` without the two-way search; ``"astar"`` or
-        ``"dial"`` fix one, ``"twoway"`` the two-way search wherever a target has a single
-        start (A* elsewhere). Same values and paths; ``"dial"`` needs ``max arc / min arc <=
+        ``"auto"`` (default): each target by A* (its queue in buckets) or by Dial's
+        early-exit Dijkstra, whichever its previous search suggests is cheaper, or, for a
+        target with a single start, by the two-way search (A* from the start, then Dial's
+        Dijkstra from the target pruned by its exact labels; see the notes above) when that
+        settled fewer cells when last measured; ``"oneway"``: the policy before A* in
+        buckets and the two-way search (heap A* or Dial); ``"astar"`` (heap) or ``"dial"``
+        fix one, ``"twoway"`` the two-way search wherever a target has a single start (A*
+        in buckets elsewhere). Same values and paths; ``"dial"`` needs ``max arc / min arc <=
         MAX_BUCKET_SPAN / 2``, and without it the two-way search is not used.
     split
         ``None`` (default): one search per entry of ``groups``. A ratio ``r``: a target's
