@@ -39,10 +39,12 @@ __all__ = [
     "exact_candidates",
     "exact_setup",
     "greedy",
+    "incumbent_indices",
     "local_search",
     "pad_layout",
     "prep_extra",
     "root_bound",
+    "snap_camera",
 ]
 
 
@@ -346,6 +348,55 @@ def local_search(
                 break
     return current
 
+
+
+def incumbent_indices(
+    tracker: Tracker, cset: CandidateSet, cameras, count: int, *, snap: bool, solver: str
+) -> tuple[int, ...]:
+    """Candidate indices of a starting layout given as cameras (e.g. an ``sa`` result).
+
+    A camera that is a candidate maps to itself (or, if pruned, is dropped: a kept
+    candidate dominates it). Any other camera is refused, or with ``snap`` replaced by the
+    kept candidate whose scope is closest to its own (:func:`snap_camera`). At most
+    ``count`` indices, sorted.
+    """
+    pos = {c.pose: i for i, c in enumerate(cset.cameras)}
+    orig = {c.pose for c in cset.original}
+    idx: list[int] = []
+    for c in cameras:
+        if c.pose in pos:
+            idx.append(pos[c.pose])
+        elif snap:
+            k = snap_camera(tracker, c, exclude=idx)
+            if k is not None:
+                idx.append(k)
+        elif c.pose not in orig:
+            raise PlacementInputError(f"{solver}: incumbent camera {c} is not a candidate")
+    return tuple(sorted(set(idx)))[:count]
+
+
+def snap_camera(tracker: Tracker, camera: Camera, exclude=()) -> int | None:
+    """The kept candidate whose scope is most like ``camera``'s (Jaccard over free cells).
+
+    ``camera`` may have any pose (a continuous solver's result); what it sees is read from
+    the evaluator. Candidates in ``exclude`` are skipped; ``None`` when the camera sees no
+    free cell or no candidate shares one with it. Only a starting point: the exact solvers'
+    results and bounds do not depend on it.
+    """
+    net, ev = tracker.net, tracker.evaluator
+    if ev is None:
+        raise ValueError("snap_camera needs the tracker's evaluator")
+    before = np.asarray(ev.view_counts(()), dtype=np.int64)
+    seen = (np.asarray(ev.view_counts((camera,)), dtype=np.int64) > before).ravel()[net.cells]
+    if not seen.any():
+        return None
+    A = sp.csc_matrix(net.A, dtype=np.float64)
+    inter = np.asarray(A.T @ seen.astype(np.float64)).ravel()
+    union = np.diff(A.indptr) + seen.sum() - inter
+    jac = np.where(union > 0, inter / np.maximum(union, 1), 0.0)
+    jac[list(exclude)] = -1.0
+    k = int(np.argmax(jac))
+    return k if jac[k] > 0 else None
 
 
 def pad_layout(cset: CandidateSet, layout: tuple[Camera, ...], count: int, net: Network):

@@ -51,6 +51,7 @@ from .common import (
     check_candidate_options,
     exact_setup,
     greedy,
+    incumbent_indices,
     local_search,
     pad_layout,
     prep_extra,
@@ -608,6 +609,9 @@ class MilpOptions:
         ``"greedy"`` (path-guided greedy incumbent) or ``"none"``.
     incumbent
         Extra starting layout (cameras from the candidate set), e.g. an SA result.
+    snap_incumbent
+        Replace each ``incumbent`` camera that is not a candidate by the kept candidate
+        whose scope is most like its own (instead of refusing it).
     lp_phase
         Benders: solve the LP relaxation by row generation before the integer master.
     max_lp_rounds
@@ -635,6 +639,7 @@ class MilpOptions:
     prune: bool = True
     warm_start: str = "greedy"
     incumbent: tuple | None = None
+    snap_incumbent: bool = False
     lp_phase: bool = True
     max_lp_rounds: int = 500
     node_limit: int | None = None
@@ -656,6 +661,10 @@ class MilpOptions:
         if self.warm_start not in ("greedy", "none"):
             raise PlacementInputError(
                 f"milp: warm_start must be 'greedy' or 'none', got {self.warm_start!r}"
+            )
+        if not isinstance(self.snap_incumbent, bool):
+            raise PlacementInputError(
+                f"milp: snap_incumbent must be true or false, got {self.snap_incumbent!r}"
             )
         if not isinstance(self.max_lp_rounds, int) or self.max_lp_rounds < 0:
             raise PlacementInputError("milp: max_lp_rounds must be a whole number >= 0")
@@ -714,15 +723,9 @@ def solve_interdiction(problem, recorder, opts: MilpOptions) -> Outcome:
             return finish(Status.OPTIMAL, tracker.best_value)
         start_set: tuple[int, ...] | None = None
         if opts.incumbent:
-            pos = {c.pose: i for i, c in enumerate(cset.cameras)}
-            orig = {c.pose for c in cset.original}
-            idx = []
-            for c in opts.incumbent:
-                if c.pose not in orig:
-                    raise PlacementInputError(f"milp: incumbent camera {c} is not a candidate")
-                if c.pose in pos:
-                    idx.append(pos[c.pose])
-            start_set = tuple(sorted(set(idx)))[:count]
+            start_set = incumbent_indices(
+                tracker, cset, opts.incumbent, count, snap=opts.snap_incumbent, solver="milp"
+            )
             tracker.evaluate(start_set, "incumbent")
         if opts.warm_start == "greedy":
             # the warm start may use half of what is left: the MIP needs the rest

@@ -29,6 +29,7 @@ from .common import (
     coverage_bound,
     exact_setup,
     greedy,
+    incumbent_indices,
     local_search,
     pad_layout,
     prep_extra,
@@ -57,6 +58,12 @@ class PathBBOptions:
     node_limit
         Deterministic work limit: search nodes (each one evaluation); ``None`` for none.
         With it binding before ``time_limit`` the result does not depend on the machine.
+    incumbent
+        Extra starting layout (cameras from the candidate set), e.g. an SA result: a
+        higher first incumbent prunes more.
+    snap_incumbent
+        Replace each ``incumbent`` camera that is not a candidate by the kept candidate
+        whose scope is most like its own (instead of refusing it).
     headings, stride, wall_spacing
         Override the scenario's ``[placement]`` keys of the same names when generating the
         candidates (``headings = "exact"``: heading-exact); ``None`` keeps the scenario's.
@@ -68,6 +75,8 @@ class PathBBOptions:
     rel_gap: float = 1e-9
     prune: bool = True
     node_limit: int | None = None
+    incumbent: tuple | None = None
+    snap_incumbent: bool = False
     headings: int | str | None = None
     stride: int | None = None
     wall_spacing: float | None = None
@@ -81,6 +90,10 @@ class PathBBOptions:
         v = self.node_limit
         if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
             raise PlacementInputError(f"pathbb: node_limit must be a whole number >= 1, got {v!r}")
+        if not isinstance(self.snap_incumbent, bool):
+            raise PlacementInputError(
+                f"pathbb: snap_incumbent must be true or false, got {self.snap_incumbent!r}"
+            )
         check_candidate_options(self, "pathbb")
 
 
@@ -188,6 +201,12 @@ def solve_pathbb(problem, recorder, opts: PathBBOptions) -> Outcome:
             status, msg = Status.TIME_LIMIT, f"time limit {opts.time_limit:g} s reached"
             extra["nodes"] = 0
         else:
+            if opts.incumbent:
+                snap = opts.snap_incumbent
+                start = incumbent_indices(
+                    tracker, cset, opts.incumbent, count, snap=snap, solver="pathbb"
+                )
+                tracker.evaluate(start, "incumbent")
             tracker.evaluate(greedy(tracker, count, deadline=deadline), "greedy")
             # a swap-local optimum as the incumbent: pruning starts from a better value
             now = time.perf_counter()
