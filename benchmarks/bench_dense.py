@@ -16,6 +16,10 @@ heading-exact at strides 2 and 3 without wall points. Full mode (hours): N = 3..
 gallery heading-exact at stride 1 with wall points every cell side (ceiling raised to 8e7
 scope entries). Concourse always uses its built-in lattice (stride 4, 8 headings): a
 heading-exact set of that open hall is refused by the default ceiling at any useful stride.
+``--wall``: N = 3, 600 s per run, dense along the walls and coarse inside (office stride 8
+with wall points every 0.25 m, gallery stride 4 with wall points every 0.5 m: both hold SA's
+best layout to within snapping). ``--sa-start`` hands SA's best layout to the exact solvers
+as a snapped incumbent (``snap_incumbent``); ``--solvers milp`` runs one solver only.
 Run from the repository root: ``python benchmarks/bench_dense.py --quick``.
 """
 
@@ -31,6 +35,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from placement.camera import Camera  # noqa: E402
 from placement.objective import Evaluator  # noqa: E402
 from placement.scenario import load  # noqa: E402
 from placement.solvers import registry  # noqa: E402
@@ -46,7 +51,15 @@ from placement.solvers.headings import heading_exact_candidates  # noqa: E402
 from placement.solvers.space import generate_candidates  # noqa: E402
 
 # best continuous SA values in reports/compare today (None: not in that study)
-SA_BEST = {"office": 3.3916, "gallery": 2.5762, "paper-20": 2.5413, "tiny-corridor": 3.4012}
+SA_BEST = {"office": 3.3916, "gallery": 2.5850, "paper-20": 2.5413, "tiny-corridor": 3.4012}
+# the layouts of those values (reports/compare/runs.jsonl, the best `sa` run): with
+# ``--sa-start`` the exact solvers start from them, snapped onto the candidates
+SA_LAYOUT = {
+    "office": ((3.75, 17.0, 314.999999999), (41.479376622712884, 0.0, 52.4051444800433),
+               (23.75, 13.0, 45.73452103325482)),
+    "gallery": ((13.5, 25.5, 300.73452103325485), (40.0, 10.389125335887291, 188.98821936427066),
+                (0.1710208787934839, 30.0, 300.31755255904955)),
+}
 
 # scenario -> (stride, wall spacing in cells or None, headings), per mode. Concourse is an
 # open hall with 25 m range: about 1,500 maximal scopes per point and 1e6 scope entries, so
@@ -61,6 +74,13 @@ DENSITY = {
     "full": {
         "office": (1, 1.0, "exact"),
         "gallery": (1, 1.0, "exact"),
+        "concourse": (4, None, 8),
+    },
+    # dense along the walls, coarse inside (mount = "walls": SA's best cameras are all on
+    # walls): wall points every half cell on office, every cell on gallery
+    "wall": {
+        "office": (8, 0.5, "exact"),
+        "gallery": (4, 1.0, "exact"),
         "concourse": (4, None, 8),
     },
 }
@@ -116,9 +136,20 @@ def prep_row(sc, ref_columns: int) -> dict:
     }
 
 
-def exact_row(sc, solver: str, count: int, limit: float) -> dict:
+def sa_layout(sc):
+    """SA's best layout of the scenario as cameras of its default type (``SA_LAYOUT``)."""
+    spec = sc.camera_defaults
+    return tuple(
+        Camera(x, y, heading, spec.aperture, spec.range) for x, y, heading in SA_LAYOUT[sc.name]
+    )
+
+
+def exact_row(sc, solver: str, count: int, limit: float, sa_start: bool = False) -> dict:
     pb = Problem.from_scenario(sc, count=count)
-    r = registry.create(solver, time_limit=limit, max_scope_entries=MAX_ENTRIES).solve(
+    kw = {}
+    if sa_start and sc.name in SA_LAYOUT and count == len(SA_LAYOUT[sc.name]):
+        kw = {"incumbent": sa_layout(sc), "snap_incumbent": True}
+    r = registry.create(solver, time_limit=limit, max_scope_entries=MAX_ENTRIES, **kw).solve(
         pb, budget=None
     )
     return {
@@ -150,6 +181,13 @@ def overshoot(limit: float) -> list[str]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="N = 3, 45 s per run, coarser sets")
+    ap.add_argument(
+        "--wall", action="store_true", help="N = 3, 600 s per run, dense wall points only"
+    )
+    ap.add_argument("--solvers", default="pathbb,milp", help="comma list of exact solvers")
+    ap.add_argument(
+        "--sa-start", action="store_true", help="start from SA's best layout, snapped"
+    )
     ap.add_argument("--scenarios", default="office,gallery,concourse")
     ap.add_argument("--counts", default=None, help="comma list (default 3 quick, 3,4,5 full)")
     ap.add_argument("--time-limit", type=float, default=None, help="s per exact run")
@@ -165,8 +203,8 @@ def main(argv=None) -> int:
             for row in overshoot(10.0):
                 print(row, flush=True)
         return 0
-    mode = "quick" if args.quick else "full"
-    counts = [int(c) for c in (args.counts or ("3" if args.quick else "3,4,5")).split(",")]
+    mode = "quick" if args.quick else "wall" if args.wall else "full"
+    counts = [int(c) for c in (args.counts or ("3,4,5" if mode == "full" else "3")).split(",")]
     limit = args.time_limit or (45.0 if args.quick else 600.0)
     ref_cols = args.ref_columns or (8000 if args.quick else 20000)
     print(f"# bench_dense ({mode}): N = {counts}, {limit:g} s per exact run\n")
@@ -193,8 +231,8 @@ def main(argv=None) -> int:
     print("| --- | ---: | --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for name in scen:
         for n in counts:
-            for solver in ("pathbb", "milp"):
-                r = exact_row(dense[name], solver, n, limit)
+            for solver in [s.strip() for s in args.solvers.split(",") if s.strip()]:
+                r = exact_row(dense[name], solver, n, limit, args.sa_start)
                 sa = SA_BEST.get(name) if n == load(name).placement.count else None
                 print(
                     f"| {name} | {n} | {solver} | {r['status']} | {r['J']:.4f} | "

@@ -355,9 +355,9 @@ def incumbent_indices(
 ) -> tuple[int, ...]:
     """Candidate indices of a starting layout given as cameras (e.g. an ``sa`` result).
 
-    A camera that is a candidate maps to itself (or, if pruned, is dropped: a kept
-    candidate dominates it). Any other camera is refused, or with ``snap`` replaced by the
-    kept candidate whose scope is closest to its own (:func:`snap_camera`). At most
+    A kept candidate maps to itself. Without ``snap`` a pruned candidate is dropped (a kept
+    one dominates it) and any other camera is refused; with ``snap`` both are replaced by
+    the kept candidate whose scope is closest to their own (:func:`snap_camera`). At most
     ``count`` indices, sorted.
     """
     pos = {c.pose: i for i, c in enumerate(cset.cameras)}
@@ -381,7 +381,7 @@ def snap_camera(tracker: Tracker, camera: Camera, exclude=()) -> int | None:
     ``camera`` may have any pose (a continuous solver's result); what it sees is read from
     the evaluator. Candidates in ``exclude`` are skipped; ``None`` when the camera sees no
     free cell or no candidate shares one with it. Only a starting point: the exact solvers'
-    results and bounds do not depend on it.
+    optimum and bounds do not depend on it.
     """
     net, ev = tracker.net, tracker.evaluator
     if ev is None:
@@ -390,9 +390,10 @@ def snap_camera(tracker: Tracker, camera: Camera, exclude=()) -> int | None:
     seen = (np.asarray(ev.view_counts((camera,)), dtype=np.int64) > before).ravel()[net.cells]
     if not seen.any():
         return None
-    A = sp.csc_matrix(net.A, dtype=np.float64)
-    inter = np.asarray(A.T @ seen.astype(np.float64)).ravel()
-    union = np.diff(A.indptr) + seen.sum() - inter
+    # shared cells per candidate from the seen cells' rows of the inverted index (cheap:
+    # the whole matrix is not touched); scope sizes from the columns' pointers (CSC)
+    inter = np.asarray(net.Ar[np.flatnonzero(seen)].sum(axis=0)).ravel()
+    union = np.diff(sp.csc_matrix(net.A).indptr) + seen.sum() - inter
     jac = np.where(union > 0, inter / np.maximum(union, 1), 0.0)
     jac[list(exclude)] = -1.0
     k = int(np.argmax(jac))
