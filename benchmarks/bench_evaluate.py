@@ -15,14 +15,16 @@ evaluation and their ratio (issue target: at most 1.5 at 300 x 300).
 
 ``--sa``: the cost of one SA-step evaluation on built-in scenarios. One SA run (default
 options, seed 0) is recorded, and the layouts it evaluated are replayed, in order, through
-five evaluators in the same process, alternating their order between repeats: *today*
+six evaluators in the same process, alternating their order between repeats: *today*
 (``goal_directed=False`` and the Counter layout update of before, kept in this file: the
 early-exit Dijkstra of every target on every call, the evaluator as it was before
 goal-directed solves), *A** (``search="astar", incremental=False``: every target searched by
 A* on every call), *A* kept* (``search="astar"``: A* with its reuse rules, the default
-before the prefix solver), *general path* (the default evaluator with its lean per-call
-path switched off) and *new* (the default evaluator: on plans of at most
-``PREFIX_MAX_CELLS`` cells the prefix solver in one compiled call per annealing step). The
+before the prefix solver), *one-way* (``search="astar"`` with
+``GoalSolver(search="oneway")``: no two-way searches), *general path* (the default
+evaluator with its lean per-call path switched off) and *new* (the default evaluator: on
+plans of at most ``PREFIX_MAX_CELLS`` cells the prefix solver in one compiled call per
+annealing step, above that A* kept). The
 scope kernel is the same in all of them (its faster call is not counted as a gain). Only
 ``Evaluator.evaluate`` is timed (the replay makes the same calls an annealing run makes,
 without the proposal work); all must give the same objectives, bit for bit. The table gives
@@ -285,10 +287,20 @@ def run_sa(name: str, budget: int, repeats: int, seed: int = 0):
         e._lean = e._fused = False
         return e
 
+    def oneway(sc):
+        # A* with the one-way searches only (before the two-way search)
+        from placement.hj.graph import SPLIT_RATIO, GoalSolver
+
+        e = Evaluator(sc, search="astar")
+        e.goal_solver  # noqa: B018 - builds the default solver and the pairs' slots
+        e._goal = GoalSolver(*e._goal_args, split=SPLIT_RATIO, search="oneway")
+        return e
+
     makers = {
         "today": _today_evaluator,
         "goal": lambda sc: Evaluator(sc, search="astar", incremental=False),
         "astar": lambda sc: Evaluator(sc, search="astar"),
+        "oneway": oneway,
         "general": general,
         "new": Evaluator,
     }
@@ -375,21 +387,23 @@ def main_sa(a) -> int:
     )
     print()
     print(
-        "| scenario | grid | evaluations | today us | A* us | A* kept us | general path us "
-        "| new us | today / A* | today / A* kept | today / general | today / new "
-        "| A* kept / new | searches kept | same J |"
+        "| scenario | grid | evaluations | today us | A* us | A* kept us | one-way us "
+        "| general path us | new us | today / A* | today / A* kept | today / one-way "
+        "| today / general | today / new | A* kept / new | one-way / new | searches kept "
+        "| same J |"
     )
     print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: "
-          "| ---: | ---: | --- |")  # fmt: skip
+          "| ---: | ---: | ---: | ---: | ---: | --- |")  # fmt: skip
     phases = []
     for name in names:
         grid, n, t, r, kept, same, ph = run_sa(name, a.budget, a.repeats, a.seed)
         phases.append((name, ph))
         print(
             f"| {name} | {grid} | {n} | {t['today'] * 1e6:.0f} | {t['goal'] * 1e6:.0f} "
-            f"| {t['astar'] * 1e6:.0f} | {t['general'] * 1e6:.0f} | {t['new'] * 1e6:.0f} "
-            f"| {r['goal']:.2f} | {r['astar']:.2f} | {r['general']:.2f} | {r['new']:.2f} "
-            f"| {r['new'] / r['astar']:.2f} | {kept:.0%} | {'yes' if same else 'NO'} |",
+            f"| {t['astar'] * 1e6:.0f} | {t['oneway'] * 1e6:.0f} | {t['general'] * 1e6:.0f} "
+            f"| {t['new'] * 1e6:.0f} | {r['goal']:.2f} | {r['astar']:.2f} | {r['oneway']:.2f} "
+            f"| {r['general']:.2f} | {r['new']:.2f} | {r['new'] / r['astar']:.2f} "
+            f"| {r['new'] / r['oneway']:.2f} | {kept:.0%} | {'yes' if same else 'NO'} |",
             flush=True,
         )
     print()
