@@ -530,6 +530,19 @@ class ScopeCache:
 
     @staticmethod
     def _key(camera: Camera) -> tuple:
+        if (
+            camera.pixels is None
+            and camera.height is None
+            and camera.tilt is None
+            and camera.vertical_aperture is None
+        ):
+            # no optics, the common case (an annealing step's lookup): the key of the
+            # general branch below, without building the pose and optics tuples first and
+            # without the float() calls (an int or numpy number equals, and hashes as, the
+            # float of it, so the look-up finds the same entry)
+            aperture = camera.aperture
+            heading = 0.0 if aperture >= 360.0 else camera.heading % 360.0
+            return (camera.x, camera.y, heading, aperture, camera.range)
         pose = camera.pose
         x, y, heading, aperture, rng = pose[:5]
         # With the full circle the heading is irrelevant: one entry for every heading.

@@ -631,6 +631,55 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
 # under half as many (counted exactly on the settled labels). Both are exact, so values and
 # canonical paths do not depend on the choice.
 #
+# Two-way search. Where the cameras make the direct route dear, the heuristic (which knows
+# only the fixed cameras) is far below the true cost and A* from the target settles most of
+# the plan; on concourse's platform-2 pair A* from the *start* toward the target (heuristic:
+# the target's base distance) settles 0.22 of the free cells where the one from the target
+# settles 0.56. For a target searched toward a single start, phase 1 runs that A* from the
+# start s to the target t (in buckets, as below): its popped cells S get start-rooted labels
+# d1, exact on every near-cheapest cell (defined below) and upper bounds at worst on others
+# (which only prune more where phase 2 needs nothing). Phase 2 is Dial's Dijkstra from t pruned by them (_dial_bounded): a cell is
+# queued only when its tentative value plus (1 - HEURISTIC_SLACK) d1 (inf outside S) is
+# below ub = d1(t) (1 + 1e-8). Values come from phase 2, so the start's value is a sum in the
+# target-rooted order like every other solve's. Why it is the full solve's: call a cell
+# near-cheapest when the cheapest paths through it cost at most the start's value plus the
+# round-off of a sum (about 1e-12 relative). Every near-cheapest x other than t has
+# d_s(x) + (1 - slack) h_t(x) below d1(t) by about slack * h_t(x), far above the round-off,
+# so phase 1 settles it with its exact label (the argument of A* in buckets below, from the
+# other end): S holds every near-cheapest cell. Every near-cheapest cell w then passes phase 2's test once its
+# label is exact (g(w) + (1 - slack) d1(w) < ub), and its cheapest predecessors are
+# near-cheapest too, so by induction in Dijkstra's order its label is exact; the start's
+# value, the minimum over paths of the target-rooted sum, is attained by a near-cheapest
+# path, hence it is the full solve's. Other cells may keep upper bounds, which the canonical
+# walk cannot mistake: a neighbour with an inflated label never attains (the value is
+# monotone in its label), and one that truly attains is near-cheapest, hence exact. The
+# record of cells read is phase 1's settled set (phase 2 settles a subset of it and reads v
+# only next to it), so both reuse rules hold unchanged. ``auto`` measures each way per target
+# (its pops; heap pops weighted 1.8 times bucket pops) and uses the cheaper, measuring the other again
+# every TWOWAY_RETRY searches (one search of concourse's platform-2 pair: 0.56 of the plan
+# by A* from the target, 0.22 in phase 1 and 0.11 in phase 2). Phase 1 in Dial's queue
+# keyed by g alone, pruned by the cost of the recorded
+# path under the new v, was measured and dropped: the recorded path often runs through the
+# moved camera's new view, the bound is then far above the value, and the search settled
+# more cells (1.1 times slower on concourse); the same held for the one-way A*.
+#
+# A* in buckets. With ``auto`` and ``twoway``, A* (one-way, and phase 1) keeps its queue in
+# Dial's buckets (half the cheapest arc wide) keyed by f = g + H (_astar_buckets) instead of
+# the heap. A consistent H never lets a key fall along an arc, but a key may stay in its
+# bucket, so the order inside a bucket is not the order of f and a cell popped early may
+# still improve through another cell of the same bucket: it is then queued again (label
+# correcting). The search stops once every bucket up to that of the largest value among its
+# starts is empty. Then every cell whose exact key lies in those buckets has been expanded
+# with its exact label: along its cheapest path the keys do not fall, so each cell of the
+# path is pushed with its exact label into one of those buckets after its predecessor was,
+# and popped again later. That covers every near-cheapest cell (key below the starts' values
+# by the heuristic's margin), so the walk reads exact values as before. (A cell popped from
+# the last, unfinished bucket may keep an upper bound; it is no near-cheapest cell, and the
+# walk cannot mistake an inflated label, see Paths.) On the concourse replay it made the
+# searches 1.6 times faster than the heap (O(1) pushes and pops; re-expansions are about a
+# tenth of the pops). The previous attempt, a heap inside each bucket, was no faster
+# (0.92-1.08 times).
+#
 # A full dynamic repair of the
 # shortest-path tree (invalidate the subtrees behind costlier arcs, propagate the cheaper
 # ones) was measured first and not built: on concourse annealing steps 59 % of the cells A*
@@ -644,9 +693,17 @@ SA replays: searching apart the starts of the ``site`` targets (pairwise ratios 
 made its searches 4 times faster; searching apart office's two starts of one target (ratio
 0.76) made them 1.4 times slower."""
 
-SEARCHES = ("auto", "astar", "dial")
-"""How :class:`GoalSolver` searches each target: ``auto`` picks A* or Dial's queue per target
-from its previous search (see ``_dial_search``); the others fix one (tests compare them)."""
+SEARCHES = ("auto", "astar", "dial", "twoway", "oneway")
+"""How :class:`GoalSolver` searches each target: ``auto`` picks per target between the
+one-way search (A* in buckets or Dial's queue, from its previous search, see
+``_dial_search``) and, for a target searched toward a single start, the two-way search (see
+the notes above), by the cells each settled when last measured; ``oneway`` is the policy
+before those two (heap A* or Dial's queue, no two-way search); ``astar`` (heap) and
+``dial`` fix one, ``twoway`` the two-way search (tests compare them all)."""
+
+TWOWAY_RETRY = 16
+"""``auto``: a target's searches between two measurements of the way (one-way or two-way)
+it does not use."""
 
 HEURISTIC_SLACK = 1e-6
 """Relative amount by which the A* heuristic is shrunk (see the notes above)."""
@@ -842,8 +899,202 @@ def _dial_search(legal, vb, offsets, table, src, hh, g, isstart, remaining, popp
 
 
 @njit(cache=True)
+def _astar_buckets(legal, vb, offsets, table, src, hs, g, touched, pos, popped, plist, npop,
+                   link, head, ring_mask, inv_width, stops):  # fmt: skip
+    """A* from ``src`` in Dial's buckets keyed by ``g + hs`` (label-correcting), to ``stops``.
+
+    The keys of a consistent heuristic never fall along an arc, but may stay in the same
+    bucket, so a cell popped from a bucket may still improve through another cell of it:
+    it is then queued again. Once every bucket up to that of the largest label among the
+    ``stops`` (``hs`` is 0 there) is empty, every cell whose key lies there has been expanded
+    with its exact label (by induction along its cheapest path, whose keys do not fall);
+    the search stops there, so every near-cheapest cell (key below the stops' values by the
+    heuristic's margin) is settled with its exact value; a cell popped from the last bucket
+    may keep an upper bound (see the notes above). Labels go into ``g``, the reached
+    cells into ``touched``, the popped ones into ``popped`` / ``plist`` from ``npop`` on;
+    ``pos`` is used as an in-queue flag (1) and left at -1. Returns ``(npop, ntouch, pops)``,
+    ``pops`` counting re-expansions too.
+    """
+    nmove = offsets.size
+    for b in range(ring_mask + 1):
+        head[b] = -1
+    g[src] = 0.0
+    touched[0] = src
+    ntouch = 1
+    cur = np.int64(hs[src] * inv_width)
+    head[cur & ring_mask] = src
+    link[2 * src] = -1
+    link[2 * src + 1] = -1
+    pos[src] = 1
+    count = 1
+    pops = 0
+    while count > 0:
+        slot = cur & ring_mask
+        u = head[slot]
+        while u == -1:
+            cur += 1
+            slot = cur & ring_mask
+            u = head[slot]
+        top = 0.0
+        for i in range(stops.size):
+            if g[stops[i]] > top:
+                top = g[stops[i]]
+        if top < np.inf and cur > np.int64(top * inv_width):
+            break
+        nu = link[2 * u]
+        head[slot] = nu
+        if nu != -1:
+            link[2 * nu + 1] = -1
+        count -= 1
+        pos[u] = -1
+        pops += 1
+        if popped[u] == 0:
+            popped[u] = 1
+            plist[npop] = u
+            npop += 1
+        gu = g[u]
+        lm = legal[u]
+        vu = vb[u]
+        for k in range(nmove):
+            if (lm >> k) & 1:
+                w = u + offsets[k]
+                nd = gu + table[3 * k + vu + vb[w]]
+                gw = g[w]
+                if nd < gw:
+                    hw = hs[w]
+                    if hw == np.inf:  # no stop beyond w
+                        continue
+                    nb = np.int64((nd + hw) * inv_width)
+                    if gw == np.inf:
+                        touched[ntouch] = w
+                        ntouch += 1
+                    if pos[w] == 1:
+                        ob = np.int64((gw + hw) * inv_width)
+                        if ob == nb:
+                            g[w] = nd
+                            continue
+                        nw = link[2 * w]
+                        pw = link[2 * w + 1]
+                        if pw == -1:
+                            head[ob & ring_mask] = nw
+                        else:
+                            link[2 * pw] = nw
+                        if nw != -1:
+                            link[2 * nw + 1] = pw
+                    else:
+                        pos[w] = 1
+                        count += 1
+                    g[w] = nd
+                    s2 = nb & ring_mask
+                    h2 = head[s2]
+                    link[2 * w] = h2
+                    link[2 * w + 1] = -1
+                    if h2 != -1:
+                        link[2 * h2 + 1] = w
+                    head[s2] = w
+    for i in range(ntouch):
+        pos[touched[i]] = -1
+    return npop, ntouch, pops
+
+
+@njit(cache=True)
+def _dial_bounded(legal, vb, offsets, table, src, hs, ub, g, isstart, remaining, stop, touched,
+                  pos, mark, popped, plist, npop, link, head, ring_mask, inv_width):  # fmt: skip
+    """Dial's Dijkstra from ``src`` pruned by a heuristic and an upper bound (A* in buckets).
+
+    A cell ``w`` is queued only when its tentative value plus ``hs[w]`` (a lower bound of
+    its distance to the goal, consistent or exact, inf where there is none) is below ``ub``,
+    an upper bound of the goal's value: every cell of a near-cheapest path passes, with its
+    cheapest predecessors before it, so its label is the full solve's, and every settled
+    label is exact where ``hs`` is consistent (see the notes above). Stops when the cell
+    ``stop`` is settled or, for ``stop < 0``, when the ``remaining`` starts (``isstart``) are.
+    Labels go into ``g``, the reached cells into ``touched``; ``pos`` marks settled cells
+    with -3 (the caller resets it through ``touched``); with ``mark``, settled cells are
+    also recorded in ``popped`` / ``plist`` from ``npop`` on. Returns ``(settled, reached)``.
+    """
+    nmove = offsets.size
+    for b in range(ring_mask + 1):
+        head[b] = -1
+    g[src] = 0.0
+    touched[0] = src
+    ntouch = 1
+    nset = 0
+    head[0] = src
+    link[2 * src] = -1
+    link[2 * src + 1] = -1
+    count = 1
+    cur = 0
+    while count > 0:
+        slot = cur & ring_mask
+        u = head[slot]
+        while u == -1:
+            cur += 1
+            slot = cur & ring_mask
+            u = head[slot]
+        nu = link[2 * u]
+        head[slot] = nu
+        if nu != -1:
+            link[2 * nu + 1] = -1
+        count -= 1
+        pos[u] = -3
+        nset += 1
+        if mark and popped[u] == 0:
+            popped[u] = 1
+            plist[npop] = u
+            npop += 1
+        if stop >= 0:
+            if u == stop:
+                break
+        elif isstart[u] == 1:
+            isstart[u] = 2
+            remaining -= 1
+            if remaining == 0:
+                break
+        gu = g[u]
+        lm = legal[u]
+        vu = vb[u]
+        for k in range(nmove):
+            if (lm >> k) & 1:
+                w = u + offsets[k]
+                if pos[w] == -3:
+                    continue
+                nd = gu + table[3 * k + vu + vb[w]]
+                gw = g[w]
+                if nd < gw:
+                    if not nd + hs[w] < ub:  # on no near-cheapest path
+                        continue
+                    nb = np.int64(nd * inv_width)
+                    if gw == np.inf:
+                        touched[ntouch] = w
+                        ntouch += 1
+                        count += 1
+                    else:
+                        ob = np.int64(gw * inv_width)
+                        if ob == nb:
+                            g[w] = nd
+                            continue
+                        nw = link[2 * w]
+                        pw = link[2 * w + 1]
+                        if pw == -1:
+                            head[ob & ring_mask] = nw
+                        else:
+                            link[2 * pw] = nw
+                        if nw != -1:
+                            link[2 * nw + 1] = pw
+                    g[w] = nd
+                    s2 = nb & ring_mask
+                    h2 = head[s2]
+                    link[2 * w] = h2
+                    link[2 * w + 1] = -1
+                    if h2 != -1:
+                        link[2 * h2 + 1] = w
+                    head[s2] = w
+    return nset, ntouch
+
+
+@njit(cache=True)
 def _astar_kernel(legal, vb, u8, ints, i32, flt):
-    """A* (or Dial) from each target toward its starts; canonical paths; see the notes above.
+    """A*, Dial or two-way from each target toward its starts; canonical paths; see the notes.
 
     The arguments are packed (one array per dtype) because the call itself, on a small
     plan, would otherwise cost more than the search.
@@ -856,15 +1107,20 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
       whether its previous search is on record and how many cells it popped; ``searched``
       per target; per target the search (``mode``: 0 A*, 1 Dial) and the most cells it can
       settle; the Dial ring's mask (0: no Dial); per target whether ``vref`` is ``vlast``;
-      the policy (index in :data:`SEARCHES`); per target the length of its dirty list.
+      the policy (index in :data:`SEARCHES`); per target the length of its dirty list; per
+      target the way it is searched (``way``: 0 one-way, 1 two-way), the weighted cells each
+      way settled when last measured (``cost1``, ``cost2``; -1 never) and the searches since
+      the other way was last measured (``age``).
     * ``i32``: ``pos`` (n, -1), ``touched`` (n), ``hnode`` (n + 1), ``changed`` (n), the
       path buffer (``m * n``: start ``j``'s path at ``j * n``), one popped list (n) per
       target, one dirty list (n) per target (where ``v`` differed from ``vref`` at the
       previous call, for a record that is not current), Dial's bucket links (2 n) and ring
-      heads.
+      heads, the two-way search's phase-1 touched list (n).
     * ``flt``: ``g`` (n, inf), ``hkey`` (n + 1), the ``3 nmove`` arc-cost table, ``2 nmove``
       move directions, the ``m`` values, the ``T`` heuristic fields (already shrunk; inf
-      where no start can be reached), Dial's inverse bucket width.
+      where no start can be reached), Dial's inverse bucket width, the phase-1 labels ``g1``
+      (n, inf), and with a two-way policy the ``T`` targets' base distances (shrunk; inf for
+      a target with several starts).
 
     Reuse (``reuse`` = 1): the two rules of the notes above. Returns ``(status, searched,
     values, paths, ptr)``: status -1 if a walk failed (a label was not exact), else 0; how
@@ -905,6 +1161,14 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
     policy = ints[o]
     o += 1
     ndirty = ints[o : o + T]
+    o += T
+    way = ints[o : o + T]
+    o += T
+    cost1 = ints[o : o + T]
+    o += T
+    cost2 = ints[o : o + T]
+    o += T
+    age = ints[o : o + T]
     isstart = u8[0:n]
     vlast = u8[n : 2 * n]
     mark = u8[(2 + 2 * T) * n : (3 + 2 * T) * n]
@@ -918,6 +1182,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
     link0 = dirty0 + T * n
     link = i32[link0 : link0 + 2 * n]
     head = i32[link0 + 2 * n : link0 + 2 * n + ring_mask + 1]
+    touched1 = i32[link0 + 2 * n + ring_mask + 1 : link0 + 3 * n + ring_mask + 1]
     g = flt[0:n]
     hkey = flt[n : 2 * n + 1]
     f = 2 * n + 1
@@ -928,6 +1193,8 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
     values = flt[f : f + m]
     f += m
     inv_width = flt[f + T * n]
+    g1 = flt[f + T * n + 1 : f + T * n + 1 + n]
+    fb = f + T * n + 1 + n  # the targets' shrunk base distances (two-way policies only)
     status = 0
     nchanged = 0
     for q in range(n):
@@ -1014,8 +1281,62 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             if isstart[s] == 0 and legal[s] != 0:
                 isstart[s] = 1
                 remaining += 1
-        dialed = mode[ti] == 1 and remaining > 0 and hh[src] < np.inf
-        if dialed:
+        # the two-way search (phase 1 from the start, phase 2 from the target, see the
+        # notes above): a single start, another cell than the target, reachable
+        two = False
+        if (
+            (policy == 0 or policy == 3)
+            and j1 - j0 == 1
+            and ring_mask > 0
+            and remaining == 1
+            and starts[j0] != src
+            and hh[src] < np.inf
+        ):
+            if policy == 3:
+                two = True
+            else:
+                # the way measured cheaper; the other one again after TWOWAY_RETRY searches
+                # (or when never measured), as the plan's cameras move on
+                other = 1 - way[ti]
+                if (cost1[ti] if other == 0 else cost2[ti]) < 0 or age[ti] >= TWOWAY_RETRY:
+                    two = other == 1
+                    age[ti] = 0
+                else:
+                    two = way[ti] == 1
+                    age[ti] += 1
+        dialed = (not two) and mode[ti] == 1 and remaining > 0 and hh[src] < np.inf
+        if two:
+            s0 = starts[j0]
+            ht = flt[fb + ti * n : fb + (ti + 1) * n]
+            npop, ntouch1, pops1 = _astar_buckets(
+                legal, vb, offsets, table, s0, ht, g1, touched1, pos, popped, plist, 0, link,
+                head, ring_mask, inv_width, targets[ti : ti + 1],
+            )  # fmt: skip
+            d1 = g1[src]
+            # popped: the value, shrunk (exact on every near-cheapest cell; a cell of the last
+            # bucket may keep an upper bound, which only prunes more where phase 2 needs
+            # nothing); reached but not popped: no heuristic (phase 2 never queues them)
+            for i in range(ntouch1):
+                q = touched1[i]
+                if popped[q]:
+                    g1[q] = g1[q] * (1.0 - HEURISTIC_SLACK)
+                else:
+                    g1[q] = np.inf
+            # an upper bound of the start's target-rooted value with room for the round-off
+            # of two sums in different orders
+            ub = d1 * (1.0 + 1e-8)
+            npop2, ntouch = _dial_bounded(
+                legal, vb, offsets, table, src, g1, ub, g, isstart, remaining, -1, touched,
+                pos, False, popped, plist, 0, link, head, ring_mask, inv_width,
+            )  # fmt: skip
+            for i in range(ntouch):
+                pos[touched[i]] = -1
+            for i in range(ntouch1):
+                g1[touched1[i]] = np.inf
+            # heap pops cost about 1.8 times bucket pops (see the notes above)
+            cost2[ti] = 55 * (pops1 + npop2)
+            size = 0
+        elif dialed:
             npop, ntouch = _dial_search(
                 legal, vb, offsets, table, src, hh, g, isstart, remaining, popped, plist,
                 touched, link, head, ring_mask, inv_width,
@@ -1031,7 +1352,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
                 q = plist[i]
                 if g[q] + hh[q] < top:
                     fewer += 1
-            if policy == 0 and 2 * fewer < npop:
+            if (policy == 0 or policy == 4) and 2 * fewer < npop:
                 mode[ti] = 0
             size = 0
         else:
@@ -1039,7 +1360,33 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             touched[0] = src
             ntouch = 1
             size = 0
-        if not dialed and remaining > 0 and hh[src] < np.inf:
+        # auto and twoway run A* in buckets (_astar_buckets), the others in the heap below
+        bucketed = (
+            (policy == 0 or policy == 3)
+            and not (dialed or two)
+            and ring_mask > 0
+            and remaining > 0
+            and hh[src] < np.inf
+        )
+        pops = 0
+        if bucketed:
+            if remaining == j1 - j0:
+                stops = starts[j0:j1]  # every start searched for (the common case)
+            else:
+                stops = np.empty(remaining, np.int64)
+                i = 0
+                for j in range(j0, j1):
+                    if isstart[starts[j]] == 1:
+                        stops[i] = starts[j]
+                        isstart[starts[j]] = 3  # listed once
+                        i += 1
+                for i in range(remaining):
+                    isstart[stops[i]] = 1
+            npop, ntouch, pops = _astar_buckets(
+                legal, vb, offsets, table, src, hh, g, touched, pos, popped, plist, 0, link,
+                head, ring_mask, inv_width, stops,
+            )  # fmt: skip
+        elif not dialed and not two and remaining > 0 and hh[src] < np.inf:
             hnode[0] = src
             hkey[0] = hh[src]
             pos[src] = 0
@@ -1087,8 +1434,16 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             pos[hnode[i]] = -1
         # to Dial's queue when A* settles most of what it can reach: the heuristic then
         # saves fewer cells than the heap costs
-        if policy == 0 and not dialed and ring_mask > 0 and 10 * npop > 6 * ncells[ti]:
+        if (policy == 0 or policy == 4) and not (dialed or two) and (
+            ring_mask > 0 and 10 * npop > 6 * ncells[ti]
+        ):
             mode[ti] = 1
+        if bucketed:
+            cost1[ti] = 55 * pops
+        elif not two:
+            cost1[ti] = (55 if dialed else 100) * npop
+        if cost1[ti] >= 0 and cost2[ti] >= 0:
+            way[ti] = 1 if cost2[ti] < cost1[ti] else 0
         if popped[src] == 0:  # the walk reads v at the target too
             popped[src] = 1
             plist[npop] = src
@@ -1204,9 +1559,15 @@ class GoalSolver:
         consistent, and unlike the move-set distance it knows the walls. Default: nothing
         seen. One full solve per distinct start, once.
     search
-        ``"auto"`` (default): each target by A* or by Dial's early-exit Dijkstra, whichever
-        its previous search suggests is cheaper; ``"astar"`` or ``"dial"`` fix one (same
-        values and paths; ``"dial"`` needs ``max arc / min arc <= MAX_BUCKET_SPAN / 2``).
+        ``"auto"`` (default): each target by A* (its queue in buckets) or by Dial's
+        early-exit Dijkstra, whichever its previous search suggests is cheaper, or, for a
+        target with a single start, by the two-way search (A* from the start, then Dial's
+        Dijkstra from the target pruned by its exact labels; see the notes above) when that
+        settled fewer cells when last measured; ``"oneway"``: the policy before A* in
+        buckets and the two-way search (heap A* or Dial); ``"astar"`` (heap) or ``"dial"``
+        fix one, ``"twoway"`` the two-way search wherever a target has a single start (A*
+        in buckets elsewhere). Same values and paths; ``"dial"`` needs ``max arc / min arc <=
+        MAX_BUCKET_SPAN / 2``, and without it the two-way search is not used.
     split
         ``None`` (default): one search per entry of ``groups``. A ratio ``r``: a target's
         starts are searched in clusters instead, a start joining a cluster when its base
@@ -1219,7 +1580,9 @@ class GoalSolver:
     Notes
     -----
     Memory: two plan-sized arrays per distinct target (the heuristic, float64, and the
-    coverage its kept search was run on, uint8) besides the workspace.
+    coverage its kept search was run on, uint8) besides the workspace, and with ``"auto"``
+    or ``"twoway"`` a third (the target's base distance, float64; one more full solve per
+    distinct single-start target, once).
     """
 
     def __init__(
@@ -1276,7 +1639,8 @@ class GoalSolver:
         # Dial's queue (see _dial_search) when its ring is short, as for dijkstra_grid
         cmin, cmax = float(table.min()), float(table.max())
         span = 2.0 * cmax / cmin
-        ring = 1 << max(4, int(span + 3.0).bit_length()) if span <= MAX_BUCKET_SPAN else 0
+        # (twice the span: the two-way search's phase 1 keys g + h spread over two arcs)
+        ring = 1 << max(4, int(2.0 * span + 3.0).bit_length()) if span <= MAX_BUCKET_SPAN else 0
         if search == "dial" and ring == 0:
             raise ValueError(f"search='dial' needs max arc / min arc <= {MAX_BUCKET_SPAN // 2}")
         # the cells a search can settle at most: free, with some start beyond them
@@ -1284,16 +1648,30 @@ class GoalSolver:
         self._ints = np.concatenate(
             [[k, n, T, m, nx, 1], plan.offsets, self.targets, self.start_ptr, self.starts,
              np.zeros(m + 3 * T, np.int64), np.zeros(T, np.int64), ncells,
-             [max(ring - 1, 0)], np.zeros(T, np.int64), [SEARCHES.index(search)], np.zeros(T, np.int64)]  # fmt: skip
+             [max(ring - 1, 0)], np.zeros(T, np.int64), [SEARCHES.index(search)], np.zeros(T, np.int64),
+             np.zeros(T, np.int64), np.full(2 * T, -1, np.int64), np.zeros(T, np.int64)]  # fmt: skip
         ).astype(np.int64)
         self._mode_at = 6 + k + T + T + 1 + m + m + 3 * T
+        # per target: way, cost1, cost2, age (see _astar_kernel)
+        self._way_at = self._ints.size - 4 * T
         if search == "dial":
             self._ints[self._mode_at : self._mode_at + T] = 1
-        self._i32 = np.empty(4 * n + 1 + m * n + 2 * T * n + 2 * n + max(ring, 1), np.int32)
+        self._i32 = np.empty(4 * n + 1 + m * n + 2 * T * n + 3 * n + max(ring, 1), np.int32)
         self._i32[:n] = -1
+        # the two-way search's phase 1 heads for the target: its base distance, shrunk, for
+        # each target with a single start (one full solve each, once)
+        twoway = search in ("auto", "twoway") and ring > 0
+        tfield = np.full((T if twoway else 0, n), np.inf)
+        tcache = {}
+        for ti, (t, starts) in enumerate(groups if twoway else ()):
+            if len(starts) == 1 and plan.free[t]:
+                if t not in tcache:
+                    d = dijkstra_grid(plan.free, base, eta, plan.h, t, plan.backend)[0]
+                    tcache[t] = d.reshape(-1) * (1.0 - HEURISTIC_SLACK)
+                tfield[ti] = tcache[t]
         self._flt = np.concatenate(
             [np.full(n, np.inf), np.empty(n + 1), table, plan.align,
-             np.empty(m), hfield.ravel(), [2.0 / cmin]]  # fmt: skip
+             np.empty(m), hfield.ravel(), [2.0 / cmin], np.full(n, np.inf), tfield.ravel()]  # fmt: skip
         )
         self._u8 = np.zeros((3 + 2 * T) * n, np.uint8)
         self.searches = 0
@@ -1368,3 +1746,9 @@ def canonical_predecessors(values, v, plan: GraphPlan, eta: float, target_cell, 
         plan.shape[1], src, fb, out,
     )  # fmt: skip
     return out.reshape(plan.shape)
+
+
+# For placement.hj.prefix (PrefixSolver): the arc-cost table and the canonical walk under
+# public names, so that both solvers build the same costs and walk the same paths.
+arc_cost_table = _table
+walk_canonical = _walk
