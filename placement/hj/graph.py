@@ -233,6 +233,10 @@ _UNREACHED = np.inf
 _BLOCKED = -np.inf  # sentinel in ``dist``: no ``nd < dist`` test ever passes
 
 
+# The bucket kernels below (this one, the goal-directed Dial search, _astar_buckets and
+# _dial_bounded) each spell out the same bucket unlink / push on ``link`` and ``head``. Folding
+# them into two inline njit helpers kept every value but measured the concourse SA-step
+# replay 2.2x slower (benchmarks/bench_evaluate.py --sa), so the copies are deliberate.
 @njit(cache=True)
 def _bucket_kernel(
     free,
