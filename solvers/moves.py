@@ -928,6 +928,19 @@ class RelocationSites:
         return order[:keep]
 
 
+def _site_bounds(ctx, cam, k: int, covered0: np.ndarray):
+    """``(windows, bounds)`` of ``cam``'s kind at relocation site ``k``: its maximal
+    heading-exact scopes and, for each, the pooled-path upper bound on ``J`` with the other
+    cameras' flat coverage ``covered0`` (the site's own cell counted as covered, as it is in
+    every scope there); ``None`` when the site has no window."""
+    win = ctx.sites.windows(ctx.space, ctx.evaluator, cam, k)
+    if win is None:
+        return None
+    covered = covered0.copy()
+    covered[win.own] = True
+    return win, ctx.pool.bounds(covered, win)
+
+
 def exact_relocate(layout, evaluation, ctx, rng, *, limit: int):
     """Several proposals that move one camera anywhere on the plan: the ``limit`` best ranked
     heading-exact poses over the mount points of ``ctx.sites``.
@@ -962,12 +975,10 @@ def exact_relocate(layout, evaluation, ctx, rng, *, limit: int):
             c, r = _count_choices(ctx, layout, i, evaluation, spot)
             ranked.extend((float(r[j]), n, c[j].heading) for j in range(min(2, len(c))))
             continue
-        win = sites.windows(ctx.space, ctx.evaluator, cam, int(k))
-        if win is None:
+        got = _site_bounds(ctx, cam, int(k), covered0)
+        if got is None:
             continue
-        covered = covered0.copy()
-        covered[win.own] = True
-        ub = pool.bounds(covered, win)
+        win, ub = got
         ok = np.flatnonzero(ub >= float(evaluation.objective) - 1e-12)
         ok = ok[np.lexsort((win.headings[ok], -ub[ok]))][:2]
         ranked.extend((float(ub[j]), n, float(win.headings[j])) for j in ok)
@@ -993,16 +1004,14 @@ def _pair_poses(ctx, cam, covered0, weights):
     (ties: by heading). Returns ``(cameras, scopes)``: ``scopes`` a boolean ``(m, cells)``
     matrix of each pose's scope (its window and its own cell, as ``PathPool.bounds`` counts
     them)."""
-    sites, pool = ctx.sites, ctx.pool
+    sites = ctx.sites
     picked = sites.prefilter(ctx.space, ctx.evaluator, cam, weights, PAIR_SITES)
     cams, rows = [], []
     for k in picked:
-        win = sites.windows(ctx.space, ctx.evaluator, cam, int(k))
-        if win is None:
+        got = _site_bounds(ctx, cam, int(k), covered0)
+        if got is None:
             continue
-        covered = covered0.copy()
-        covered[win.own] = True
-        ub = pool.bounds(covered, win)
+        win, ub = got
         top = np.lexsort((win.headings, -ub))[:PAIR_HEADINGS]
         x, y = sites.points[int(k)]
         for j in top:
