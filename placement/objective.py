@@ -78,12 +78,20 @@ class Evaluation:
     # needs: (GraphPlan, eta, target cells)
     _cells: tuple | None = field(default=None, repr=False, compare=False)
     _graph: tuple | None = field(default=None, repr=False, compare=False)
-    # goal-directed solves: (all paths one after another, pointers, slot of each pair)
+    # goal-directed solves: (all paths one after another, pointers, slot of each pair), or
+    # for the prefix solver's fused step (its packed float64 output, (offset of the
+    # pointers, number of starts), slot of each pair)
     _split: tuple | None = field(default=None, repr=False, compare=False)
 
     def _flat_cells(self) -> tuple:
         if self._cells is None and self._split is not None:
             flat, ptr, order = self._split
+            if flat.dtype == np.float64:
+                # a prefix-solver step's packed output (PrefixSolver.step_packed) and where
+                # its m + 1 path pointers start
+                from .hj.prefix import unpack_paths
+
+                flat, ptr = unpack_paths(flat, *ptr)
             cells = tuple(flat[ptr[j] : ptr[j + 1]] for j in order)
             object.__setattr__(self, "_cells", cells)
         if self._cells is None:
@@ -403,6 +411,7 @@ class Evaluator:
         # solver's ``step``, on the coverage's own flat arrays
         self._fused = self._lean and self._search == "prefix" and incremental
         self._flat_cov = self._flat_coverage()
+        self._npairs = len(self.pairs)
         self.n_evaluations = 0
         self._J0: float | None = None
         self._J1: float | None = None
@@ -446,6 +455,9 @@ class Evaluator:
                 if self._pair_order == tuple(range(len(self.pairs)))
                 else np.array(self._pair_order, dtype=np.int64)
             )
+            if self._search == "prefix":
+                # the fused step's output carries each pair's value and normalised value
+                goal.set_pairs(self._pair_order, self._norm)
             self._goal = goal
         return self._goal
 
@@ -671,33 +683,64 @@ class Evaluator:
 
     def _step(self, layout: Layout, moved: list) -> Evaluation:
         # the annealing step of the prefix solver: the moved slots' scopes swapped, the last
-        # swap and every target's search in one compiled call (PrefixSolver.step) on the
-        # coverage's own arrays. As _set_layout: every new scope first, so a scope that
+        # swap and every target's search in one compiled call (PrefixSolver.step_packed) on
+        # the coverage's own arrays. As _set_layout: every new scope first, so a scope that
         # raises leaves the coverage and the slots as they were.
         get = self._scopes.get
         masks = self._masks
         swaps = []
         for i in moved:
             mb = get(layout[i])
-            ma = masks[i]
             # the cache hands out views of its stored masks: the same base, the same scope
-            if ma.base is not mb.base or ma.base is None:
-                swaps.append((i, ma, mb))
+            if masks[i].base is not mb.base or mb.base is None:
+                swaps.append((i, mb))
         self._last = layout
         old = new = _NO_MASK
         if swaps:
-            for i, ma, mb in swaps[:-1]:
-                self._cov.replace_trusted(ma, mb)
+            for i, mb in swaps[:-1]:
+                self._cov.replace_trusted(masks[i], mb)
                 masks[i] = mb
-            i, ma, mb = swaps[-1]
-            masks[i] = mb
-            old, new = ma, mb
+            i, new = swaps[-1]
+            old = masks[i]
+            masks[i] = new
         goal = self._goal if self._goal is not None else self.goal_solver
         counts, union = self._flat_cov
         if counts.base is not self._cov._counts:  # a copied evaluator: views of its own
             counts, union = self._flat_cov = self._flat_coverage()
-        solved = goal.step(counts, union, old, new)
-        return self._goal_result(solved, self._cov.union, layout)  # union: a copy
+        out = goal.step_packed(counts, union, old, new)
+        # out: [status, searched, values (m), pair values (P), normalised (P), paths...]
+        P = self._npairs
+        a = 2 + goal._m
+        values = out[a : a + P]
+        normalised = out[a + P : a + 2 * P]
+        if P == 1:
+            J = float(out[a + 1])
+            if not math.isfinite(J):
+                self._score({}, values)  # raises, naming the unreachable pair
+        else:
+            # np.mean's own arithmetic (pairwise sum, then one division): the same bits
+            total = np.add.reduce(normalised)
+            if not math.isfinite(total):
+                self._score({}, values)  # raises, naming the first unreachable pair
+            J = float(total / P)
+        J0, J1 = self._J0, self._J1
+        if J0 is None or J1 is None:
+            gain = math.nan
+        else:  # _gain's arithmetic
+            span = J1 - J0
+            gain = 0.0 if span <= 1e-12 * max(1.0, abs(J1)) else (J - J0) / span
+        v = self._cov.union  # a copy
+        e = object.__new__(Evaluation)
+        # the frozen record's fields, exactly those of __init__ (see _goal_result)
+        e.__dict__.update(
+            objective=J,
+            gain=gain,
+            values=values, normalised=normalised, layout=layout,
+            fields=_LazyFields(self._field_args, v), coverage=v, pairs=self.pairs,
+            start_cells=self.start_cells, backend=self.backend, drifts=(), _cells=None,
+            _graph=self._graph_info, _split=(out, (goal.paths_at, goal._m), self._pair_order),
+        )  # fmt: skip
+        return e
 
     def _evaluate_layout(self, layout: Layout) -> Evaluation:
         self._set_layout(layout)

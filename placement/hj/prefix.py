@@ -37,7 +37,7 @@ from numba import njit
 
 from .graph import MAX_BUCKET_SPAN, GraphPlan, arc_cost_table, dijkstra_grid, walk_canonical
 
-__all__ = ["PrefixSolver"]
+__all__ = ["PrefixSolver", "unpack_paths"]
 
 
 @njit(cache=True)
@@ -64,7 +64,13 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
     * ``flt``: the arc-cost table (``3 nmove``), the move directions (``2 nmove``), the
       inverse bucket width, the ``m`` values, per target the labels (n, inf unreached).
 
-    Returns ``(status, searched, values, paths, ptr)`` as :meth:`GoalSolver.solve` does.
+    * the last ``P + 1`` entries of ``ints``: the output slot of each of ``P`` pairs, then
+      ``P``; the last ``P`` of ``flt``: the pairs' norms (see :meth:`PrefixSolver.set_pairs`).
+
+    Returns one float64 array: the status (-1 if a walk failed, else 0), the number of
+    targets searched, the ``m`` starts' values, the ``P`` pairs' values and their
+    normalised values (value / norm, the same division as NumPy's), the ``m + 1`` path
+    pointers and the starts' paths one after another (flat cells, exact in float64).
     """
     nmove = ints[0]
     n = ints[1]
@@ -301,13 +307,6 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
                 status = -1
                 k = 0
             path_len[j] = k
-    ptr = np.empty(m + 1, np.int64)
-    ptr[0] = 0
-    for j in range(m):
-        ptr[j + 1] = ptr[j] + path_len[j]
-    flat = np.empty(ptr[m], np.int32)
-    for j in range(m):
-        flat[ptr[j] : ptr[j + 1]] = paths[j * n : j * n + path_len[j]]
     nsearched = 0
     for ti in range(T):
         nsearched += searched[ti]
@@ -316,7 +315,32 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
             totals[3] += kept_cells[ti]
     totals[0] += nsearched
     totals[1] += T - nsearched
-    return status, nsearched, values.copy(), flat, ptr
+    # one output array (see _unpack): a single array costs the call one allocation and one
+    # conversion to a Python object instead of three
+    P = ints[ints.size - 1]
+    slots = ints[ints.size - 1 - P : ints.size - 1]
+    norms = flt[flt.size - P :]
+    total = 0
+    for j in range(m):
+        total += path_len[j]
+    out = np.empty(2 + m + 2 * P + m + 1 + total)
+    out[0] = status
+    out[1] = nsearched
+    for j in range(m):
+        out[2 + j] = values[j]
+    for p in range(P):
+        x = values[slots[p]]
+        out[2 + m + p] = x
+        out[2 + m + P + p] = x / norms[p]
+    o = 2 + m + 2 * P
+    out[o] = 0.0
+    c = 0
+    for j in range(m):
+        for i in range(path_len[j]):
+            out[o + m + 1 + c + i] = paths[j * n + i]
+        c += path_len[j]
+        out[o + 1 + j] = c
+    return out
 
 
 class PrefixSolver:
@@ -401,6 +425,28 @@ class PrefixSolver:
         self._flt = np.concatenate(
             [table, plan.align, [2.0 / cmin], np.full(m, np.inf), np.full(T * n, np.inf)]
         )
+        self._nints, self._nflt = self._ints.size, self._flt.size
+        self.set_pairs(np.arange(m), np.ones(m))
+
+    def set_pairs(self, slots, norms) -> None:
+        """Which output each of the caller's pairs reads, and its norm (default: one pair per
+        start, in :attr:`groups` order, norm 1).
+
+        :meth:`step_packed` then gives per pair its value ``values[slots[p]]`` and
+        ``value / norms[p]``, the evaluator's normalised value. Forgets no search record.
+        """
+        slots = np.asarray(slots, dtype=np.int64).reshape(-1)
+        norms = np.asarray(norms, dtype=np.float64).reshape(-1)
+        if slots.size != norms.size or slots.size == 0:
+            raise ValueError("slots and norms must be non-empty and of one length")
+        if slots.min() < 0 or slots.max() >= self._m:
+            raise ValueError(f"slots must lie in [0, {self._m})")
+        # the state (search records, counters) lives in the heads, which are kept
+        self._ints = np.concatenate([self._ints[: self._nints], slots, [slots.size]])
+        self._flt = np.concatenate([self._flt[: self._nflt], norms])
+        self._npairs = slots.size
+        # where the path pointers start in a step_packed result
+        self.paths_at = 2 + self._m + 2 * slots.size
 
     @staticmethod
     def fits(plan: GraphPlan, eta: float) -> bool:
@@ -432,15 +478,13 @@ class PrefixSolver:
         # the reuse flag stays 1 between calls (step does not set it)
         self._ints[5] = 1 if reuse else 0
         try:
-            status, _, values, flat, ptr = _prefix_kernel(
+            out = _prefix_kernel(
                 self.plan.legal, v.reshape(-1).view(np.uint8), self._u8, self._i32, self._flt,
                 self._ints, _NO_COUNTS, _NO_MASK, _NO_MASK,
             )  # fmt: skip
         finally:
             self._ints[5] = 1
-        if status < 0:  # pragma: no cover - would mean a label was not exact
-            raise RuntimeError("canonical path walk failed: a value is not exact")
-        return values, flat, ptr
+        return self._split(out)
 
     def step(self, counts, union, old, new):
         """One camera's scope replaced, then :meth:`solve` (with reuse) on the new union.
@@ -451,13 +495,36 @@ class PrefixSolver:
         no change).
         The evaluator's annealing step: one compiled call instead of two.
         """
-        status, _, values, flat, ptr = _prefix_kernel(
+        return self._split(self.step_packed(counts, union, old, new))
+
+    def step_packed(self, counts, union, old, new) -> np.ndarray:
+        """:meth:`step`'s result as the kernel gives it, one float64 array (the hot path):
+        ``[status, searched, values (m), pair values (P), pair values / norms (P), pointers
+        (m + 1), paths]``, the pairs those of :meth:`set_pairs`; :meth:`paths_of` reads the
+        paths. Raises ``RuntimeError`` if a walk failed (a label not exact: never)."""
+        out = _prefix_kernel(
             self.plan.legal, union, self._u8, self._i32, self._flt, self._ints,
             counts, old, new,
         )  # fmt: skip
-        if status < 0:  # pragma: no cover - would mean a label was not exact
+        if out[0] < 0:  # pragma: no cover - would mean a label was not exact
             raise RuntimeError("canonical path walk failed: a value is not exact")
-        return values, flat, ptr
+        return out
+
+    def paths_of(self, out: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(paths, ptr)`` of a :meth:`step_packed` result, as :meth:`solve` gives them."""
+        return unpack_paths(out, self.paths_at, self._m)
+
+    def _split(self, out):
+        if out[0] < 0:  # pragma: no cover - would mean a label was not exact
+            raise RuntimeError("canonical path walk failed: a value is not exact")
+        flat, ptr = self.paths_of(out)
+        return out[2 : 2 + self._m].copy(), flat, ptr
+
+
+def unpack_paths(out: np.ndarray, at: int, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(paths, ptr)`` (int32 flat cells, int64 pointers) of a packed kernel output whose
+    ``m + 1`` path pointers start at ``at`` (see :meth:`PrefixSolver.step_packed`)."""
+    return out[at + m + 1 :].astype(np.int32), out[at : at + m + 1].astype(np.int64)
 
 
 _NO_COUNTS = np.zeros(0, np.int32)
