@@ -39,10 +39,14 @@ coverages (its Python call included), and the rest (layout diff, coverage bookke
 Measured (2 shared cores, load 3-5, ``--budget 300 --repeats 3``; ratios from one run
 each, four runs): paper-20 (20 x 20) today / new 4.5-5.5 (today / A* kept, the default
 before the prefix solver, 3.8-4.4 in the same runs); office (100 x 60) today / new
-2.1-2.4 (A* kept 1.7-1.8). The 10x target on paper-20 is not reached: of its 20 us the
-scope look-up is 0.7-0.9 us, the compiled call 14.5 us (the search about 10 us over about
-300 of the 331 free cells, the canonical walk 1.4 us, the call's own cost 2.4 us) and the
-Python around it 4.7-4.8 us (docs/solvers.md, "The prefix solver on small plans").
+2.1-2.4 (A* kept 1.7-1.8). With the prefix solver's packed output (one result array per
+call) and the leaner step around it (load about 2, ``--repeats 5``, three runs): paper-20
+6.7-7.4, where the same code before it measured 6.5 at load about 1. The 10x target on
+paper-20 is not reached: of its 25-27 us the scope look-up is 1.3-1.4 us, the compiled
+call about 18.5-19.8 us (the search about 12-14 us over about 250 newly settled cells
+besides some 55 kept from the previous search, the canonical walk 1.6 us, the call's own
+fixed cost about 2 us: nine arrays in, one out) and the Python around it about 5 us
+(docs/solvers.md, "The prefix solver on small plans").
 
 Plan per size ``n``: an ``n x n`` grid (h = 0.1 m) with random rectangular obstacles
 covering about 10 % of the cells (all opaque), one pair from the lower-left to the
