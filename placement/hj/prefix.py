@@ -39,6 +39,10 @@ from .graph import MAX_BUCKET_SPAN, GraphPlan, arc_cost_table, dijkstra_grid, wa
 
 __all__ = ["PrefixSolver", "unpack_paths"]
 
+_U = np.uintp
+# An index cast to unsigned: numba then emits no wraparound code for a negative index (the
+# bucket searches of placement.hj.graph do the same in their hot loops).
+
 
 @njit(cache=True)
 def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
@@ -157,12 +161,13 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
             low = np.inf
             for i in range(nchanged):
                 c = changed[i]
-                if popped[c] != 0 and g[c] < low:
-                    low = g[c]
-                lm = legal[c]
+                uc = _U(c)
+                if popped[uc] != 0 and g[uc] < low:
+                    low = g[uc]
+                lm = legal[uc]
                 for k in range(nmove):
                     if (lm >> k) & 1:
-                        w = c + offsets[k]
+                        w = _U(c + offsets[_U(k)])
                         if popped[w] != 0 and g[w] < low:
                             low = g[w]
             if low == np.inf:
@@ -182,9 +187,9 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
         kept_cells[ti] = keep
         # forget the rest of the record: its settled flags, then every label not kept
         for i in range(keep, npop):
-            popped[plist[i]] = 0
+            popped[_U(plist[i])] = 0
         for i in range(ntouched[ti]):
-            q = touched[i]
+            q = _U(touched[i])
             if popped[q] == 0:
                 g[q] = np.inf
         ntouch = 0
@@ -222,75 +227,80 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
                     i0 -= 1
                 for i in range(i0, keep):
                     u = plist[i]
-                    gu = g[u]
-                    lm = legal[u]
-                    vu = vb[u]
+                    uu = _U(u)
+                    gu = g[uu]
+                    lm = legal[uu]
+                    tu = np.int64(vb[uu])
                     for k in range(nmove):
                         if (lm >> k) & 1:
-                            w = u + offsets[k]
+                            w = _U(u + offsets[_U(k)])
                             if popped[w] != 0:
                                 continue
-                            nd = gu + table[3 * k + vu + vb[w]]
+                            nd = gu + table[_U(3 * k + tu + vb[w])]
                             gw = g[w]
                             if nd < gw:
                                 if reach[w] == 0:
                                     continue
                                 nb = np.int64(nd * inv_width)
                                 if gw == np.inf:
-                                    touched[ntouch] = w
+                                    touched[_U(ntouch)] = w
                                     ntouch += 1
                                 elif np.int64(gw * inv_width) == nb:
                                     g[w] = nd  # its entry is in that bucket already
                                     continue
                                 g[w] = nd
-                                s2 = nb & ring_mask
-                                bnode[ne] = w
-                                bnext[ne] = head[s2]
+                                s2 = _U(nb & ring_mask)
+                                bnode[_U(ne)] = w
+                                bnext[_U(ne)] = head[s2]
                                 head[s2] = ne
                                 ne += 1
         count = ne
+        # the queue's indices go through unsigned ints (_U): no wraparound code per access
         while count > 0 and remaining > 0:
-            slot = cur & ring_mask
+            slot = _U(cur & ring_mask)
             e = head[slot]
             while e == -1:
                 cur += 1
-                slot = cur & ring_mask
+                slot = _U(cur & ring_mask)
                 e = head[slot]
-            head[slot] = bnext[e]
+            ue = _U(e)
+            head[slot] = bnext[ue]
             count -= 1
-            u = bnode[e]
-            if popped[u] != 0:  # an entry left behind by a cheaper one
+            u = bnode[ue]
+            uu = _U(u)
+            if popped[uu] != 0:  # an entry left behind by a cheaper one
                 continue
-            popped[u] = 1
-            plist[npop] = u
+            popped[uu] = 1
+            plist[_U(npop)] = u
             npop += 1
-            if isstart[u] == 1:
-                isstart[u] = 2
+            if isstart[uu] == 1:
+                isstart[uu] = 2
                 remaining -= 1
                 if remaining == 0:
                     break
-            gu = g[u]
-            lm = legal[u]
-            vu = vb[u]
+            gu = g[uu]
+            lm = legal[uu]
+            tu = np.int64(vb[uu])
             for k in range(nmove):
                 if (lm >> k) & 1:
-                    w = u + offsets[k]
-                    nd = gu + table[3 * k + vu + vb[w]]
+                    w = _U(u + offsets[_U(k)])
+                    nd = gu + table[_U(3 * k + tu + vb[w])]
                     gw = g[w]
                     if nd < gw:
                         if reach[w] == 0:  # no start beyond w: never worth queueing
                             continue
                         nb = np.int64(nd * inv_width)
                         if gw == np.inf:
-                            touched[ntouch] = w
+                            touched[_U(ntouch)] = w
                             ntouch += 1
                         elif np.int64(gw * inv_width) == nb:
                             g[w] = nd
                             continue
                         g[w] = nd
-                        s2 = nb & ring_mask
-                        bnode[ne] = w
-                        bnext[ne] = head[s2]
+                        s2 = _U(nb & ring_mask)
+                        une = _U(ne)
+                        bnode[une] = w
+                        bnext[une] = head[s2]
                         head[s2] = ne
                         ne += 1
                         count += 1
