@@ -169,6 +169,65 @@ def _scope_kernel(opaque, sat, free, fpar, ipar, out):
     own_i)``: packed, because on a small plan the call's argument handling would otherwise
     cost more than the scope.
     """
+    _scope_fill(opaque, sat, free, fpar, ipar, out)
+
+
+@njit(cache=True)
+def _scope_miss_kernel(opaque, sat, free, cam, gpar, out):
+    """The cache's miss in one call: the camera checked as :func:`_check_camera` checks it,
+    then its scope filled as :func:`_scope_kernel` fills it.
+
+    ``cam``: x, y, heading, aperture, range; ``gpar``: xmin, xmax, ymin, ymax, h; ``out``
+    ``(ny, nx)`` zeros. Returns False, filling nothing, when the camera is not allowed
+    (a check of ``_check_camera`` fails: heading, aperture, range, outside the region,
+    inside a blocked cell). The same arithmetic as the Python checks and
+    ``_scope_checked``: the same cells and parameters, bit for bit (tested).
+    """
+    ny, nx = free.shape
+    xmin, xmax, ymin, ymax, h = gpar[0], gpar[1], gpar[2], gpar[3], gpar[4]
+    x, y, hd, ap, rg = cam[0], cam[1], cam[2], cam[3], cam[4]
+    if not math.isfinite(hd) or not (math.isfinite(ap) and ap >= 0.0) or not (rg >= 0.0):
+        return False
+    if not (math.isfinite(x) and math.isfinite(y)) or not (
+        xmin <= x <= xmax and ymin <= y <= ymax
+    ):
+        return False
+    ix = min(_floor_snapped_nb((x - xmin) / h), nx - 1)
+    iy = min(_floor_snapped_nb((y - ymin) / h), ny - 1)
+    if not free[iy, ix]:
+        fu = (x - xmin) / h - ix
+        fv = (y - ymin) / h - iy
+        if EDGE_TOL < fu < 1.0 - EDGE_TOL and EDGE_TOL < fv < 1.0 - EDGE_TOL:
+            return False
+    fpar = np.empty(7)
+    fpar[0] = (x - xmin) / h
+    fpar[1] = (y - ymin) / h
+    fpar[2] = rg / h
+    fpar[3] = RANGE_TOL * max(1.0, rg) / h if math.isfinite(rg) else 0.0
+    fpar[4] = math.radians(hd % 360.0)
+    fpar[5] = math.radians(ap) / 2.0 + ANGLE_TOL
+    fpar[6] = EDGE_TOL
+    ipar = np.empty(4, np.int64)
+    ipar[0] = 1
+    ipar[1] = 1 if ap >= 360.0 else 0
+    ipar[2] = iy
+    ipar[3] = ix
+    _scope_fill(opaque, sat, free, fpar, ipar, out)
+    return True
+
+
+@njit(cache=True)
+def _floor_snapped_nb(f):
+    # placement.grid._floor_snapped: an integer within 1e-9 counts as that integer
+    n = np.rint(f)
+    if abs(f - n) <= 1e-9:
+        return np.int64(n)
+    return np.int64(math.floor(f))
+
+
+@njit(cache=True)
+def _scope_fill(opaque, sat, free, fpar, ipar, out):
+    # the body of _scope_kernel and _scope_miss_kernel: one code, the same masks
     pu, pv, ru, rtol = fpar[0], fpar[1], fpar[2], fpar[3]
     hrad, half, eps = fpar[4], fpar[5], fpar[6]
     use_sat = ipar[0] != 0
@@ -519,6 +578,7 @@ class ScopeCache:
         # Private copies stay writeable: numba types read-only arrays apart, and a second
         # specialisation of every kernel would double the cold compile time.
         self._sat = _summed_area(self._opaque)
+        self._gpar = np.array([grid.xmin, grid.xmax, grid.ymin, grid.ymax, grid.h])
         self.maxsize = int(maxsize)
         self.capacity = max(1, min(self.maxsize, int(max_bytes) // max(1, grid.size)))
         self._store: OrderedDict[tuple, np.ndarray] = OrderedDict()
@@ -560,19 +620,32 @@ class ScopeCache:
             self.hits += 1
         else:
             self.misses += 1
-            if camera.optics is None:
-                mask = _scope_checked(camera, self.grid, self._opaque, self._free, self._sat)
-            else:
-                mask = _limited(
-                    camera, self.quality, self.target_height, self.grid, self._free,
-                    lambda c: _scope_checked(c, self.grid, self._opaque, self._free, self._sat),
-                )  # fmt: skip
+            mask = self._compute(camera)
             mask.flags.writeable = False
             self._store[key] = mask
             if len(self._store) > self.capacity:
                 self._store.popitem(last=False)
         # A view of a read-only base cannot be made writeable again by the caller.
         return mask.view()
+
+    def _compute(self, camera: Camera) -> np.ndarray:
+        # a missing scope (not stored here)
+        if camera.optics is None:
+            return self._plain(camera)
+        return _limited(
+            camera, self.quality, self.target_height, self.grid, self._free,
+            lambda c: _scope_checked(c, self.grid, self._opaque, self._free, self._sat),
+        )  # fmt: skip
+
+    def _plain(self, camera: Camera) -> np.ndarray:
+        # the scope of a camera without optics, checked and filled by one compiled call
+        # (_scope_miss_kernel); raises as _check_camera does when it is not allowed
+        cam = np.array([camera.x, camera.y, camera.heading, camera.aperture, camera.range], float)
+        out = np.zeros(self.grid.shape, dtype=np.bool_)
+        if not _scope_miss_kernel(self._opaque, self._sat, self._free, cam, self._gpar, out):
+            _check_camera(camera, self.grid, self._free)  # raises, with its message
+            raise AssertionError(f"the compiled camera check refused {camera!r}")  # pragma: no cover
+        return out
 
     def __len__(self) -> int:
         return len(self._store)

@@ -476,3 +476,36 @@ def test_scope_cache():
     # The memory budget caps the number of entries.
     small = ScopeCache(grid, np.zeros_like(free), free, max_bytes=2 * grid.size)
     assert small.capacity == 2
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_caches_compiled_camera_check_decides_as_scope_does(seed):
+    # ScopeCache checks its misses in compiled code; scope() checks in Python. Same decision
+    # and message on every camera, including cameras off the plan, inside blocked cells, on
+    # their edges within the tolerance, and with bad headings, apertures and ranges
+    rng = np.random.default_rng(900 + seed)
+    grid, opaque, free = random_case(rng)
+    cache = ScopeCache(grid, opaque, free)
+    h = grid.h
+    for _ in range(300):
+        cam = random_camera(rng, grid, free)
+        r = rng.random()
+        if r < 0.1:
+            cam = cam.moved(x=cam.x + float(rng.choice([-1, 1])) * rng.uniform(0, 2 * h))
+        elif r < 0.15:
+            cam = cam.moved(x=cam.x + float(rng.choice([-1e-10, 1e-10, -2e-9, 2e-9])) * h)
+        elif r < 0.2:
+            cam = cam.moved(heading=float(rng.choice([math.nan, math.inf])))
+        elif r < 0.25:
+            cam = cam.moved(aperture=float(rng.choice([-1.0, math.nan, math.inf])))
+        elif r < 0.3:
+            cam = cam.moved(range=float(rng.choice([-0.5, math.nan])))
+        try:
+            want = scope(cam, grid, opaque, free)
+        except PlacementInputError as exc:
+            with pytest.raises(PlacementInputError) as got:
+                cache.get(cam)
+            assert str(got.value) == str(exc)
+            assert cam not in cache
+        else:
+            assert np.array_equal(cache.get(cam), want)
