@@ -846,41 +846,42 @@ def _dial_search(legal, vb, offsets, table, src, hh, g, isstart, remaining, popp
     count = 1
     cur = 0
     while count > 0:
-        slot = cur & ring_mask
+        slot = _U(cur & ring_mask)
         u = head[slot]
         while u == -1:
             cur += 1
-            slot = cur & ring_mask
+            slot = _U(cur & ring_mask)
             u = head[slot]
-        nu = link[2 * u]
+        uu = _U(u)
+        nu = link[2 * uu]
         head[slot] = nu
         if nu != -1:
-            link[2 * nu + 1] = -1
+            link[_U(2 * nu + 1)] = -1
         count -= 1
-        popped[u] = 1
-        plist[npop] = u
+        popped[uu] = 1
+        plist[_U(npop)] = u
         npop += 1
-        if isstart[u] == 1:
-            isstart[u] = 2
+        if isstart[uu] == 1:
+            isstart[uu] = 2
             remaining -= 1
             if remaining == 0:
                 break
-        gu = g[u]
-        lm = legal[u]
-        vu = vb[u]
+        gu = g[uu]
+        lm = legal[uu]
+        tu = np.int64(vb[uu])
         for k in range(nmove):
             if (lm >> k) & 1:
-                w = u + offsets[k]
+                w = _U(u + offsets[_U(k)])
                 if popped[w]:
                     continue
-                nd = gu + table[3 * k + vu + vb[w]]
+                nd = gu + table[_U(3 * k + tu + vb[w])]
                 gw = g[w]
                 if nd < gw:
                     if hh[w] == np.inf:  # no start beyond w: never worth queueing
                         continue
                     nb = np.int64(nd * inv_width)
                     if gw == np.inf:
-                        touched[ntouch] = w
+                        touched[_U(ntouch)] = w
                         ntouch += 1
                         count += 1
                     else:
@@ -892,18 +893,18 @@ def _dial_search(legal, vb, offsets, table, src, hh, g, isstart, remaining, popp
                         nw = link[2 * w]
                         pw = link[2 * w + 1]
                         if pw == -1:
-                            head[ob & ring_mask] = nw
+                            head[_U(ob & ring_mask)] = nw
                         else:
-                            link[2 * pw] = nw
+                            link[_U(2 * pw)] = nw
                         if nw != -1:
-                            link[2 * nw + 1] = pw
+                            link[_U(2 * nw + 1)] = pw
                     g[w] = nd
-                    s2 = nb & ring_mask
+                    s2 = _U(nb & ring_mask)
                     h2 = head[s2]
                     link[2 * w] = h2
                     link[2 * w + 1] = -1
                     if h2 != -1:
-                        link[2 * h2 + 1] = w
+                        link[_U(2 * h2 + 1)] = w
                     head[s2] = w
     return npop, ntouch
 
@@ -1037,47 +1038,48 @@ def _dial_bounded(legal, vb, offsets, table, src, hs, ub, g, isstart, remaining,
     count = 1
     cur = 0
     while count > 0:
-        slot = cur & ring_mask
+        slot = _U(cur & ring_mask)
         u = head[slot]
         while u == -1:
             cur += 1
-            slot = cur & ring_mask
+            slot = _U(cur & ring_mask)
             u = head[slot]
-        nu = link[2 * u]
+        uu = _U(u)
+        nu = link[2 * uu]
         head[slot] = nu
         if nu != -1:
-            link[2 * nu + 1] = -1
+            link[_U(2 * nu + 1)] = -1
         count -= 1
-        pos[u] = -3
+        pos[uu] = -3
         nset += 1
-        if mark and popped[u] == 0:
-            popped[u] = 1
-            plist[npop] = u
+        if mark and popped[uu] == 0:
+            popped[uu] = 1
+            plist[_U(npop)] = u
             npop += 1
         if stop >= 0:
             if u == stop:
                 break
-        elif isstart[u] == 1:
-            isstart[u] = 2
+        elif isstart[uu] == 1:
+            isstart[uu] = 2
             remaining -= 1
             if remaining == 0:
                 break
-        gu = g[u]
-        lm = legal[u]
-        vu = vb[u]
+        gu = g[uu]
+        lm = legal[uu]
+        tu = np.int64(vb[uu])
         for k in range(nmove):
             if (lm >> k) & 1:
-                w = u + offsets[k]
+                w = _U(u + offsets[_U(k)])
                 if pos[w] == -3:
                     continue
-                nd = gu + table[3 * k + vu + vb[w]]
+                nd = gu + table[_U(3 * k + tu + vb[w])]
                 gw = g[w]
                 if nd < gw:
                     if not nd + hs[w] < ub:  # on no near-cheapest path
                         continue
                     nb = np.int64(nd * inv_width)
                     if gw == np.inf:
-                        touched[ntouch] = w
+                        touched[_U(ntouch)] = w
                         ntouch += 1
                         count += 1
                     else:
@@ -1088,18 +1090,18 @@ def _dial_bounded(legal, vb, offsets, table, src, hs, ub, g, isstart, remaining,
                         nw = link[2 * w]
                         pw = link[2 * w + 1]
                         if pw == -1:
-                            head[ob & ring_mask] = nw
+                            head[_U(ob & ring_mask)] = nw
                         else:
-                            link[2 * pw] = nw
+                            link[_U(2 * pw)] = nw
                         if nw != -1:
-                            link[2 * nw + 1] = pw
+                            link[_U(2 * nw + 1)] = pw
                     g[w] = nd
-                    s2 = nb & ring_mask
+                    s2 = _U(nb & ring_mask)
                     h2 = head[s2]
                     link[2 * w] = h2
                     link[2 * w + 1] = -1
                     if h2 != -1:
-                        link[2 * h2 + 1] = w
+                        link[_U(2 * h2 + 1)] = w
                     head[s2] = w
     return nset, ntouch
 
