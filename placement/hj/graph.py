@@ -910,7 +910,7 @@ def _dial_search(legal, vb, offsets, table, src, hh, g, isstart, remaining, popp
 
 
 @njit(cache=True)
-def _astar_buckets(legal, vb, offsets, table, src, hs, g, touched, pos, popped, plist, npop,
+def _astar_buckets(legal, vb, offsets, table, src, hs, g, touched, popped, plist, npop,
                    link, head, ring_mask, inv_width, stops):  # fmt: skip
     """A* from ``src`` in Dial's buckets keyed by ``g + hs`` (label-correcting), to ``stops``.
 
@@ -922,9 +922,10 @@ def _astar_buckets(legal, vb, offsets, table, src, hs, g, touched, pos, popped, 
     the search stops there, so every near-cheapest cell (key below the stops' values by the
     heuristic's margin) is settled with its exact value; a cell popped from the last bucket
     may keep an upper bound (see the notes above). Labels go into ``g``, the reached
-    cells into ``touched``, the popped ones into ``popped`` / ``plist`` from ``npop`` on;
-    ``pos`` is used as an in-queue flag (1) and left at -1. Returns ``(npop, ntouch, pops)``,
-    ``pops`` counting re-expansions too.
+    cells into ``touched``, the popped ones into ``popped`` / ``plist`` from ``npop`` on.
+    A reached cell is in the queue unless its back link is -2 (set when it is popped): no
+    in-queue flags to keep or reset. Returns ``(npop, ntouch, pops)``, ``pops`` counting
+    re-expansions too.
     """
     nmove = offsets.size
     for b in range(ring_mask + 1):
@@ -936,7 +937,6 @@ def _astar_buckets(legal, vb, offsets, table, src, hs, g, touched, pos, popped, 
     head[cur & ring_mask] = src
     link[2 * src] = -1
     link[2 * src + 1] = -1
-    pos[src] = 1
     count = 1
     pops = 0
     while count > 0:
@@ -958,8 +958,8 @@ def _astar_buckets(legal, vb, offsets, table, src, hs, g, touched, pos, popped, 
         head[slot] = nu
         if nu != -1:
             link[_U(2 * nu + 1)] = -1
+        link[2 * uu + 1] = -2  # out of the queue
         count -= 1
-        pos[uu] = -1
         pops += 1
         if popped[uu] == 0:
             popped[uu] = 1
@@ -978,10 +978,13 @@ def _astar_buckets(legal, vb, offsets, table, src, hs, g, touched, pos, popped, 
                     if hw == np.inf:  # no stop beyond w
                         continue
                     nb = np.int64((nd + hw) * inv_width)
-                    if gw == np.inf:
+                    if gw == np.inf:  # reached for the first time
                         touched[_U(ntouch)] = w
                         ntouch += 1
-                    if pos[w] == 1:
+                        count += 1
+                    elif link[2 * w + 1] == -2:  # popped before: queued again
+                        count += 1
+                    else:
                         ob = np.int64((gw + hw) * inv_width)
                         if ob == nb:
                             g[w] = nd
@@ -994,9 +997,6 @@ def _astar_buckets(legal, vb, offsets, table, src, hs, g, touched, pos, popped, 
                             link[_U(2 * pw)] = nw
                         if nw != -1:
                             link[_U(2 * nw + 1)] = pw
-                    else:
-                        pos[w] = 1
-                        count += 1
                     g[w] = nd
                     s2 = _U(nb & ring_mask)
                     h2 = head[s2]
@@ -1005,8 +1005,6 @@ def _astar_buckets(legal, vb, offsets, table, src, hs, g, touched, pos, popped, 
                     if h2 != -1:
                         link[_U(2 * h2 + 1)] = w
                     head[s2] = w
-    for i in range(ntouch):
-        pos[touched[i]] = -1
     return npop, ntouch, pops
 
 
@@ -1323,7 +1321,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             s0 = starts[j0]
             ht = flt[fb + ti * n : fb + (ti + 1) * n]
             npop, ntouch1, pops1 = _astar_buckets(
-                legal, vb, offsets, table, s0, ht, g1, touched1, pos, popped, plist, 0, link,
+                legal, vb, offsets, table, s0, ht, g1, touched1, popped, plist, 0, link,
                 head, ring_mask, inv_width, targets[ti : ti + 1],
             )  # fmt: skip
             d1 = g1[src]
@@ -1397,7 +1395,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
                 for i in range(remaining):
                     isstart[stops[i]] = 1
             npop, ntouch, pops = _astar_buckets(
-                legal, vb, offsets, table, src, hh, g, touched, pos, popped, plist, 0, link,
+                legal, vb, offsets, table, src, hh, g, touched, popped, plist, 0, link,
                 head, ring_mask, inv_width, stops,
             )  # fmt: skip
         elif not dialed and not two and remaining > 0 and hh[src] < np.inf:
