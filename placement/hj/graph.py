@@ -783,9 +783,9 @@ def _canonical_next(g, vb, legal, offsets, table, align, nx, src, u):
     ``m . r``, ``r`` from ``u`` to the target, in cells; the first in move order on a tie).
     A function of the exact values alone, so every exact solve gives the same path.
     """
-    gu = g[u]
-    lm = legal[u]
-    vu = vb[u]
+    gu = g[_U(u)]
+    lm = legal[_U(u)]
+    vu = np.int64(vb[_U(u)])
     uy = u // nx
     ry = src // nx - uy
     rx = (src - (src // nx) * nx) - (u - uy * nx)
@@ -793,9 +793,9 @@ def _canonical_next(g, vb, legal, offsets, table, align, nx, src, u):
     score = -np.inf
     for k in range(offsets.size):
         if (lm >> k) & 1:
-            w = u + offsets[k]
-            gw = g[w]
-            if gw < gu and gw + table[3 * k + vu + vb[w]] == gu:
+            w = u + offsets[_U(k)]
+            gw = g[_U(w)]
+            if gw < gu and gw + table[_U(3 * k + vu + vb[_U(w)])] == gu:
                 sc = align[2 * k] * rx + align[2 * k + 1] * ry
                 if sc > score:
                     score = sc
@@ -1211,7 +1211,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
     nchanged = 0
     for q in range(n):
         if vb[q] != vlast[q]:
-            changed[nchanged] = q
+            changed[_U(nchanged)] = q
             nchanged += 1
             vlast[q] = vb[q]
     for ti in range(T):
@@ -1245,12 +1245,12 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             same = True  # no changed cell read: the search itself would repeat
             kept = True  # or: losses of v unread, gains off every path (see the notes)
             for i in range(ndiff):
-                c = diff[i]
+                c = _U(diff[i])
                 near = popped[c] != 0
                 if not near:
                     lm = legal[c]
                     for k in range(nmove):
-                        if (lm >> k) & 1 and popped[c + offsets[k]]:
+                        if (lm >> k) & 1 and popped[_U(c + offsets[_U(k)])]:
                             near = True
                             break
                 if vb[c] == 0:
@@ -1285,7 +1285,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             current[ti] = 1
         searched[ti] = 1
         for i in range(npopped[ti]):
-            popped[plist[i]] = 0
+            popped[_U(plist[i])] = 0
         npop = 0
         remaining = 0
         for j in range(j0, j1):
@@ -1329,7 +1329,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             # bucket may keep an upper bound, which only prunes more where phase 2 needs
             # nothing); reached but not popped: no heuristic (phase 2 never queues them)
             for i in range(ntouch1):
-                q = touched1[i]
+                q = _U(touched1[i])
                 if popped[q]:
                     g1[q] = g1[q] * (1.0 - HEURISTIC_SLACK)
                 else:
@@ -1342,9 +1342,9 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
                 pos, False, popped, plist, 0, link, head, ring_mask, inv_width,
             )  # fmt: skip
             for i in range(ntouch):
-                pos[touched[i]] = -1
+                pos[_U(touched[i])] = -1
             for i in range(ntouch1):
-                g1[touched1[i]] = np.inf
+                g1[_U(touched1[i])] = np.inf
             # heap pops cost about 1.8 times bucket pops (see the notes above)
             cost2[ti] = 55 * (pops1 + npop2)
             size = 0
@@ -1480,7 +1480,8 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
         # the record's coverage
         if current[ti] == 1:
             for i in range(nchanged):
-                vref[changed[i]] = vb[changed[i]]
+                c = _U(changed[i])
+                vref[c] = vb[c]
         else:
             for q in range(n):
                 vref[q] = vb[q]
@@ -1488,7 +1489,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
         for j in range(j0, j1):
             isstart[starts[j]] = 0
         for i in range(ntouch):
-            g[touched[i]] = np.inf
+            g[_U(touched[i])] = np.inf
     # the outputs, fresh arrays (the workspace is kept for the next call): each start's
     # path one after another, their pointers, the values, and how many targets searched
     ptr = np.empty(m + 1, np.int64)
