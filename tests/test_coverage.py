@@ -45,6 +45,26 @@ def test_move_one_camera_equals_rebuild():
     assert cov.n_cameras == 5
 
 
+def test_replace_trusted_equals_a_rebuild_over_many_swaps():
+    # one branch-free pass over the plan: counts and union as a rebuild from the masks, also
+    # where the scopes overlap, swap with themselves or leave a cell at two views
+    rng = np.random.default_rng(7)
+    shape = (9, 13)
+    masks = random_masks(rng, 4, shape)
+    cov = Coverage.from_masks(masks, shape)
+    for _ in range(200):
+        i = int(rng.integers(len(masks)))
+        new = masks[int(rng.integers(len(masks)))] if rng.random() < 0.2 else (
+            rng.random(shape) < rng.uniform(0.0, 0.9)
+        )
+        cov.replace_trusted(masks[i], np.ascontiguousarray(new))
+        masks[i] = new
+        ref = Coverage.from_masks(masks, shape)
+        assert np.array_equal(cov.counts, ref.counts)
+        assert np.array_equal(cov.union, ref.counts > 0)
+    assert cov.n_cameras == 4
+
+
 def test_remove_refuses_negative_and_changes_nothing():
     a = np.zeros((2, 3), dtype=bool)
     a[0, 1] = True

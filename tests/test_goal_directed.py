@@ -710,3 +710,40 @@ def test_astar_in_buckets_equals_the_full_solve_with_several_starts(backend):
                     j += 1
         for (_, c1, _), (_, h1, _) in zip(_ways(auto), _ways(heap), strict=True):
             assert c1 > 0 and c1 % 55 == 0 and h1 % 100 == 0
+
+
+@pytest.mark.parametrize("search", ["auto", "twoway", "dial"])
+def test_a_start_walled_off_from_its_target_ends_the_search_on_an_empty_queue(search):
+    # a wall splits the plan: one start of the first target lies beyond it (the search never
+    # reaches it, so the queue runs dry instead of the stop bound ending it), the second
+    # target is on the far side with its only start; values and paths are the full solve's
+    # (inf and none for the walled-off start) on every call, with and without reuse
+    rng = np.random.default_rng(91)
+    ny, nx = 16, 24
+    free = rng.random((ny, nx)) > 0.1
+    free[:, 11] = False
+    left = [tuple(int(a) for a in x) for x in np.argwhere(free[:, :11])]
+    right = [(int(a), int(b) + 12) for a, b in np.argwhere(free[:, 12:])]
+    pl = rng.choice(len(left), size=3, replace=False)
+    pr = rng.choice(len(right), size=3, replace=False)
+    groups = [
+        (left[pl[0]], [left[pl[1]], right[pr[0]], left[pl[2]]]),
+        (right[pr[1]], [right[pr[2]]]),
+    ]
+    plan = GraphPlan(free, "dijkstra8", 0.5)
+    solver = GoalSolver(plan, groups, 2.0, search=search)
+    v = np.zeros((ny, nx), bool)
+    for step in range(30):
+        v ^= (rng.random((ny, nx)) < 0.06) & free
+        values, paths, ptr = solver.solve(v, reuse=step % 3 != 0)
+        j = 0
+        for t, ss in groups:
+            ref, _ = dijkstra_grid(free, v, 2.0, 0.5, t, "dijkstra8")
+            for s in ss:
+                assert values[j] == ref[s]
+                if np.isfinite(ref[s]):
+                    want = canonical_path(ref, v, plan, 2.0, t, s)
+                    assert np.array_equal(paths[ptr[j] : ptr[j + 1]], want)
+                else:
+                    assert ptr[j + 1] == ptr[j]
+                j += 1
