@@ -682,7 +682,9 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
 # walk cannot mistake an inflated label, see Paths.) On the concourse replay it made the
 # searches 1.6 times faster than the heap (O(1) pushes and pops; re-expansions are about a
 # tenth of the pops). The previous attempt, a heap inside each bucket, was no faster
-# (0.92-1.08 times).
+# (0.92-1.08 times). A reached cell is queued unless its back link marks it popped (no
+# in-queue flags), and the bucket searches index through unsigned ints (``_U``): 52-56 ns
+# per pop became 41 on the concourse replay, with the same pops (docs/solvers.md).
 #
 # A full dynamic repair of the
 # shortest-path tree (invalidate the subtrees behind costlier arcs, propagate the cheaper
