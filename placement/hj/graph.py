@@ -682,7 +682,9 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
 # walk cannot mistake an inflated label, see Paths.) On the concourse replay it made the
 # searches 1.6 times faster than the heap (O(1) pushes and pops; re-expansions are about a
 # tenth of the pops). The previous attempt, a heap inside each bucket, was no faster
-# (0.92-1.08 times).
+# (0.92-1.08 times). A reached cell is queued unless its back link marks it popped (no
+# in-queue flags), and the bucket searches index through unsigned ints (``_U``): 52-56 ns
+# per pop became 41 on the concourse replay, with the same pops (docs/solvers.md).
 #
 # A full dynamic repair of the
 # shortest-path tree (invalidate the subtrees behind costlier arcs, propagate the cheaper
@@ -711,6 +713,12 @@ it does not use."""
 
 HEURISTIC_SLACK = 1e-6
 """Relative amount by which the A* heuristic is shrunk (see the notes above)."""
+
+_U = np.uintp
+# An index cast to unsigned: numba then emits no wraparound code for a negative index (two
+# instructions and a live array length per access, which also crowd the registers). The
+# hot loops of the bucket searches index through it; measured on the concourse SA replay,
+# 58 -> 46 ns per pop of A* in buckets.
 
 class GraphPlan:
     """Move tables of one grid and graph backend, built once and reused by every solve.
@@ -777,9 +785,9 @@ def _canonical_next(g, vb, legal, offsets, table, align, nx, src, u):
     ``m . r``, ``r`` from ``u`` to the target, in cells; the first in move order on a tie).
     A function of the exact values alone, so every exact solve gives the same path.
     """
-    gu = g[u]
-    lm = legal[u]
-    vu = vb[u]
+    gu = g[_U(u)]
+    lm = legal[_U(u)]
+    vu = np.int64(vb[_U(u)])
     uy = u // nx
     ry = src // nx - uy
     rx = (src - (src // nx) * nx) - (u - uy * nx)
@@ -787,9 +795,9 @@ def _canonical_next(g, vb, legal, offsets, table, align, nx, src, u):
     score = -np.inf
     for k in range(offsets.size):
         if (lm >> k) & 1:
-            w = u + offsets[k]
-            gw = g[w]
-            if gw < gu and gw + table[3 * k + vu + vb[w]] == gu:
+            w = u + offsets[_U(k)]
+            gw = g[_U(w)]
+            if gw < gu and gw + table[_U(3 * k + vu + vb[_U(w)])] == gu:
                 sc = align[2 * k] * rx + align[2 * k + 1] * ry
                 if sc > score:
                     score = sc
@@ -840,41 +848,42 @@ def _dial_search(legal, vb, offsets, table, src, hh, g, isstart, remaining, popp
     count = 1
     cur = 0
     while count > 0:
-        slot = cur & ring_mask
+        slot = _U(cur & ring_mask)
         u = head[slot]
         while u == -1:
             cur += 1
-            slot = cur & ring_mask
+            slot = _U(cur & ring_mask)
             u = head[slot]
-        nu = link[2 * u]
+        uu = _U(u)
+        nu = link[2 * uu]
         head[slot] = nu
         if nu != -1:
-            link[2 * nu + 1] = -1
+            link[_U(2 * nu + 1)] = -1
         count -= 1
-        popped[u] = 1
-        plist[npop] = u
+        popped[uu] = 1
+        plist[_U(npop)] = u
         npop += 1
-        if isstart[u] == 1:
-            isstart[u] = 2
+        if isstart[uu] == 1:
+            isstart[uu] = 2
             remaining -= 1
             if remaining == 0:
                 break
-        gu = g[u]
-        lm = legal[u]
-        vu = vb[u]
+        gu = g[uu]
+        lm = legal[uu]
+        tu = np.int64(vb[uu])
         for k in range(nmove):
             if (lm >> k) & 1:
-                w = u + offsets[k]
+                w = _U(u + offsets[_U(k)])
                 if popped[w]:
                     continue
-                nd = gu + table[3 * k + vu + vb[w]]
+                nd = gu + table[_U(3 * k + tu + vb[w])]
                 gw = g[w]
                 if nd < gw:
                     if hh[w] == np.inf:  # no start beyond w: never worth queueing
                         continue
                     nb = np.int64(nd * inv_width)
                     if gw == np.inf:
-                        touched[ntouch] = w
+                        touched[_U(ntouch)] = w
                         ntouch += 1
                         count += 1
                     else:
@@ -886,24 +895,24 @@ def _dial_search(legal, vb, offsets, table, src, hh, g, isstart, remaining, popp
                         nw = link[2 * w]
                         pw = link[2 * w + 1]
                         if pw == -1:
-                            head[ob & ring_mask] = nw
+                            head[_U(ob & ring_mask)] = nw
                         else:
-                            link[2 * pw] = nw
+                            link[_U(2 * pw)] = nw
                         if nw != -1:
-                            link[2 * nw + 1] = pw
+                            link[_U(2 * nw + 1)] = pw
                     g[w] = nd
-                    s2 = nb & ring_mask
+                    s2 = _U(nb & ring_mask)
                     h2 = head[s2]
                     link[2 * w] = h2
                     link[2 * w + 1] = -1
                     if h2 != -1:
-                        link[2 * h2 + 1] = w
+                        link[_U(2 * h2 + 1)] = w
                     head[s2] = w
     return npop, ntouch
 
 
 @njit(cache=True)
-def _astar_buckets(legal, vb, offsets, table, src, hs, g, touched, pos, popped, plist, npop,
+def _astar_buckets(legal, vb, offsets, table, src, hs, g, touched, popped, plist, npop,
                    link, head, ring_mask, inv_width, stops):  # fmt: skip
     """A* from ``src`` in Dial's buckets keyed by ``g + hs`` (label-correcting), to ``stops``.
 
@@ -915,9 +924,10 @@ def _astar_buckets(legal, vb, offsets, table, src, hs, g, touched, pos, popped, 
     the search stops there, so every near-cheapest cell (key below the stops' values by the
     heuristic's margin) is settled with its exact value; a cell popped from the last bucket
     may keep an upper bound (see the notes above). Labels go into ``g``, the reached
-    cells into ``touched``, the popped ones into ``popped`` / ``plist`` from ``npop`` on;
-    ``pos`` is used as an in-queue flag (1) and left at -1. Returns ``(npop, ntouch, pops)``,
-    ``pops`` counting re-expansions too.
+    cells into ``touched``, the popped ones into ``popped`` / ``plist`` from ``npop`` on.
+    A reached cell is in the queue unless its back link is -2 (set when it is popped): no
+    in-queue flags to keep or reset. Returns ``(npop, ntouch, pops)``, ``pops`` counting
+    re-expansions too.
     """
     nmove = offsets.size
     for b in range(ring_mask + 1):
@@ -929,50 +939,54 @@ def _astar_buckets(legal, vb, offsets, table, src, hs, g, touched, pos, popped, 
     head[cur & ring_mask] = src
     link[2 * src] = -1
     link[2 * src + 1] = -1
-    pos[src] = 1
     count = 1
     pops = 0
     while count > 0:
-        slot = cur & ring_mask
+        slot = _U(cur & ring_mask)
         u = head[slot]
         while u == -1:
             cur += 1
-            slot = cur & ring_mask
+            slot = _U(cur & ring_mask)
             u = head[slot]
         top = 0.0
         for i in range(stops.size):
-            if g[stops[i]] > top:
-                top = g[stops[i]]
+            gs = g[_U(stops[i])]
+            if gs > top:
+                top = gs
         if top < np.inf and cur > np.int64(top * inv_width):
             break
-        nu = link[2 * u]
+        uu = _U(u)
+        nu = link[2 * uu]
         head[slot] = nu
         if nu != -1:
-            link[2 * nu + 1] = -1
+            link[_U(2 * nu + 1)] = -1
+        link[2 * uu + 1] = -2  # out of the queue
         count -= 1
-        pos[u] = -1
         pops += 1
-        if popped[u] == 0:
-            popped[u] = 1
-            plist[npop] = u
+        if popped[uu] == 0:
+            popped[uu] = 1
+            plist[_U(npop)] = u
             npop += 1
-        gu = g[u]
-        lm = legal[u]
-        vu = vb[u]
+        gu = g[uu]
+        lm = legal[uu]
+        tu = np.int64(vb[uu])
         for k in range(nmove):
             if (lm >> k) & 1:
-                w = u + offsets[k]
-                nd = gu + table[3 * k + vu + vb[w]]
+                w = _U(u + offsets[_U(k)])
+                nd = gu + table[_U(3 * k + tu + vb[w])]
                 gw = g[w]
                 if nd < gw:
                     hw = hs[w]
                     if hw == np.inf:  # no stop beyond w
                         continue
                     nb = np.int64((nd + hw) * inv_width)
-                    if gw == np.inf:
-                        touched[ntouch] = w
+                    if gw == np.inf:  # reached for the first time
+                        touched[_U(ntouch)] = w
                         ntouch += 1
-                    if pos[w] == 1:
+                        count += 1
+                    elif link[2 * w + 1] == -2:  # popped before: queued again
+                        count += 1
+                    else:
                         ob = np.int64((gw + hw) * inv_width)
                         if ob == nb:
                             g[w] = nd
@@ -980,24 +994,19 @@ def _astar_buckets(legal, vb, offsets, table, src, hs, g, touched, pos, popped, 
                         nw = link[2 * w]
                         pw = link[2 * w + 1]
                         if pw == -1:
-                            head[ob & ring_mask] = nw
+                            head[_U(ob & ring_mask)] = nw
                         else:
-                            link[2 * pw] = nw
+                            link[_U(2 * pw)] = nw
                         if nw != -1:
-                            link[2 * nw + 1] = pw
-                    else:
-                        pos[w] = 1
-                        count += 1
+                            link[_U(2 * nw + 1)] = pw
                     g[w] = nd
-                    s2 = nb & ring_mask
+                    s2 = _U(nb & ring_mask)
                     h2 = head[s2]
                     link[2 * w] = h2
                     link[2 * w + 1] = -1
                     if h2 != -1:
-                        link[2 * h2 + 1] = w
+                        link[_U(2 * h2 + 1)] = w
                     head[s2] = w
-    for i in range(ntouch):
-        pos[touched[i]] = -1
     return npop, ntouch, pops
 
 
@@ -1029,47 +1038,48 @@ def _dial_bounded(legal, vb, offsets, table, src, hs, ub, g, isstart, remaining,
     count = 1
     cur = 0
     while count > 0:
-        slot = cur & ring_mask
+        slot = _U(cur & ring_mask)
         u = head[slot]
         while u == -1:
             cur += 1
-            slot = cur & ring_mask
+            slot = _U(cur & ring_mask)
             u = head[slot]
-        nu = link[2 * u]
+        uu = _U(u)
+        nu = link[2 * uu]
         head[slot] = nu
         if nu != -1:
-            link[2 * nu + 1] = -1
+            link[_U(2 * nu + 1)] = -1
         count -= 1
-        pos[u] = -3
+        pos[uu] = -3
         nset += 1
-        if mark and popped[u] == 0:
-            popped[u] = 1
-            plist[npop] = u
+        if mark and popped[uu] == 0:
+            popped[uu] = 1
+            plist[_U(npop)] = u
             npop += 1
         if stop >= 0:
             if u == stop:
                 break
-        elif isstart[u] == 1:
-            isstart[u] = 2
+        elif isstart[uu] == 1:
+            isstart[uu] = 2
             remaining -= 1
             if remaining == 0:
                 break
-        gu = g[u]
-        lm = legal[u]
-        vu = vb[u]
+        gu = g[uu]
+        lm = legal[uu]
+        tu = np.int64(vb[uu])
         for k in range(nmove):
             if (lm >> k) & 1:
-                w = u + offsets[k]
+                w = _U(u + offsets[_U(k)])
                 if pos[w] == -3:
                     continue
-                nd = gu + table[3 * k + vu + vb[w]]
+                nd = gu + table[_U(3 * k + tu + vb[w])]
                 gw = g[w]
                 if nd < gw:
                     if not nd + hs[w] < ub:  # on no near-cheapest path
                         continue
                     nb = np.int64(nd * inv_width)
                     if gw == np.inf:
-                        touched[ntouch] = w
+                        touched[_U(ntouch)] = w
                         ntouch += 1
                         count += 1
                     else:
@@ -1080,18 +1090,18 @@ def _dial_bounded(legal, vb, offsets, table, src, hs, ub, g, isstart, remaining,
                         nw = link[2 * w]
                         pw = link[2 * w + 1]
                         if pw == -1:
-                            head[ob & ring_mask] = nw
+                            head[_U(ob & ring_mask)] = nw
                         else:
-                            link[2 * pw] = nw
+                            link[_U(2 * pw)] = nw
                         if nw != -1:
-                            link[2 * nw + 1] = pw
+                            link[_U(2 * nw + 1)] = pw
                     g[w] = nd
-                    s2 = nb & ring_mask
+                    s2 = _U(nb & ring_mask)
                     h2 = head[s2]
                     link[2 * w] = h2
                     link[2 * w + 1] = -1
                     if h2 != -1:
-                        link[2 * h2 + 1] = w
+                        link[_U(2 * h2 + 1)] = w
                     head[s2] = w
     return nset, ntouch
 
@@ -1203,7 +1213,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
     nchanged = 0
     for q in range(n):
         if vb[q] != vlast[q]:
-            changed[nchanged] = q
+            changed[_U(nchanged)] = q
             nchanged += 1
             vlast[q] = vb[q]
     for ti in range(T):
@@ -1237,12 +1247,12 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             same = True  # no changed cell read: the search itself would repeat
             kept = True  # or: losses of v unread, gains off every path (see the notes)
             for i in range(ndiff):
-                c = diff[i]
+                c = _U(diff[i])
                 near = popped[c] != 0
                 if not near:
                     lm = legal[c]
                     for k in range(nmove):
-                        if (lm >> k) & 1 and popped[c + offsets[k]]:
+                        if (lm >> k) & 1 and popped[_U(c + offsets[_U(k)])]:
                             near = True
                             break
                 if vb[c] == 0:
@@ -1277,7 +1287,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             current[ti] = 1
         searched[ti] = 1
         for i in range(npopped[ti]):
-            popped[plist[i]] = 0
+            popped[_U(plist[i])] = 0
         npop = 0
         remaining = 0
         for j in range(j0, j1):
@@ -1313,7 +1323,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             s0 = starts[j0]
             ht = flt[fb + ti * n : fb + (ti + 1) * n]
             npop, ntouch1, pops1 = _astar_buckets(
-                legal, vb, offsets, table, s0, ht, g1, touched1, pos, popped, plist, 0, link,
+                legal, vb, offsets, table, s0, ht, g1, touched1, popped, plist, 0, link,
                 head, ring_mask, inv_width, targets[ti : ti + 1],
             )  # fmt: skip
             d1 = g1[src]
@@ -1321,7 +1331,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
             # bucket may keep an upper bound, which only prunes more where phase 2 needs
             # nothing); reached but not popped: no heuristic (phase 2 never queues them)
             for i in range(ntouch1):
-                q = touched1[i]
+                q = _U(touched1[i])
                 if popped[q]:
                     g1[q] = g1[q] * (1.0 - HEURISTIC_SLACK)
                 else:
@@ -1334,9 +1344,9 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
                 pos, False, popped, plist, 0, link, head, ring_mask, inv_width,
             )  # fmt: skip
             for i in range(ntouch):
-                pos[touched[i]] = -1
+                pos[_U(touched[i])] = -1
             for i in range(ntouch1):
-                g1[touched1[i]] = np.inf
+                g1[_U(touched1[i])] = np.inf
             # heap pops cost about 1.8 times bucket pops (see the notes above)
             cost2[ti] = 55 * (pops1 + npop2)
             size = 0
@@ -1387,7 +1397,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
                 for i in range(remaining):
                     isstart[stops[i]] = 1
             npop, ntouch, pops = _astar_buckets(
-                legal, vb, offsets, table, src, hh, g, touched, pos, popped, plist, 0, link,
+                legal, vb, offsets, table, src, hh, g, touched, popped, plist, 0, link,
                 head, ring_mask, inv_width, stops,
             )  # fmt: skip
         elif not dialed and not two and remaining > 0 and hh[src] < np.inf:
@@ -1472,7 +1482,8 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
         # the record's coverage
         if current[ti] == 1:
             for i in range(nchanged):
-                vref[changed[i]] = vb[changed[i]]
+                c = _U(changed[i])
+                vref[c] = vb[c]
         else:
             for q in range(n):
                 vref[q] = vb[q]
@@ -1480,7 +1491,7 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
         for j in range(j0, j1):
             isstart[starts[j]] = 0
         for i in range(ntouch):
-            g[touched[i]] = np.inf
+            g[_U(touched[i])] = np.inf
     # the outputs, fresh arrays (the workspace is kept for the next call): each start's
     # path one after another, their pointers, the values, and how many targets searched
     ptr = np.empty(m + 1, np.int64)
