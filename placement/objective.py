@@ -26,14 +26,16 @@ from .wind import full_drift, headwind_drift
 
 __all__ = ["Evaluation", "Evaluator", "EXPOSURE_BACKENDS", "HEADWIND_BACKENDS", "PREFIX_MAX_CELLS"]
 
-PREFIX_MAX_CELLS = 10_000
+PREFIX_MAX_CELLS = 2_500
 """Largest plan (cells) on which ``Evaluator(search="auto")`` uses the prefix solver.
 
-Measured on SA replays (``benchmarks/bench_evaluate.py --sa``): on paper-20 (400 cells) and
-office (6000) the early-exit Dijkstra settles most of what A* settles, and the prefix solver
-is faster (1.2x and 1.3x per evaluation). Larger plans keep A*: on concourse (24 000 cells)
-A* settles 0.37 of the free cells per target against 0.84 for the early-exit Dijkstra (the
-notes in :mod:`placement.hj.graph`); the prefix solver was not timed there."""
+Measured on SA replays (``benchmarks/bench_evaluate.py --sa``, 300 evaluations, medians of
+5 alternating repeats, load 1-2), the prefix solver's time against ``GoalSolver``'s (A* with
+its reuse rules): paper-20's plan at finer cells (one pair, corner to corner, the layout
+where A* helps least) 0.76 at 25 x 25, 0.84 at 40 x 40, 0.88 at 50 x 50, 0.92 at 64 x 64,
+1.11 at 80 x 80; tiny-corridor (96 cells) 0.71, paper-20 (400) 0.75; gallery (4800 cells,
+four pairs) 1.47, dxf-office (5520) 1.14, office (6000) 1.05. Plans with several pairs
+lose with it well before the one-pair plan does, hence the limit below them."""
 
 SEARCH_CHOICES = ("auto", "astar", "prefix")
 
