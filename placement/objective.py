@@ -581,17 +581,7 @@ class Evaluator:
         slot = self._pair_slot
         values = at_starts if slot is None else at_starts[slot]
         normalised = values / self._norm
-        if normalised.size == 1:
-            # np.mean of one term is that term: the same bits without two numpy calls
-            J = float(normalised[0])
-            if not math.isfinite(J):
-                self._score({}, values)  # raises, naming the unreachable pair
-        else:
-            # np.mean's own arithmetic (pairwise sum, then one division): the same bits
-            total = np.add.reduce(normalised)
-            if not math.isfinite(total):
-                self._score({}, values)  # raises, naming the first unreachable pair
-            J = float(total / normalised.size)
+        J = self._mean(values, normalised)
         # the hot path builds the frozen record directly (its __init__ would set each of
         # its fields through object.__setattr__); the fields are exactly those of __init__,
         # stored one by one (cheaper than a keyword update)
@@ -612,6 +602,21 @@ class Evaluator:
         d["_graph"] = self._graph_info
         d["_split"] = (flat, ptr, self._pair_order)
         return e
+
+    def _mean(self, values: np.ndarray, normalised: np.ndarray) -> float:
+        # J, np.mean of the normalised values with the same bits; raises, naming the first
+        # unreachable pair, when one is
+        if normalised.size == 1:
+            # np.mean of one term is that term: the same bits without two numpy calls
+            J = float(normalised[0])
+            if not math.isfinite(J):
+                self._score({}, values)
+            return J
+        # np.mean's own arithmetic (pairwise sum, then one division)
+        total = np.add.reduce(normalised)
+        if not math.isfinite(total):
+            self._score({}, values)
+        return float(total / normalised.size)
 
     def _evaluate_v(
         self, v_bool: np.ndarray, layout: Layout, drift_fn=None, *, has_fixed: bool = True
@@ -715,16 +720,7 @@ class Evaluator:
         a = 2 + goal._m
         values = out[a : a + P]
         normalised = out[a + P : a + 2 * P]
-        if P == 1:
-            J = float(out[a + 1])
-            if not math.isfinite(J):
-                self._score({}, values)  # raises, naming the unreachable pair
-        else:
-            # np.mean's own arithmetic (pairwise sum, then one division): the same bits
-            total = np.add.reduce(normalised)
-            if not math.isfinite(total):
-                self._score({}, values)  # raises, naming the first unreachable pair
-            J = float(total / P)
+        J = self._mean(values, normalised)
         J0, J1 = self._J0, self._J1
         if J0 is None or J1 is None:
             gain = math.nan
