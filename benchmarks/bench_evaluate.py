@@ -36,17 +36,20 @@ the scope look-ups of the moved cameras (cache hits), the solver alone on the re
 coverages (its Python call included), and the rest (layout diff, coverage bookkeeping, the
 ``Evaluation`` record).
 
-Measured (2 shared cores, load 3-5, ``--budget 300 --repeats 3``; ratios from one run
-each, four runs): paper-20 (20 x 20) today / new 4.5-5.5 (today / A* kept, the default
-before the prefix solver, 3.8-4.4 in the same runs); office (100 x 60) today / new
-2.1-2.4 (A* kept 1.7-1.8). With the prefix solver's packed output (one result array per
-call) and the leaner step around it (load about 2, ``--repeats 5``, three runs): paper-20
-6.7-7.4, where the same code before it measured 6.5 at load about 1. The 10x target on
-paper-20 is not reached: of its 25-27 us the scope look-up is 1.3-1.4 us, the compiled
-call about 18.5-19.8 us (the search about 12-14 us over about 250 newly settled cells
-besides some 55 kept from the previous search, the canonical walk 1.6 us, the call's own
-fixed cost about 2 us: nine arrays in, one out) and the Python around it about 5 us
-(docs/solvers.md, "The prefix solver on small plans").
+Measured (2 shared cores, ``--budget 300``; ratios are today / new from one run each).
+Before this file's last round of changes (load 3-5, ``--repeats 3``, four runs): paper-20
+(20 x 20) 4.5-5.5, office (100 x 60) 2.1-2.4, concourse (200 x 120) 3.2-3.55, site
+(800 x 500) 5.9-8.8. After it (the prefix solver's packed output, unsigned indexes in
+every bucket search, A* in buckets without in-queue flags, the branch-free coverage swap,
+``PREFIX_MAX_CELLS`` at 2,500; load 1-2, ``--repeats 5``): paper-20 7.9-8.1 in most runs
+(one run 10.1, its *today* column 40 % above the others), office 3.2-3.35, concourse
+3.6-3.9, site 9.8-10.4, tiny-corridor 10.6. The 10x target on paper-20 and the 5x on
+concourse are not reached. paper-20's 21-23 us: the scope look-up 1.1-1.5 us, the compiled
+call about 15.6 us (the search over about 250 newly settled cells besides some 55 kept from
+the previous search, the canonical walk, the call's fixed cost of about 2 us: nine arrays
+in, one out) and the Python around it 4-5 us (docs/solvers.md, "The prefix solver on small
+plans"); concourse's searches settle 0.12-0.17 of the plan per target at about 41 ns a pop,
+because the heuristic knows only the fixed cameras.
 
 Plan per size ``n``: an ``n x n`` grid (h = 0.1 m) with random rectangular obstacles
 covering about 10 % of the cells (all opaque), one pair from the lower-left to the
