@@ -698,18 +698,19 @@ class Evaluator:
         swaps = []
         for i in moved:
             mb = get(layout[i])
+            ma = masks[i]
             # the cache hands out views of its stored masks: the same base, the same scope
-            if masks[i].base is not mb.base or mb.base is None:
-                swaps.append((i, mb))
+            if ma.base is not mb.base or ma.base is None:
+                swaps.append((i, ma, mb))
         self._last = layout
         old = new = _NO_MASK
         if swaps:
-            for i, mb in swaps[:-1]:
-                self._cov.replace_trusted(masks[i], mb)
+            for i, ma, mb in swaps[:-1]:
+                self._cov.replace_trusted(ma, mb)
                 masks[i] = mb
-            i, new = swaps[-1]
-            old = masks[i]
-            masks[i] = new
+            i, ma, mb = swaps[-1]
+            masks[i] = mb
+            old, new = ma, mb
         goal = self._goal if self._goal is not None else self.goal_solver
         counts, union = self._flat_cov
         if counts.base is not self._cov._counts:  # a copied evaluator: views of its own
@@ -717,26 +718,20 @@ class Evaluator:
         out = goal.step_packed(counts, union, old, new)
         # out: [status, searched, values (m), pair values (P), normalised (P), paths...]
         P = self._npairs
-        a = 2 + goal._m
+        a = goal.pairs_at
         values = out[a : a + P]
         normalised = out[a + P : a + 2 * P]
         J = self._mean(values, normalised)
-        J0, J1 = self._J0, self._J1
-        if J0 is None or J1 is None:
-            gain = math.nan
-        else:  # _gain's arithmetic
-            span = J1 - J0
-            gain = 0.0 if span <= 1e-12 * max(1.0, abs(J1)) else (J - J0) / span
         v = self._cov.union  # a copy
         e = object.__new__(Evaluation)
         # the frozen record's fields, exactly those of __init__ (see _goal_result)
         e.__dict__.update(
             objective=J,
-            gain=gain,
+            gain=self._gain(J) if self._J1 is not None and self._J0 is not None else math.nan,
             values=values, normalised=normalised, layout=layout,
             fields=_LazyFields(self._field_args, v), coverage=v, pairs=self.pairs,
             start_cells=self.start_cells, backend=self.backend, drifts=(), _cells=None,
-            _graph=self._graph_info, _split=(out, (goal.paths_at, goal._m), self._pair_order),
+            _graph=self._graph_info, _split=(out, (goal.paths_at, goal.n_starts), self._pair_order),
         )  # fmt: skip
         return e
 

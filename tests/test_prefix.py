@@ -256,3 +256,35 @@ def test_auto_search_takes_the_prefix_solver_on_small_plans_only():
         Evaluator(steep, search="prefix").goal_solver  # noqa: B018
     with pytest.raises(PlacementInputError, match="search"):
         Evaluator(small, search="dial")
+
+
+def test_packed_step_output_reads_the_pairs_set_on_the_solver():
+    # set_pairs: each pair's value is the start value of its slot, its normalised value the
+    # NumPy division by its norm, bit for bit; the paths unpack to those of solve; bad slots
+    # are refused
+    rng = np.random.default_rng(81)
+    sc = _open_scenario(12, 15, 2.0)
+    plan = GraphPlan(~sc.blocked, "dijkstra8", sc.grid.h)
+    groups = [((11, 14), [(0, 0), (5, 3)]), ((0, 14), [(11, 0)])]
+    a, b = PrefixSolver(plan, groups, 2.0), PrefixSolver(plan, groups, 2.0)
+    slots, norms = np.array([2, 0, 0, 1]), np.array([3.0, 7.1, 0.3, 11.0])
+    b.set_pairs(slots, norms)
+    empty = np.zeros(plan.shape, bool)
+    for _ in range(20):
+        mask = np.ascontiguousarray(rng.random(plan.shape) < 0.3)
+        want_values, want_flat, want_ptr = a.solve(mask)
+        # a coverage holding nothing gains the mask: the step solves on the mask
+        counts = np.zeros(plan.shape[0] * plan.shape[1], np.int32)
+        union = np.zeros(plan.shape, bool)
+        out = b.step_packed(counts, union.reshape(-1).view(np.uint8), empty, mask)
+        assert np.array_equal(union, mask)
+        assert np.array_equal(out[2 : 2 + b.n_starts], want_values)
+        vals = out[b.pairs_at : b.pairs_at + 4]
+        assert np.array_equal(vals, want_values[slots])
+        assert np.array_equal(out[b.pairs_at + 4 : b.pairs_at + 8], want_values[slots] / norms)
+        flat, ptr = b.paths_of(out)
+        assert np.array_equal(flat, want_flat) and np.array_equal(ptr, want_ptr)
+    with pytest.raises(ValueError, match="slots"):
+        b.set_pairs([0, 3], [1.0, 1.0])
+    with pytest.raises(ValueError, match="one length"):
+        b.set_pairs([0, 1], [1.0])

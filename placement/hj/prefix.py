@@ -325,7 +325,7 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
             totals[3] += kept_cells[ti]
     totals[0] += nsearched
     totals[1] += T - nsearched
-    # one output array (see _unpack): a single array costs the call one allocation and one
+    # one output array (see unpack_paths): a single array costs the call one allocation and one
     # conversion to a Python object instead of three
     P = ints[ints.size - 1]
     slots = ints[ints.size - 1 - P : ints.size - 1]
@@ -455,8 +455,14 @@ class PrefixSolver:
         self._ints = np.concatenate([self._ints[: self._nints], slots, [slots.size]])
         self._flt = np.concatenate([self._flt[: self._nflt], norms])
         self._npairs = slots.size
-        # where the path pointers start in a step_packed result
+        # where the pairs' values and the path pointers start in a step_packed result
+        self.pairs_at = 2 + self._m
         self.paths_at = 2 + self._m + 2 * slots.size
+
+    @property
+    def n_starts(self) -> int:
+        """How many starts the solver answers for (``m``: the entries of :attr:`groups`)."""
+        return self._m
 
     @staticmethod
     def fits(plan: GraphPlan, eta: float) -> bool:
