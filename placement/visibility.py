@@ -620,22 +620,19 @@ class ScopeCache:
             self.hits += 1
         else:
             self.misses += 1
-            mask = self._compute(camera)
+            if camera.optics is None:
+                mask = self._plain(camera)
+            else:
+                mask = _limited(
+                    camera, self.quality, self.target_height, self.grid, self._free,
+                    lambda c: _scope_checked(c, self.grid, self._opaque, self._free, self._sat),
+                )  # fmt: skip
             mask.flags.writeable = False
             self._store[key] = mask
             if len(self._store) > self.capacity:
                 self._store.popitem(last=False)
         # A view of a read-only base cannot be made writeable again by the caller.
         return mask.view()
-
-    def _compute(self, camera: Camera) -> np.ndarray:
-        # a missing scope (not stored here)
-        if camera.optics is None:
-            return self._plain(camera)
-        return _limited(
-            camera, self.quality, self.target_height, self.grid, self._free,
-            lambda c: _scope_checked(c, self.grid, self._opaque, self._free, self._sat),
-        )  # fmt: skip
 
     def _plain(self, camera: Camera) -> np.ndarray:
         # the scope of a camera without optics, checked and filled by one compiled call
