@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -217,6 +218,10 @@ class _LazyFields(Sequence):
         return repr(self._get())
 
 
+def _not_a_camera(entry) -> None:
+    raise TypeError(f"layout entries must be Camera, got {type(entry).__name__}")
+
+
 def _cells_along(grid, points) -> np.ndarray:
     """Distinct consecutive cells visited by a polyline (sampled at h/4: for proposals only)."""
     if points is None or len(points) == 0:
@@ -417,6 +422,7 @@ class Evaluator:
         self.n_evaluations = 0
         self._J0: float | None = None
         self._J1: float | None = None
+        self._gs: tuple | None = None  # see _step
 
     # ------------------------------------------------------------------ scopes / coverage
     def scope(self, camera: Camera) -> np.ndarray:
@@ -460,6 +466,8 @@ class Evaluator:
             if self._search == "prefix":
                 # the fused step's output carries each pair's value and normalised value
                 goal.set_pairs(self._pair_order, self._norm)
+                # where _step reads the pairs' values, and what the record unpacks the paths by
+                self._step_at = (goal.pairs_at, (goal.paths_at, goal.n_starts))
             self._goal = goal
         return self._goal
 
@@ -504,7 +512,7 @@ class Evaluator:
         if layout is prev:
             return
         masks = self._masks
-        get = self._scopes.get
+        get = self._scopes.stored
         n = min(len(prev), len(layout))
         # every new scope first: a scope that raises (a camera off the plan) leaves the
         # coverage and the slots as they were
@@ -513,8 +521,8 @@ class Evaluator:
         cov = self._cov
         for i, mb in swaps:
             ma = masks[i]
-            # the cache hands out views of its stored masks: the same base, the same scope
-            if ma.base is not mb.base or ma.base is None:
+            # the cache's stored (read-only) masks: the same object, the same scope
+            if ma is not mb:
                 cov.replace_trusted(ma, mb)
                 masks[i] = mb
         while len(masks) > n:
@@ -665,15 +673,16 @@ class Evaluator:
             # an annealing step: only the slots holding new objects are checked (the others
             # hold objects checked before), just their scopes are swapped, and one compiled
             # call searches every target (see _step and _evaluate_goal)
+            if self._fused:
+                if count:
+                    self.n_evaluations += 1
+                return self._step(layout, last)
             moved = [i for i, cam in enumerate(layout) if cam is not last[i]]
             for i in moved:
                 if not isinstance(layout[i], Camera):
-                    name = type(layout[i]).__name__
-                    raise TypeError(f"layout entries must be Camera, got {name}")
+                    _not_a_camera(layout[i])
             if count:
                 self.n_evaluations += 1
-            if self._fused:
-                return self._step(layout, moved)
             self._set_layout(layout)
             return self._evaluate_goal(self._cov.union, layout)
         layout = as_layout(layout)
@@ -688,20 +697,26 @@ class Evaluator:
         # what PrefixSolver.step updates in place: the coverage's counts and union, flat
         return self._cov.flat_views()
 
-    def _step(self, layout: Layout, moved: list) -> Evaluation:
+    def _step(self, layout: Layout, last: Layout) -> Evaluation:
         # the annealing step of the prefix solver: the moved slots' scopes swapped, the last
         # swap and every target's search in one compiled call (PrefixSolver.step_packed) on
         # the coverage's own arrays. As _set_layout: every new scope first, so a scope that
-        # raises leaves the coverage and the slots as they were.
-        get = self._scopes.get
+        # raises (or an entry that is no Camera) leaves the coverage and the slots as they
+        # were. Only the slots holding another object than ``last`` are looked at.
+        get = self._scopes.stored
         masks = self._masks
         swaps = []
-        for i in moved:
-            mb = get(layout[i])
-            ma = masks[i]
-            # the cache hands out views of its stored masks: the same base, the same scope
-            if ma.base is not mb.base or ma.base is None:
-                swaps.append((i, ma, mb))
+        i = 0
+        for cam in layout:
+            if cam is not last[i]:
+                if not isinstance(cam, Camera):
+                    _not_a_camera(cam)
+                mb = get(cam)
+                ma = masks[i]
+                # the cache's stored (read-only) masks: the same object, the same scope
+                if ma is not mb:
+                    swaps.append((i, ma, mb))
+            i += 1
         self._last = layout
         old = new = _NO_MASK
         if swaps:
@@ -718,22 +733,45 @@ class Evaluator:
         out = goal.step_packed(counts, union, old, new)
         # out: [status, searched, values (m), pair values (P), normalised (P), paths...]
         P = self._npairs
-        a = goal.pairs_at
+        a, at = self._step_at
         values = out[a : a + P]
         normalised = out[a + P : a + 2 * P]
-        J = self._mean(values, normalised)
+        if P == 1:  # as _mean, without its call: np.mean of one term is that term
+            J = float(out[a + 1])
+            if not math.isfinite(J):
+                self._score({}, values)
+        else:
+            J = self._mean(values, normalised)
         v = self._cov.union  # a copy
+        # the frozen record's fields, exactly those of __init__ (see _goal_result): the
+        # evaluator's constant ones copied from a template, the rest stored one by one
+        d = self._step_record.copy()
+        d["objective"] = J
+        gs = self._gs
+        if gs is None:
+            # _gain's operands, once (evaluate has set the bounds): (J0, J1 - J0), the span
+            # None where _gain gives 0 (a degenerate span: _gain(J1) is 1 otherwise)
+            span = self._J1 - self._J0
+            gs = self._gs = (self._J0, span if self._gain(self._J1) != 0.0 else None)
+        d["gain"] = (J - gs[0]) / gs[1] if gs[1] is not None else 0.0
+        d["values"] = values
+        d["normalised"] = normalised
+        d["layout"] = layout
+        d["fields"] = _LazyFields(self._field_args, v)
+        d["coverage"] = v
+        d["_split"] = (out, at, self._pair_order)
         e = object.__new__(Evaluation)
-        # the frozen record's fields, exactly those of __init__ (see _goal_result)
-        e.__dict__.update(
-            objective=J,
-            gain=self._gain(J) if self._J1 is not None and self._J0 is not None else math.nan,
-            values=values, normalised=normalised, layout=layout,
-            fields=_LazyFields(self._field_args, v), coverage=v, pairs=self.pairs,
-            start_cells=self.start_cells, backend=self.backend, drifts=(), _cells=None,
-            _graph=self._graph_info, _split=(out, (goal.paths_at, goal.n_starts), self._pair_order),
-        )  # fmt: skip
+        object.__setattr__(e, "__dict__", d)
         return e
+
+    @cached_property
+    def _step_record(self) -> dict:
+        # the fields every annealing step's record shares (see _step), in __init__'s order
+        return dict(
+            objective=None, gain=None, values=None, normalised=None, layout=None, fields=None,
+            coverage=None, pairs=self.pairs, start_cells=self.start_cells, backend=self.backend,
+            drifts=(), _cells=None, _graph=self._graph_info, _split=None,
+        )  # fmt: skip
 
     def _evaluate_layout(self, layout: Layout) -> Evaluation:
         self._set_layout(layout)

@@ -613,6 +613,13 @@ class ScopeCache:
 
     def get(self, camera: Camera) -> np.ndarray:
         """The camera's scope as a read-only boolean ``(ny, nx)`` array."""
+        # A view of a read-only base cannot be made writeable again by the caller.
+        return self.stored(camera).view()
+
+    def stored(self, camera: Camera) -> np.ndarray:
+        """:meth:`get` without the view: the stored read-only mask itself, the same object
+        on every hit, so a caller can compare scopes by identity (the evaluator's annealing
+        step). For callers that do not hand the mask out."""
         key = self._key(camera)
         mask = self._store.get(key)
         if mask is not None:
@@ -631,8 +638,7 @@ class ScopeCache:
             self._store[key] = mask
             if len(self._store) > self.capacity:
                 self._store.popitem(last=False)
-        # A view of a read-only base cannot be made writeable again by the caller.
-        return mask.view()
+        return mask
 
     def _plain(self, camera: Camera) -> np.ndarray:
         # the scope of a camera without optics, checked and filled by one compiled call

@@ -284,7 +284,44 @@ def test_packed_step_output_reads_the_pairs_set_on_the_solver():
         assert np.array_equal(out[b.pairs_at + 4 : b.pairs_at + 8], want_values[slots] / norms)
         flat, ptr = b.paths_of(out)
         assert np.array_equal(flat, want_flat) and np.array_equal(ptr, want_ptr)
+    # the output is out_size long whatever the paths: its tail past the last path is not
+    # part of them
+    assert out.size == b.out_size and ptr[-1] < out.size - b.paths_at - b.n_starts - 1
     with pytest.raises(ValueError, match="slots"):
         b.set_pairs([0, 3], [1.0, 1.0])
     with pytest.raises(ValueError, match="one length"):
         b.set_pairs([0, 1], [1.0])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_the_output_holds_paths_through_every_reachable_cell(backend):
+    # a serpentine corridor: the only path from one end to the other runs through every free
+    # cell, the longest a path can be, and the packed output (allocated by the caller at
+    # out_size) holds it; a second start shares the target, a third one is walled off
+    rows = []
+    for r in range(9):
+        if r % 2 == 0:
+            rows.append("." * 11)
+        elif r % 4 == 1:
+            rows.append("#" * 10 + ".")
+        else:
+            rows.append("." + "#" * 10)
+    free = np.array([[ch == "." for ch in row] for row in rows])
+    free = np.vstack([free, np.zeros((1, 11), bool), np.ones((1, 11), bool)])
+    plan = GraphPlan(free, backend, 0.5)
+    target, far, near, walled = (0, 0), (8, 10), (2, 10), (10, 5)
+    solver = PrefixSolver(plan, [(target, [far, near]), (walled, [target])], 1.5)
+    v = np.zeros(free.shape, bool)
+    v[4:7, 3:9] = True
+    values, flat, ptr = solver.solve(v)
+    _check(solver, (values, flat, ptr), free, v, 1.5, 0.5, backend, plan)
+    if backend == "dijkstra4":  # no diagonal shortcut at the bends: every corridor cell
+        assert ptr[1] - ptr[0] == int(free[:9].sum())
+    assert ptr[-1] - ptr[-2] == 0 and not np.isfinite(values[-1])
+    counts = np.zeros(free.size, np.int32)
+    union = np.zeros(free.shape, bool)
+    nothing = np.zeros(free.shape, bool)  # a coverage holding nothing gains v
+    out = solver.step_packed(counts, union.reshape(-1).view(np.uint8), nothing, v)
+    assert out.size == solver.out_size and np.array_equal(union, v)
+    got, got_ptr = solver.paths_of(out)
+    assert np.array_equal(got, flat) and np.array_equal(got_ptr, ptr)

@@ -478,6 +478,25 @@ def test_scope_cache():
     assert small.capacity == 2
 
 
+def test_stored_hands_out_the_one_read_only_mask_that_get_views():
+    # the evaluator compares scopes by identity: a hit is the same object, equal to get's
+    # view of it, read-only; an evicted and recomputed entry is a new object, equal again
+    grid = unit_grid(6, 4)
+    opaque, free = plan(["......", "..#...", "..g...", "......"])
+    cache = ScopeCache(grid, opaque, free, maxsize=1)
+    a = Camera(0.5, 0.5, 10.0, 90.0, 5.0)
+    first = cache.stored(a)
+    assert cache.stored(a.moved(heading=370.0)) is first
+    with pytest.raises(ValueError):  # read-only (its owner, the cache, could unlock it)
+        first[0, 0] = True
+    view = cache.get(a)
+    assert view is not first and view.base is first and np.array_equal(view, first)
+    assert (cache.hits, cache.misses) == (2, 1)
+    cache.stored(Camera(5.5, 3.5, 200.0, 120.0))  # evicts a
+    again = cache.stored(a)
+    assert again is not first and np.array_equal(again, scope(a, grid, opaque, free))
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_the_caches_compiled_camera_check_decides_as_scope_does(seed):
     # ScopeCache checks its misses in compiled code; scope() checks in Python. Same decision

@@ -45,7 +45,7 @@ _U = np.uintp
 
 
 @njit(cache=True)
-def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
+def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new, out):
     """One call of :meth:`PrefixSolver.solve` or :meth:`PrefixSolver.step`; the state arrays
     are packed (see below) because on a small plan the call itself would otherwise cost
     about as much as the search.
@@ -71,10 +71,14 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
     * the last ``P + 1`` entries of ``ints``: the output slot of each of ``P`` pairs, then
       ``P``; the last ``P`` of ``flt``: the pairs' norms (see :meth:`PrefixSolver.set_pairs`).
 
-    Returns one float64 array: the status (-1 if a walk failed, else 0), the number of
-    targets searched, the ``m`` starts' values, the ``P`` pairs' values and their
-    normalised values (value / norm, the same division as NumPy's), the ``m + 1`` path
-    pointers and the starts' paths one after another (flat cells, exact in float64).
+    Writes into ``out`` (float64, at least :attr:`PrefixSolver.out_size` long) the status
+    (-1 if a walk failed, else 0), the number of targets searched, the ``m`` starts'
+    values, the ``P`` pairs' values and their normalised values (value / norm, the same
+    division as NumPy's), the ``m + 1`` path pointers and the starts' paths one after
+    another (flat cells, exact in float64); returns how many entries it wrote, or -1 if a
+    walk failed (the status, read without a NumPy scalar). The caller
+    allocates ``out``: an array made here would cost the call more than the allocation in
+    NumPy (numba's boxing of a new array, about 0.6 us).
     """
     nmove = ints[0]
     n = ints[1]
@@ -125,25 +129,25 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
     values = flt[f : f + m]
     f += m
     status = 0
+    nchanged = 0
     if old.size > 0:
         old = old.reshape(n)
         new = new.reshape(n)
         for q in range(n):
-            if old[q]:
-                c = counts[q] - 1
-                counts[q] = c
-                vb[q] = 1 if c > 0 else 0
+            c = counts[q] + (np.int32(new[q]) - np.int32(old[q]))
+            counts[q] = c
+            x = np.uint8(c > 0)
+            vb[q] = x
+            if x != vlast[q]:
+                changed[nchanged] = q
+                nchanged += 1
+                vlast[q] = x
+    else:
         for q in range(n):
-            if new[q]:
-                c = counts[q] + 1
-                counts[q] = c
-                vb[q] = 1 if c > 0 else 0
-    nchanged = 0
-    for q in range(n):
-        if vb[q] != vlast[q]:
-            changed[nchanged] = q
-            nchanged += 1
-            vlast[q] = vb[q]
+            if vb[q] != vlast[q]:
+                changed[nchanged] = q
+                nchanged += 1
+                vlast[q] = vb[q]
     for ti in range(T):
         src = targets[ti]
         reach = u8[(2 + ti) * n : (3 + ti) * n]
@@ -186,12 +190,21 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
         searched[ti] = 1
         kept_cells[ti] = keep
         # forget the rest of the record: its settled flags, then every label not kept
-        for i in range(keep, npop):
-            popped[_U(plist[i])] = 0
-        for i in range(ntouched[ti]):
-            q = _U(touched[i])
-            if popped[q] == 0:
-                g[q] = np.inf
+        if 4 * ntouched[ti] > n:
+            # most of the plan: passes over it that the compiler vectorises
+            for q in range(n):
+                popped[q] = 0
+            for i in range(keep):
+                popped[_U(plist[i])] = 1
+            for q in range(n):
+                g[q] = g[q] if popped[q] != 0 else np.inf
+        else:
+            for i in range(keep, npop):
+                popped[_U(plist[i])] = 0
+            for i in range(ntouched[ti]):
+                q = _U(touched[i])
+                if popped[q] == 0:
+                    g[q] = np.inf
         ntouch = 0
         for i in range(keep):
             touched[i] = plist[i]
@@ -333,7 +346,10 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
     total = 0
     for j in range(m):
         total += path_len[j]
-    out = np.empty(2 + m + 2 * P + m + 1 + total)
+    size = 2 + m + 2 * P + m + 1 + total
+    if size > out.size:  # pragma: no cover - out_size bounds every path (see __init__)
+        out[0] = -2.0
+        return -1
     out[0] = status
     out[1] = nsearched
     for j in range(m):
@@ -350,7 +366,7 @@ def _prefix_kernel(legal, vb, u8, i32, flt, ints, counts, old, new):
             out[o + m + 1 + c + i] = paths[j * n + i]
         c += path_len[j]
         out[o + 1 + j] = c
-    return out
+    return size if status == 0 else -1
 
 
 class PrefixSolver:
@@ -436,6 +452,11 @@ class PrefixSolver:
             [table, plan.align, [2.0 / cmin], np.full(m, np.inf), np.full(T * n, np.inf)]
         )
         self._nints, self._nflt = self._ints.size, self._flt.size
+        self._legal = plan.legal
+        # a path is a simple path of its start's component (positive arc costs): at most the
+        # cells its target's search can reach, so this bounds the paths' part of the output
+        self._path_room = int(sum(int(reach[ti].sum()) + 1 for ti in range(T)
+                                  for _ in range(ptr[ti + 1] - ptr[ti])))  # fmt: skip
         self.set_pairs(np.arange(m), np.ones(m))
 
     def set_pairs(self, slots, norms) -> None:
@@ -458,6 +479,8 @@ class PrefixSolver:
         # where the pairs' values and the path pointers start in a step_packed result
         self.pairs_at = 2 + self._m
         self.paths_at = 2 + self._m + 2 * slots.size
+        #: the length of a :meth:`step_packed` result: room for every start's longest path
+        self.out_size = self.paths_at + self._m + 1 + self._path_room
 
     @property
     def n_starts(self) -> int:
@@ -493,10 +516,11 @@ class PrefixSolver:
             v = v.copy()
         # the reuse flag stays 1 between calls (step does not set it)
         self._ints[5] = 1 if reuse else 0
+        out = np.empty(self.out_size)
         try:
-            out = _prefix_kernel(
+            _prefix_kernel(
                 self.plan.legal, v.reshape(-1).view(np.uint8), self._u8, self._i32, self._flt,
-                self._ints, _NO_COUNTS, _NO_MASK, _NO_MASK,
+                self._ints, _NO_COUNTS, _NO_MASK, _NO_MASK, out,
             )  # fmt: skip
         finally:
             self._ints[5] = 1
@@ -516,13 +540,13 @@ class PrefixSolver:
     def step_packed(self, counts, union, old, new) -> np.ndarray:
         """:meth:`step`'s result as the kernel gives it, one float64 array (the hot path):
         ``[status, searched, values (m), pair values (P), pair values / norms (P), pointers
-        (m + 1), paths]``, the pairs those of :meth:`set_pairs`; :meth:`paths_of` reads the
-        paths. Raises ``RuntimeError`` if a walk failed (a label not exact: never)."""
-        out = _prefix_kernel(
-            self.plan.legal, union, self._u8, self._i32, self._flt, self._ints,
-            counts, old, new,
-        )  # fmt: skip
-        if out[0] < 0:  # pragma: no cover - would mean a label was not exact
+        (m + 1), paths]``, the pairs those of :meth:`set_pairs`, in an array of
+        :attr:`out_size` entries whose tail past the paths is not written; :meth:`paths_of`
+        reads the paths. Raises ``RuntimeError`` if a walk failed (a label not exact:
+        never)."""
+        out = np.empty(self.out_size)
+        args = (self._legal, union, self._u8, self._i32, self._flt, self._ints, counts, old, new)
+        if _prefix_kernel(*args, out) < 0:  # pragma: no cover - a label not exact
             raise RuntimeError("canonical path walk failed: a value is not exact")
         return out
 
@@ -539,8 +563,10 @@ class PrefixSolver:
 
 def unpack_paths(out: np.ndarray, at: int, m: int) -> tuple[np.ndarray, np.ndarray]:
     """``(paths, ptr)`` (int32 flat cells, int64 pointers) of a packed kernel output whose
-    ``m + 1`` path pointers start at ``at`` (see :meth:`PrefixSolver.step_packed`)."""
-    return out[at + m + 1 :].astype(np.int32), out[at : at + m + 1].astype(np.int64)
+    ``m + 1`` path pointers start at ``at`` (see :meth:`PrefixSolver.step_packed`); the
+    entries past the last path are ignored."""
+    ptr = out[at : at + m + 1].astype(np.int64)
+    return out[at + m + 1 : at + m + 1 + ptr[m]].astype(np.int32), ptr
 
 
 _NO_COUNTS = np.zeros(0, np.int32)
