@@ -591,10 +591,9 @@ class Evaluator:
         normalised = values / self._norm
         J = self._mean(values, normalised)
         # the hot path builds the frozen record directly (its __init__ would set each of
-        # its fields through object.__setattr__); the fields are exactly those of __init__,
-        # stored one by one (cheaper than a keyword update)
-        e = object.__new__(Evaluation)
-        d = e.__dict__
+        # its fields through object.__setattr__): the fields of __init__, the evaluator's
+        # constant ones from a template (as _step)
+        d = self._step_record.copy()
         d["objective"] = J
         d["gain"] = self._gain(J) if self._J1 is not None and self._J0 is not None else math.nan
         d["values"] = values
@@ -602,13 +601,9 @@ class Evaluator:
         d["layout"] = layout
         d["fields"] = _LazyFields(self._field_args, v_bool)
         d["coverage"] = v_bool
-        d["pairs"] = self.pairs
-        d["start_cells"] = self.start_cells
-        d["backend"] = self.backend
-        d["drifts"] = ()
-        d["_cells"] = None
-        d["_graph"] = self._graph_info
         d["_split"] = (flat, ptr, self._pair_order)
+        e = object.__new__(Evaluation)
+        object.__setattr__(e, "__dict__", d)
         return e
 
     def _mean(self, values: np.ndarray, normalised: np.ndarray) -> float:
@@ -766,7 +761,8 @@ class Evaluator:
 
     @cached_property
     def _step_record(self) -> dict:
-        # the fields every annealing step's record shares (see _step), in __init__'s order
+        # the fields every goal-directed record shares (see _step, _goal_result), in
+        # __init__'s order; the others are set per record
         return dict(
             objective=None, gain=None, values=None, normalised=None, layout=None, fields=None,
             coverage=None, pairs=self.pairs, start_cells=self.start_cells, backend=self.backend,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from placement.camera import Camera
-from placement.objective import Evaluator
+from placement.objective import Evaluation, Evaluator
 from placement.scenario import load
 
 
@@ -308,3 +308,29 @@ def test_incremental_coverage_and_values_match_an_independent_rebuild(tmp_path, 
     # an evaluation's coverage is its own array: later moves do not change it
     for e, v in kept:
         assert np.array_equal(e.coverage, v)
+
+
+def test_fast_records_hold_exactly_the_dataclass_fields():
+    # the annealing step (prefix solver) and the goal-directed path build the frozen record
+    # from a template instead of __init__: the same fields, nothing more, nothing missing,
+    # and the record still compares, pickles and replaces like one made by __init__
+    import dataclasses
+    import pickle
+
+    from placement.solvers import Problem
+
+    names = [f.name for f in dataclasses.fields(Evaluation)]
+    rng = np.random.default_rng(5)
+    for name, search in (("paper-20", "prefix"), ("office", "astar")):
+        sc = load(name)
+        ev = Evaluator(sc, search=search)
+        space = Problem.from_scenario(sc, space="continuous").space
+        a, b = space.sample_layout(2, rng), space.sample_layout(2, rng)
+        steps = [ev.evaluate(()), ev.evaluate(a), ev.evaluate((a[0], b[1])), ev.evaluate(b)]
+        for e in steps:
+            assert list(vars(e)) == names
+            built = Evaluation(**{n: getattr(e, n) for n in names})
+            assert built.objective == e.objective and built.gain == e.gain
+            again = pickle.loads(pickle.dumps(e))
+            assert again.objective == e.objective and np.array_equal(again.values, e.values)
+            assert dataclasses.replace(e, gain=0.25).gain == 0.25
