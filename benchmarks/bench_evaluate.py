@@ -44,12 +44,15 @@ every bucket search, A* in buckets without in-queue flags, the branch-free cover
 ``PREFIX_MAX_CELLS`` at 2,500; load 1-2, ``--repeats 5``): paper-20 7.9-8.1 in most runs
 (one run 10.1, its *today* column 40 % above the others), office 3.2-3.35, concourse
 3.6-3.9, site 9.8-10.4, tiny-corridor 10.6. The 10x target on paper-20 and the 5x on
-concourse are not reached. paper-20's 21-23 us: the scope look-up 1.1-1.5 us, the compiled
-call about 15.6 us (the search over about 250 newly settled cells besides some 55 kept from
-the previous search, the canonical walk, the call's fixed cost of about 2 us: nine arrays
-in, one out) and the Python around it 4-5 us (docs/solvers.md, "The prefix solver on small
-plans"); concourse's searches settle 0.12-0.17 of the plan per target at about 41 ns a pop,
-because the heuristic knows only the fixed cameras.
+concourse are not reached. Then the prefix step's boundary (the caller's output array,
+one pass for the swap and the scan, vectorised resets, scopes compared by identity, the
+record from a template; load about 1, three runs): paper-20 9.0-9.4, tiny-corridor
+13.4-13.9, office 3.2, concourse 3.9, site 10.0. paper-20's 18.5-21 us: about 10 us of
+search (some 250 newly settled cells besides some 55 kept from the previous search), the
+canonical walk 1.4 us, the call of ten arrays and its wrapper 1.4 us, the Python around it
+5.3 us (docs/solvers.md, "The prefix solver's step, its boundary"); concourse's searches
+settle 0.12-0.17 of the plan per target at about 41 ns a pop, because the heuristic knows
+only the fixed cameras (docs/solvers.md, "Concourse's searches").
 
 Plan per size ``n``: an ``n x n`` grid (h = 0.1 m) with random rectangular obstacles
 covering about 10 % of the cells (all opaque), one pair from the lower-left to the
