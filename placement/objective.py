@@ -590,21 +590,8 @@ class Evaluator:
         values = at_starts if slot is None else at_starts[slot]
         normalised = values / self._norm
         J = self._mean(values, normalised)
-        # the hot path builds the frozen record directly (its __init__ would set each of
-        # its fields through object.__setattr__): the fields of __init__, the evaluator's
-        # constant ones from a template (as _step)
-        d = self._step_record.copy()
-        d["objective"] = J
-        d["gain"] = self._gain(J) if self._J1 is not None and self._J0 is not None else math.nan
-        d["values"] = values
-        d["normalised"] = normalised
-        d["layout"] = layout
-        d["fields"] = _LazyFields(self._field_args, v_bool)
-        d["coverage"] = v_bool
-        d["_split"] = (flat, ptr, self._pair_order)
-        e = object.__new__(Evaluation)
-        object.__setattr__(e, "__dict__", d)
-        return e
+        gain = self._gain(J) if self._J1 is not None and self._J0 is not None else math.nan
+        return self._record(J, gain, values, normalised, layout, v_bool, (flat, ptr))
 
     def _mean(self, values: np.ndarray, normalised: np.ndarray) -> float:
         # J, np.mean of the normalised values with the same bits; raises, naming the first
@@ -738,31 +725,37 @@ class Evaluator:
         else:
             J = self._mean(values, normalised)
         v = self._cov.union  # a copy
-        # the frozen record's fields, exactly those of __init__ (see _goal_result): the
-        # evaluator's constant ones copied from a template, the rest stored one by one
-        d = self._step_record.copy()
-        d["objective"] = J
         gs = self._gs
         if gs is None:
             # _gain's operands, once (evaluate has set the bounds): (J0, J1 - J0), the span
             # None where _gain gives 0 (a degenerate span: _gain(J1) is 1 otherwise)
             span = self._J1 - self._J0
             gs = self._gs = (self._J0, span if self._gain(self._J1) != 0.0 else None)
-        d["gain"] = (J - gs[0]) / gs[1] if gs[1] is not None else 0.0
+        gain = (J - gs[0]) / gs[1] if gs[1] is not None else 0.0
+        return self._record(J, gain, values, normalised, layout, v, (out, at))
+
+    def _record(self, J, gain, values, normalised, layout, v, paths) -> Evaluation:
+        # the goal-directed paths build the frozen record directly (its __init__ would set
+        # each field through object.__setattr__): the fields of __init__, the evaluator's
+        # constant ones copied from a template; ``paths`` the solver's (paths, pointers) or
+        # the prefix step's (packed output, where its paths start)
+        d = self._step_record.copy()
+        d["objective"] = J
+        d["gain"] = gain
         d["values"] = values
         d["normalised"] = normalised
         d["layout"] = layout
         d["fields"] = _LazyFields(self._field_args, v)
         d["coverage"] = v
-        d["_split"] = (out, at, self._pair_order)
+        d["_split"] = (*paths, self._pair_order)
         e = object.__new__(Evaluation)
         object.__setattr__(e, "__dict__", d)
         return e
 
     @cached_property
     def _step_record(self) -> dict:
-        # the fields every goal-directed record shares (see _step, _goal_result), in
-        # __init__'s order; the others are set per record
+        # the fields every goal-directed record shares (see _record), in __init__'s order;
+        # the others are set per record
         return dict(
             objective=None, gain=None, values=None, normalised=None, layout=None, fields=None,
             coverage=None, pairs=self.pairs, start_cells=self.start_cells, backend=self.backend,
