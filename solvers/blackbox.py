@@ -11,6 +11,7 @@ such a solver runs.
 from __future__ import annotations
 
 import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -145,6 +146,40 @@ def _seed(rng: np.random.Generator) -> int:
     return int(rng.integers(0, 2**31 - 1))
 
 
+@contextmanager
+def _library_seeded(seed: int):
+    """NumPy's global generator, and ``cma``'s default seed, drawn from ``seed`` while a
+    nevergrad run lasts; both put back afterwards.
+
+    nevergrad seeds most of its methods from the parametrization's own ``random_state``, but
+    not all. Its recast CMA (``CmaFmin2``) calls ``cma.fmin`` without a seed. ``NGOpt``
+    picks that method, inside its surrogate ``MetaModel``, for the comparison study's
+    encodings (6 to 9 dimensions, 2000 evaluations). ``cma`` then seeds NumPy's global
+    generator from the clock (nevergrad issue 1572), and the restarts and parts of the
+    library draw from that global generator. So two runs with the same seed differed.
+
+    The caller's global state is unchanged afterwards. Without ``cma``, or with a ``cma``
+    that keeps its defaults elsewhere, only the global generator is seeded.
+    """
+    state = np.random.get_state()  # noqa: NPY002 - the libraries' global state, put back below
+    np.random.seed(seed % 2**32)  # noqa: NPY002
+    defaults = old = None
+    try:
+        from cma import options_parameters
+
+        defaults = options_parameters.cma_default_options
+        old = defaults["seed"]
+        defaults["seed"] = 1 + seed % (2**31 - 2)  # cma reads 0 as "seed from the clock"
+    except (ImportError, AttributeError, KeyError, TypeError):
+        defaults = None
+    try:
+        yield
+    finally:
+        if defaults is not None:
+            defaults["seed"] = old
+        np.random.set_state(state)  # noqa: NPY002
+
+
 def _require(module: str, solver: str):
     import importlib
 
@@ -222,17 +257,19 @@ class _Nevergrad(_BlackBox):
 
     def _optimise(self, enc, budget, x0, seed, recorder):
         ng = _require("nevergrad", self.name)
-        param = ng.p.Array(shape=(enc.dim,), lower=0.0, upper=1.0)
-        param.random_state = np.random.RandomState(seed)
-        if x0 is not None:
-            param.value = np.clip(x0, 0.0, 1.0)
-        opt = ng.optimizers.registry[self.optimizer](
-            parametrization=param, budget=int(budget), num_workers=1
-        )
-        while recorder.remaining > 0:
-            cand = opt.ask()
-            J = self._evaluate(enc, cand.value, recorder)
-            opt.tell(cand, -J)  # nevergrad minimises
+        with _library_seeded(seed):
+            param = ng.p.Array(shape=(enc.dim,), lower=0.0, upper=1.0)
+            param.random_state = np.random.RandomState(seed)
+            if x0 is not None:
+                param.value = np.clip(x0, 0.0, 1.0)
+            opt = ng.optimizers.registry[self.optimizer](
+                parametrization=param, budget=int(budget), num_workers=1
+            )
+            while recorder.remaining > 0:
+                cand = opt.ask()
+                J = self._evaluate(enc, cand.value, recorder)
+                opt.tell(cand, -J)  # nevergrad minimises
+            del opt  # its recast thread, if any, ends inside the seeded span
 
 
 @register
