@@ -92,6 +92,14 @@ def _worker_init() -> None:
     # Only the parent handles Ctrl-C: it stops submitting and ends the workers itself, so a
     # half-finished run never sends back a row; workers must not die in the middle of a pickle.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # One BLAS / OpenMP thread per worker: the workers already share the cores. With NumPy's
+    # OpenBLAS free to start a thread per core in every worker, the small matrix products of
+    # the annealing polish had the threads of two workers spinning against each other on two
+    # cores: a paper-20 `sa` run took 30 s in a two-worker study against 6 s alone (the same
+    # run, the same result; docs/architecture.md, placement.studies.executors).
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)
 
 
 PRELOAD = "placement.studies._forkserver_preload"

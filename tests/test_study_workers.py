@@ -109,3 +109,20 @@ def test_warm_is_idempotent():
 def test_local_executor_rejects_bad_worker_counts(bad):
     with pytest.raises(ValueError):
         LocalExecutor(bad)
+
+
+def _blas_threads(_item=None) -> list[int]:
+    from threadpoolctl import threadpool_info
+
+    return [d["num_threads"] for d in threadpool_info() if d.get("user_api") == "blas"]
+
+
+def test_local_workers_run_one_blas_thread_each():
+    # the workers share the cores: an OpenBLAS thread per core in each of them had their
+    # spinning threads take each other's cores (a paper-20 sa run 30 s instead of 6 s in a
+    # two-worker study); the parent keeps its own setting
+    before = _blas_threads()
+    with LocalExecutor(2) as ex:
+        got = [threads for _item, threads in ex.map_unordered(_blas_threads, range(4))]
+    assert got and all(threads and set(threads) == {1} for threads in got)
+    assert _blas_threads() == before
