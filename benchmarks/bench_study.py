@@ -13,6 +13,15 @@ Run ``python benchmarks/bench_study.py [--spec studies/smoke.toml] [--budget N]
 The settings alternate (1, 2, 1, 2, ...) so a change in the machine's load hits both; the
 median of ``repeats`` is kept. The load average before and after is printed: the machine is
 shared, and a loaded machine cannot show a 2-worker speed-up.
+
+Measured with one BLAS thread per worker (``studies/executors.py``) against NumPy's default
+of a thread per core, alternating, ``--mode warm --repeats 5``, two shared cores at load
+about 1.4. The smoke study with the limit: 1 worker 3.77-3.80 s, 2 workers 2.23-2.27 s,
+ratio 1.67-1.69. Without it: 4.05-4.19 s and 2.32-2.33 s, ratio 1.74-1.80. Both settings
+are faster with the limit; the ratio falls because the single worker gains more. Four
+paper-20 ``sa`` runs (``--spec`` of one ``sa`` row, ``--repeats 1``): with the limit 24.4 s
+and 16.5 s, ratio 1.48. Without it, 2 workers took 65 s, the OpenBLAS threads of the two
+workers spinning against each other.
 """
 
 from __future__ import annotations
