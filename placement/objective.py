@@ -688,8 +688,7 @@ class Evaluator:
         get = self._scopes.stored
         masks = self._masks
         swaps = []
-        i = 0
-        for cam in layout:
+        for i, cam in enumerate(layout):
             if cam is not last[i]:
                 if not isinstance(cam, Camera):
                     _not_a_camera(cam)
@@ -698,7 +697,6 @@ class Evaluator:
                 # the cache's stored (read-only) masks: the same object, the same scope
                 if ma is not mb:
                     swaps.append((i, ma, mb))
-            i += 1
         self._last = layout
         old = new = _NO_MASK
         if swaps:

@@ -519,7 +519,7 @@ class PrefixSolver:
         out = np.empty(self.out_size)
         try:
             _prefix_kernel(
-                self.plan.legal, v.reshape(-1).view(np.uint8), self._u8, self._i32, self._flt,
+                self._legal, v.reshape(-1).view(np.uint8), self._u8, self._i32, self._flt,
                 self._ints, _NO_COUNTS, _NO_MASK, _NO_MASK, out,
             )  # fmt: skip
         finally:
