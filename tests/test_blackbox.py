@@ -141,7 +141,7 @@ def test_the_libraries_load_lazily():
     assert out.stdout.strip() == "False"
 
 
-def test_ngopt_through_its_surrogate_is_reproducible_and_leaves_numpy_alone(problem):
+def test_ngopt_through_its_surrogate_is_reproducible_and_leaves_numpy_alone():
     # with one camera (3 dimensions) and 200 evaluations NGOpt runs its surrogate
     # MetaModel over nevergrad's recast CMA, which calls cma.fmin without a seed: cma would
     # seed NumPy's global generator from the clock (nevergrad issue 1572). Same seed, same
@@ -153,12 +153,16 @@ def test_ngopt_through_its_surrogate_is_reproducible_and_leaves_numpy_alone(prob
     from cma import options_parameters
 
     one = Problem.from_scenario(cases.scenario("walls"), space="continuous", count=1)
-    np.random.seed(99)  # noqa: NPY002 - the global state the run must not disturb
-    before = np.random.get_state()[1].copy()  # noqa: NPY002
-    default = options_parameters.cma_default_options["seed"]
-    runs = [_run(one, "ng-ngopt", s, budget=200) for s in (5, 5, 6)]
-    assert np.array_equal(np.random.get_state()[1], before)  # noqa: NPY002
-    assert options_parameters.cma_default_options["seed"] == default
+    outer = np.random.get_state()  # noqa: NPY002 - this test process's own, put back below
+    try:
+        np.random.seed(99)  # noqa: NPY002 - the global state the run must not disturb
+        before = np.random.get_state()[1].copy()  # noqa: NPY002
+        default = options_parameters.cma_default_options["seed"]
+        runs = [_run(one, "ng-ngopt", s, budget=200) for s in (5, 5, 6)]
+        assert np.array_equal(np.random.get_state()[1], before)  # noqa: NPY002
+        assert options_parameters.cma_default_options["seed"] == default
+    finally:
+        np.random.set_state(outer)  # noqa: NPY002
     a, b, c = runs
     assert a.history.equals(b.history) and a.layout == b.layout
     assert not a.history.equals(c.history)
