@@ -30,6 +30,7 @@ from placement.schedule import camera_schedule, write_schedule
 from placement.solvers import registry
 from placement.solvers.base import Problem, check_budget
 from placement.solvers.result import run_record
+from placement.studies.executors import prestart
 from placement.studies.report_html import write_layout_report, write_study_report
 from placement.studies.runner import rebuild_report, run_study, upgrade_logs
 from placement.studies.spec import load_study
@@ -405,6 +406,8 @@ def cmd_study(args) -> int:
         check_limit(args.workers, "workers", what="--workers")
     if args.out:
         check_output_dir(args.out, option="--out")
+    if args.executor == "local" and not args.scheduler:
+        prestart()  # the workers' fork server warms while the study is read
     spec = load_study(args.spec)
     out = Path(args.out) if args.out else Path("reports") / spec.name
     check_output_dir(out, option="--out")

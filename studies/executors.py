@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import collections
 import concurrent.futures as cf
 import math
 import multiprocessing
@@ -9,7 +10,7 @@ import os
 import signal
 import threading
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Hashable, Iterable, Iterator
 from typing import Any
 
 from placement.errors import PlacementInputError
@@ -22,6 +23,7 @@ __all__ = [
     "LocalExecutor",
     "SerialExecutor",
     "make_executor",
+    "prestart",
 ]
 
 SCHEDULER_TIMEOUT = 5.0
@@ -58,8 +60,21 @@ class Executor(ABC):
     workers: int
 
     @abstractmethod
-    def map_unordered(self, fn: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[tuple]:
-        """Yield ``(item, fn(item))`` in completion order."""
+    def map_unordered(
+        self,
+        fn: Callable[[Any], Any],
+        items: Iterable[Any],
+        *,
+        group: Callable[[Any], Hashable] | None = None,
+        held: int = 1,
+    ) -> Iterator[tuple]:
+        """Yield ``(item, fn(item))`` in completion order.
+
+        ``group(item)`` names the items that share state a worker builds once and keeps
+        (a study's sweep point, whose problem a worker builds on its first run of it), and
+        ``held`` is how many groups' state a worker keeps. An executor may use them to send
+        such items to the same worker; they change no result.
+        """
 
     def abort(self) -> None:
         """Stop as soon as possible: cancel queued items, stop workers (Ctrl-C)."""
@@ -83,7 +98,7 @@ class SerialExecutor(Executor):
 
     workers = 1
 
-    def map_unordered(self, fn, items):
+    def map_unordered(self, fn, items, *, group=None, held=1):
         for item in items:
             yield item, fn(item)
 
@@ -121,27 +136,105 @@ def _context(*, warm: bool = True):
     return ctx
 
 
+def prestart(*, warm: bool = True) -> None:
+    """Start the local executor's fork server now, so that it warms while the caller goes on.
+
+    The server is one per process, shared by every pool made later. Its start-up (imports
+    and every compiled kernel, ``placement.studies.warm``: about 1.2 s) otherwise begins
+    when the first pool forks its first worker, after the caller has read its study; the
+    ``placement study`` command calls this first, so the two overlap. Only an
+    optimisation: without it the first pool starts the server.
+    """
+    ctx = _context(warm=warm)
+    if ctx.get_start_method() == "forkserver":
+        from multiprocessing import forkserver
+
+        forkserver.ensure_running()
+
+
+class _AffinityQueue:
+    """The items not yet handed out, grouped by key, handed to workers with affinity.
+
+    A worker is given, in this order of preference: more items of the newest group it
+    holds (the last ``memory`` groups it took items of, newest first), the first group in
+    the items' order that no worker has started, or else the group with the most items
+    left (the tail of a study, where an idle worker is worse than a second build of a
+    group's state). With every item its own group this is first come, first served.
+    """
+
+    def __init__(self, items: Iterable[Any], group, workers: int, memory: int):
+        self._groups: dict[Hashable, collections.deque] = {}
+        for item in items:
+            key = group(item)
+            queue = self._groups.get(key)
+            if queue is None:
+                queue = self._groups[key] = collections.deque()
+            queue.append(item)
+        self._fresh = collections.deque(self._groups)  # groups no worker has started
+        self._held = [collections.deque(maxlen=max(1, memory)) for _ in range(workers)]
+        self._left = sum(len(q) for q in self._groups.values())
+
+    def __len__(self) -> int:
+        return self._left
+
+    def take(self, worker: int) -> Any:
+        """The next item for ``worker`` (``IndexError`` when none is left)."""
+        if not self._left:
+            raise IndexError("no item left")
+        held = self._held[worker]
+        key = next((k for k in reversed(held) if k in self._groups), None)
+        if key is None:
+            while self._fresh and self._fresh[0] not in self._groups:
+                self._fresh.popleft()  # started and emptied since
+            if self._fresh:
+                key = self._fresh.popleft()
+            else:  # every group is started: share the largest one left
+                key = max(self._groups, key=lambda k: len(self._groups[k]))
+        queue = self._groups[key]
+        item = queue.popleft()
+        if not queue:
+            del self._groups[key]
+        if key in held:
+            held.remove(key)
+        held.append(key)
+        self._left -= 1
+        return item
+
+
 class LocalExecutor(Executor):
-    """A pool of local worker processes (``concurrent.futures.ProcessPoolExecutor``).
+    """Local worker processes, one ``concurrent.futures.ProcessPoolExecutor`` of one each.
 
     Parameters
     ----------
     workers
         Number of processes; ``None`` means ``os.cpu_count()``.
     window
-        Items in flight per worker: keeps memory flat for long plans and makes Ctrl-C and
-        cancellation cheap, at no cost to throughput (a queued item is always ready).
+        Items in flight per worker: makes Ctrl-C and cancellation cheap and leaves the
+        items not yet sent free to go to whichever worker asks first, at no cost to
+        throughput (a queued item is always ready).
     warm
         Start workers from a fork server that has already imported and loaded every compiled
         kernel (``placement.studies.warm``); ``False`` lets each worker do it on its first run.
 
     Notes
     -----
-    The pool lives as long as the executor: one per study, its workers persistent, so each
-    keeps its imports, kernels and per-point problems (``placement.studies.runner``) for all its runs.
+    The workers live as long as the executor: one set per study, persistent, so each keeps
+    its imports, kernels and per-point problems (``placement.studies.runner``) for all its
+    runs. Each worker is a pool of its own so that the parent chooses which worker runs
+    which item: given ``group``, a worker gets more runs of the points it has built
+    (``_AffinityQueue``). With one shared pool the runs of a point went to whichever worker
+    was free, and every worker built every point's problem: 8 builds instead of 4 on the
+    smoke study with two workers, 12 instead of 6 on six office and concourse points
+    (a build is about 0.1 s there, more on site-sized plans; docs/architecture.md).
     """
 
-    def __init__(self, workers: int | None = None, *, window: int = 2, warm: bool = True):
+    def __init__(
+        self,
+        workers: int | None = None,
+        *,
+        window: int = 2,
+        warm: bool = True,
+    ):
         if workers is None:
             workers = os.cpu_count() or 1
         if workers < 1:
@@ -149,60 +242,66 @@ class LocalExecutor(Executor):
         self.workers = int(workers)
         self.window = max(1, int(window))
         self.warm = bool(warm)
-        self._pool: cf.ProcessPoolExecutor | None = None
+        self._pools: list[cf.ProcessPoolExecutor] | None = None
 
-    def _ensure(self) -> cf.ProcessPoolExecutor:
-        if self._pool is None:
-            self._pool = cf.ProcessPoolExecutor(
-                max_workers=self.workers,
-                mp_context=_context(warm=self.warm),
-                initializer=_worker_init,
-            )
-        return self._pool
+    def _ensure(self) -> list[cf.ProcessPoolExecutor]:
+        if self._pools is None:
+            ctx = _context(warm=self.warm)
+            self._pools = [
+                cf.ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_worker_init)
+                for _ in range(self.workers)
+            ]
+        return self._pools
 
-    def map_unordered(self, fn, items):
-        pool = self._ensure()
-        it = iter(items)
-        pending: dict[cf.Future, Any] = {}
+    def map_unordered(self, fn, items, *, group=None, held=1):
+        pools = self._ensure()
+        if group is None:
+            group = id  # every item its own group: first come, first served
+        queue = _AffinityQueue(items, group, self.workers, held)
+        pending: dict[cf.Future, tuple[int, Any]] = {}
+        loads = [0] * self.workers
 
-        def fill():
-            while len(pending) < self.workers * self.window:
-                try:
-                    item = next(it)
-                except StopIteration:
-                    return
-                pending[pool.submit(fn, item)] = item
+        def fill(worker: int) -> None:
+            while loads[worker] < self.window and len(queue):
+                item = queue.take(worker)
+                pending[pools[worker].submit(fn, item)] = (worker, item)
+                loads[worker] += 1
 
-        fill()
+        for worker in range(self.workers):
+            fill(worker)
         while pending:
             done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
             for fut in done:
-                item = pending.pop(fut)
+                worker, item = pending.pop(fut)
+                loads[worker] -= 1
                 yield item, fut.result()
-            fill()
+                fill(worker)
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True)
-            self._pool = None
+        pools, self._pools = self._pools, None
+        for pool in pools or ():
+            pool.shutdown(wait=True)
 
     def abort(self) -> None:
-        pool, self._pool = self._pool, None
-        if pool is None:
+        pools, self._pools = self._pools, None
+        if not pools:
             return
         # a running item cannot be cancelled: end its process (its run is redone next time).
-        # The processes go first, and the pool is shut down from a daemon thread: a Ctrl-C
-        # that landed while the main thread held one of the pool's locks (inside submit, say)
+        # The processes go first, and the pools are shut down from a daemon thread: a Ctrl-C
+        # that landed while the main thread held one of a pool's locks (inside submit, say)
         # must not leave the interrupted study waiting on that lock for ever.
-        procs = list(getattr(pool, "_processes", {}).values())
+        procs = [p for pool in pools for p in getattr(pool, "_processes", {}).values()]
         for p in procs:
             if p.is_alive():
                 p.terminate()
         for p in procs:
             p.join(timeout=5)
-        closer = threading.Thread(
-            target=pool.shutdown, kwargs={"wait": False, "cancel_futures": True}, daemon=True
-        )
+
+        def shut() -> None:
+            for pool in pools:
+                pool.shutdown(wait=False, cancel_futures=True)
+
+        closer = threading.Thread(target=shut, daemon=True)
         closer.start()
         closer.join(timeout=5)
 
@@ -285,7 +384,8 @@ class DaskExecutor(Executor):
         self.workers = max(1, threads)
         return self._client
 
-    def map_unordered(self, fn, items):
+    def map_unordered(self, fn, items, *, group=None, held=1):
+        # ``group`` and ``held`` are not used: Dask's scheduler places tasks itself
         from distributed import as_completed
 
         client = self._ensure()

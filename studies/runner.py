@@ -31,6 +31,7 @@ __all__ = [
     "execute_run",
     "load_study_file",
     "plan_status",
+    "point_key",
     "rebuild_report",
     "run_study",
     "upgrade_logs",
@@ -72,16 +73,28 @@ _PROBLEMS_MAX = 2
 _problems: dict = {}
 
 
+def point_key(run: dict) -> tuple:
+    """The sweep point a run (``RunSpec.to_dict()``) belongs to: the runs that share a problem.
+
+    The local executor hands a worker more runs of a point it has already built
+    (``LocalExecutor.map_unordered``'s ``group``), so each point's problem is built by as
+    few workers as keep them all busy.
+    """
+    return (
+        run["scenario_source"],
+        tuple(sorted((k, repr(v)) for k, v in run["sweep"].items())),
+        run["backend"],
+    )
+
+
 def _problem_for(spec: RunSpec, scenario, space: str):
     """The ``Problem`` of the run's point and space, shared by the process's runs of it.
 
     One evaluator per point, shared by its spaces (``continuous`` and ``candidates``).
     """
 
-    key = (
-        spec.scenario_source,
-        tuple(sorted((k, repr(v)) for k, v in spec.sweep.items())),
-        spec.backend,
+    key = point_key(
+        {"scenario_source": spec.scenario_source, "sweep": spec.sweep, "backend": spec.backend}
     )
     spaces = _problems.pop(key, None)
     if spaces is None:
@@ -365,7 +378,11 @@ def run_study(
             ex = make_executor(executor, workers=workers, scheduler=scheduler)
             fn = functools.partial(execute_run, imports=imports) if imports else execute_run
             try:
-                for _item, row in ex.map_unordered(fn, (r.to_dict() for r in pending)):
+                runs = (r.to_dict() for r in pending)
+                # a worker keeps the problems of its last _PROBLEMS_MAX points
+                for _item, row in ex.map_unordered(
+                    fn, runs, group=point_key, held=_PROBLEMS_MAX
+                ):
                     try:
                         log.append(row)
                     except LogWriteError as e:

@@ -50,5 +50,13 @@ def warm() -> float:
     drift[..., 0] = 0.5
     for backend in ("oum", "randers"):
         solve_headwind(free, drift, 1.0, g, (0, 0), backend)
+    # every solver module (the registry imports them on first look-up; their imports,
+    # scipy.sparse among them, were 0.16 s of each worker's first run), then a short
+    # annealing run for the kernels of its moves and polish
+    registry.names()
+    from placement.solvers.problem import Problem
+
+    problem = Problem.from_scenario(sc, count=sc.placement.count, space="continuous")
+    registry.create("sa").solve(problem, budget=60, rng=np.random.default_rng(0))
     _done = time.perf_counter() - t0
     return _done

@@ -126,3 +126,103 @@ def test_local_workers_run_one_blas_thread_each():
         got = [threads for _item, threads in ex.map_unordered(_blas_threads, range(4))]
     assert got and all(threads and set(threads) == {1} for threads in got)
     assert _blas_threads() == before
+
+
+# ------------------------------------------------------------------ runs of a point together
+def _take_all(queue, order):
+    """Items handed out when workers ask in ``order`` (cycled until none is left)."""
+    got = []
+    i = 0
+    while len(queue):
+        w = order[i % len(order)]
+        got.append((w, queue.take(w)))
+        i += 1
+    return got
+
+
+def test_affinity_queue_gives_a_worker_more_of_its_group_then_a_fresh_one():
+    from placement.studies.executors import _AffinityQueue
+
+    items = [("a", i) for i in range(3)] + [("b", i) for i in range(2)] + [("c", i) for i in range(2)]
+    q = _AffinityQueue(items, lambda it: it[0], workers=2, memory=2)
+    assert len(q) == 7
+    got = _take_all(q, [0, 1])
+    # worker 0 starts the first group and keeps to it, worker 1 the next one not started;
+    # worker 1 runs out first and starts "c"; worker 0, done with "a", shares what is left
+    assert got == [
+        (0, ("a", 0)), (1, ("b", 0)), (0, ("a", 1)), (1, ("b", 1)),
+        (0, ("a", 2)), (1, ("c", 0)), (0, ("c", 1)),
+    ]
+    assert sorted(it for _w, it in got) == sorted(items)  # each exactly once
+    with pytest.raises(IndexError):
+        q.take(0)
+
+
+def test_affinity_queue_shares_the_largest_group_when_none_is_fresh():
+    from placement.studies.executors import _AffinityQueue
+
+    items = [("a", i) for i in range(2)] + [("b", i) for i in range(5)]
+    q = _AffinityQueue(items, lambda it: it[0], workers=3, memory=2)
+    assert q.take(0) == ("a", 0)
+    assert q.take(1) == ("b", 0)
+    # worker 2 has no group and none is fresh: it joins "b", which has the most left (4 > 1)
+    assert q.take(2) == ("b", 1)
+    assert q.take(0) == ("a", 1)
+    # "a" is done: worker 0 joins "b" too; items of a group keep their order
+    assert [q.take(w) for w in (0, 1, 2)] == [("b", 2), ("b", 3), ("b", 4)]
+    assert not len(q)
+
+
+def test_affinity_queue_returns_to_the_newest_group_it_holds():
+    from placement.studies.executors import _AffinityQueue
+
+    items = ["a1", "b1", "a2", "b2", "c1"]
+    q = _AffinityQueue(items, lambda it: it[0], workers=1, memory=2)
+    # the first item of each group in the items' order, then the group held
+    assert [q.take(0) for _ in range(5)] == ["a1", "a2", "b1", "b2", "c1"]
+    # with one group per item it is first come, first served
+    q = _AffinityQueue(items, id, workers=2, memory=1)
+    assert _take_all(q, [1, 0, 0, 1, 1]) == [
+        (1, "a1"), (0, "b1"), (0, "a2"), (1, "b2"), (1, "c1"),
+    ]
+
+
+def _pid(item):
+    import os
+    import time
+
+    time.sleep(0.05)
+    return item, os.getpid()
+
+
+def test_local_executor_sends_the_first_runs_of_a_group_to_one_worker():
+    from placement.studies.executors import LocalExecutor
+
+    items = [("a", i) for i in range(4)] + [("b", i) for i in range(4)]
+    with LocalExecutor(2, window=2) as ex:
+        got = dict(ex.map_unordered(_pid, items, group=lambda it: it[0]))
+    assert sorted(got) == sorted(items)
+    assert all(got[it][0] == it for it in items)  # each item's own result
+    pid = {it: got[it][1] for it in items}
+    # the first fill is made before anything finishes: a window of each group per worker
+    assert pid[("a", 0)] == pid[("a", 1)]
+    assert pid[("b", 0)] == pid[("b", 1)]
+    assert pid[("a", 0)] != pid[("b", 0)]
+
+
+def test_warm_imports_every_solver_module():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from placement.studies.warm import warm\n"
+        "warm()\n"
+        "from placement.solvers import registry\n"
+        "mods = registry._BUILTIN_MODULES + registry._OPTIONAL_MODULES\n"
+        "missing = [m for m in mods if m not in sys.modules]\n"
+        "print(missing, 'scipy.sparse' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    # a worker forked from the warmed server imports none of them on its first run
+    assert out.stdout.split() == ["[]", "True"]
