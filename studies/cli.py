@@ -411,6 +411,10 @@ def cmd_study(args) -> int:
     spec = load_study(args.spec)
     out = Path(args.out) if args.out else Path("reports") / spec.name
     check_output_dir(out, option="--out")
+    if args.executor == "local" and not args.scheduler:
+        # the report's rank tests need scipy.stats, 0.7 s to import: now, while the fork
+        # server started above still warms on the other core, not after the runs
+        import scipy.stats  # noqa: F401
     run_study(
         spec,
         out,
