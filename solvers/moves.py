@@ -452,7 +452,7 @@ class PathPool:
         self.keys: list[dict] = []
         self.norm: np.ndarray | None = None
         self._packs: dict = {}  # per pair, its paths as flat arrays (``_packed``)
-        self._last_bases: dict = {}  # per pair, the last coverage and path costs (``_bases``)
+        self._pos: np.ndarray | None = None  # scratch of bounds: -1 per cell
 
     def add(self, evaluation) -> None:
         """Pool the paths of an evaluation (no objective evaluation is made)."""
@@ -480,7 +480,6 @@ class PathPool:
             half[1:] += 0.5 * step
             self.keys[p][key] = True
             self._packs.pop(p, None)
-            self._last_bases.pop(p, None)
             self.paths[p].append((flat, half, float(step.sum())))
             if len(self.paths[p]) > self.size:
                 old = self.paths[p].pop(0)
@@ -489,26 +488,6 @@ class PathPool:
     @property
     def ready(self) -> bool:
         return self.norm is not None and all(self.paths)
-
-    def _bases(self, p: int, cov: np.ndarray) -> np.ndarray:
-        """Each of pair ``p``'s paths' cost under the coverage ``cov`` (on its packed cells).
-
-        Summed path by path as ``np.sum`` sums one path (so bit-identical to it); only the
-        paths whose coverage differs from the previous call's are summed again (successive
-        calls differ in a camera's own cell, or not at all), which is exact too."""
-        cells, half, lengths, row, first = self._packed(p)
-        last = self._last_bases.get(p)
-        if last is None:
-            todo = range(lengths.size)
-            base = np.empty(lengths.size)
-        else:
-            todo = np.unique(row[cov != last[0]]).tolist()
-            base = last[1].copy()
-        for r in todo:
-            a, b = first[r], first[r + 1]
-            base[r] = lengths[r] + self.eta * float(np.sum(half[a:b][cov[a:b]]))
-        self._last_bases[p] = (cov, base)
-        return base
 
     def _packed(self, p: int):
         """Pair ``p``'s paths as flat arrays: ``(cells, half, lengths, row, first)``, path
@@ -533,8 +512,29 @@ class PathPool:
         ``covered`` is the flat coverage of the other cameras (fixed ones included) and
         ``windows`` a ``Windows`` of the camera's maximal scopes. Returns one bound per
         window: the mean over pairs of the cheapest pooled path's normalised cost when that
-        window is added to ``covered``.
+        window is added to ``covered``. Each pair's paths are costed by one compiled call
+        (:func:`placement.solvers.move_kernels.pool_best`), with NumPy's sums: the bounds are
+        those of :meth:`bounds_numpy` to the bit.
         """
+        from .move_kernels import pool_best
+
+        w = windows
+        pos = self._pos
+        if pos is None or pos.size != covered.size:
+            pos = self._pos = np.full(covered.size, -1, dtype=np.int64)
+        total = np.zeros(w.start.size)
+        best = np.empty(w.start.size)
+        flat = np.ascontiguousarray(w.flat, dtype=np.int64)
+        start = np.ascontiguousarray(w.start, dtype=np.int64)
+        stop = np.ascontiguousarray(w.stop, dtype=np.int64)
+        for p in range(len(self.paths)):
+            cells, half, lengths, _row, first = self._packed(p)
+            pool_best(cells, half, lengths, first, covered, flat, start, stop, self.eta, pos, best)
+            total += best / self.norm[p]
+        return total / len(self.paths)
+
+    def bounds_numpy(self, covered: np.ndarray, windows) -> np.ndarray:
+        """:meth:`bounds` in NumPy alone: the reference the compiled kernel is tested against."""
         w = windows
         pos = np.full(covered.size, -1, dtype=np.int64)
         pos[w.flat] = np.arange(w.flat.size)
@@ -544,11 +544,13 @@ class PathPool:
             # all of the pair's paths at once (rows), the arithmetic of one path at a time
             # kept: each path's base sum over its own cells, each path's prefix sums along
             # its row (cumsum is sequential), each window's min over the paths; so the bounds
-            # are bit-identical to a loop over the paths (which took most of an
-            # exact_relocate call in per-path NumPy overhead)
+            # are bit-identical to a loop over the paths
             cells, half, lengths, row, first = self._packed(p)
             cov = covered[cells]
-            base = self._bases(p, cov)
+            base = np.array(
+                [lengths[r] + self.eta * float(np.sum(half[first[r] : first[r + 1]][cov[first[r] : first[r + 1]]]))
+                 for r in range(lengths.size)]
+            )  # fmt: skip
             k = pos[cells]
             vis = np.flatnonzero((k >= 0) & ~cov)
             # the visible uncovered cells by path, then angular rank (stable: path order)
