@@ -175,3 +175,43 @@ def pool_best(cells, half, lengths, first, covered, flat, start, stop, eta, pos,
                 out[j] = cost
     for i in range(n):
         pos[flat[i]] = -1
+
+
+@njit(cache=True)
+def site_best(weights, flat, start, stop, first, offset, size, site, best):
+    """``RelocationSites.prefilter``'s scores: per site, its best window's sum of ``weights``.
+
+    The kind's arrays (``_KindSites``): site ``r`` holds its visible cells twice round at
+    ``flat[offset[r]:offset[r] + 2 size[r]]`` and its windows ``first[r]`` to
+    ``first[r + 1]`` (``start``, ``stop`` index ``flat``). Writes ``best[site[r]]``. A
+    window's sum is the difference of two entries of the running sum of ``weights[flat]``
+    over the whole kind, in ``flat``'s order, as ``np.cumsum`` makes it; a site's best is
+    the first of its largest, as ``np.maximum.reduceat`` keeps it. The running sum is kept
+    one site at a time, so no array of the kind's size is made.
+    """
+    nsite = site.size
+    nwin = start.size
+    longest = 0
+    for r in range(nsite):
+        longest = max(longest, 2 * size[r])
+    run = np.empty(longest + 1)
+    total = 0.0
+    for r in range(nsite):
+        lo = offset[r]
+        m = 2 * size[r]
+        run[0] = total
+        for t in range(m):
+            x = weights[flat[lo + t]]
+            if lo + t == 0:
+                run[t + 1] = x  # np.cumsum's first entry is the first term itself
+            else:
+                run[t + 1] = run[t] + x
+        total = run[m]
+        w0 = first[r]
+        w1 = first[r + 1] if r + 1 < nsite else nwin
+        top = -np.inf
+        for j in range(w0, w1):
+            s = run[stop[j] - lo] - run[start[j] - lo]
+            if j == w0 or s > top:
+                top = s
+        best[site[r]] = top

@@ -916,14 +916,28 @@ class RelocationSites:
     def prefilter(self, space, evaluator, cam, weights, keep: int) -> np.ndarray:
         """Indices of the ``keep`` sites whose best window holds most ``weights`` (flat, per
         cell), best first (ties: by site order)."""
+        from .move_kernels import site_best
+
+        got = self._kind(space, evaluator, cam)
+        if got is None:
+            return np.zeros(0, dtype=np.int64)
+        best = np.full(len(self.points), -np.inf)
+        # one pass over the kind's cells, the sums of prefilter_numpy to the bit
+        w = np.ascontiguousarray(weights, dtype=float)
+        site_best(w, got.flat, got.start, got.stop, got.first, got.offset, got.size, got.site, best)
+        order = np.lexsort((np.arange(best.size), -best))
+        order = order[np.isfinite(best[order])]
+        return order[:keep]
+
+    def prefilter_numpy(self, space, evaluator, cam, weights, keep: int) -> np.ndarray:
+        """:meth:`prefilter` in NumPy alone: the reference the compiled kernel is tested against."""
         got = self._kind(space, evaluator, cam)
         if got is None:
             return np.zeros(0, dtype=np.int64)
         c = np.concatenate([[0.0], np.cumsum(weights[got.flat])])
         score = c[got.stop] - c[got.start]
         best = np.full(len(self.points), -np.inf)
-        # each site's windows are contiguous: a segmented max (exact, as np.maximum.at was,
-        # which took a fifth of an exact_relocate call)
+        # each site's windows are contiguous: a segmented max
         best[got.site] = np.maximum.reduceat(score, got.first)
         order = np.lexsort((np.arange(best.size), -best))
         order = order[np.isfinite(best[order])]

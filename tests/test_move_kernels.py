@@ -90,8 +90,10 @@ def test_compiled_bounds_follow_the_pool_as_it_changes(walls):
 
 
 def test_annealing_runs_are_the_same_with_the_numpy_bounds(walls, monkeypatch):
-    # the polish's relocation kernels rank poses by the bounds: any difference in a last
-    # bit could change a ranking and so the run
+    # the polish's relocation kernels rank sites by the prefilter's scores and poses by the
+    # bounds: any difference in a last bit could change a ranking and so the run
+    from placement.solvers.moves import RelocationSites
+
     calls = []
     original = PathPool.bounds
 
@@ -108,4 +110,36 @@ def test_annealing_runs_are_the_same_with_the_numpy_bounds(walls, monkeypatch):
     compiled = run()
     assert calls, "the run never asked for the pooled bounds"
     monkeypatch.setattr(PathPool, "bounds", PathPool.bounds_numpy)
+    monkeypatch.setattr(RelocationSites, "prefilter", RelocationSites.prefilter_numpy)
     assert run() == compiled
+
+
+@pytest.mark.parametrize("name", ["walls", "room"])
+def test_compiled_site_scores_are_numpys_to_the_bit(name):
+    from placement.solvers.move_kernels import site_best
+    from placement.solvers.moves import RelocationSites
+
+    p = Problem.from_scenario(cases.scenario(name), space="continuous")
+    space, ev = p.space, p.evaluator
+    sites = RelocationSites(space)
+    rng = np.random.default_rng(3)
+    n = space.grid.ny * space.grid.nx
+    for trial in range(6):
+        cam = space.sample(rng)
+        if cam.aperture >= 360.0:
+            cam = cam.moved(aperture=120.0)
+        got = sites._kind(space, ev, cam)
+        # real weights, and weights from two values (the polish's: ties between sites)
+        weights = rng.random(n) if trial % 2 else rng.choice([0.05, 1.0], size=n)
+        c = np.concatenate([[0.0], np.cumsum(weights[got.flat])])
+        want = np.full(len(sites.points), -np.inf)
+        want[got.site] = np.maximum.reduceat(c[got.stop] - c[got.start], got.first)
+        best = np.full(len(sites.points), -np.inf)
+        site_best(weights, got.flat, got.start, got.stop, got.first, got.offset, got.size,
+                  got.site, best)  # fmt: skip
+        assert np.array_equal(best, want)
+        for keep in (1, 5, len(sites.points)):
+            assert np.array_equal(
+                sites.prefilter(space, ev, cam, weights, keep),
+                sites.prefilter_numpy(space, ev, cam, weights, keep),
+            )
