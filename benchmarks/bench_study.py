@@ -22,6 +22,15 @@ are faster with the limit; the ratio falls because the single worker gains more.
 paper-20 ``sa`` runs (``--spec`` of one ``sa`` row, ``--repeats 1``): with the limit 24.4 s
 and 16.5 s, ratio 1.48. Without it, 2 workers took 65 s, the OpenBLAS threads of the two
 workers spinning against each other.
+
+Then each worker became a process pool of its own, so that a worker gets more runs of the
+sweep points it has built (``_AffinityQueue``), the fork server's warm-up imports every
+solver module (a worker's first run had spent 0.16 s on them), and ``placement study``
+starts that server before reading the study. The commit before and after, alternating,
+``--mode warm --repeats 3``, three pairs at load about 1.7: 2 workers 2.25-2.62 ->
+2.14-2.24 s, 1 worker 4.03-4.29 -> 3.75-4.09 s, ratio 1.64-1.80 -> 1.67-1.92 (the ratio is
+at the mercy of the shared cores: the two workers' runs summed take 5-10 % longer than one
+worker's on the same runs).
 """
 
 from __future__ import annotations
