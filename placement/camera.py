@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 __all__ = ["Camera", "Layout", "as_layout"]
 
@@ -73,8 +73,17 @@ class Camera:
         )  # fmt: skip
 
     def moved(self, **changes) -> Camera:
-        """A copy with some fields changed."""
-        return replace(self, **changes)
+        """A copy with some fields changed (``dataclasses.replace``, without its per-call
+        walk over the fields: the annealing polish makes tens of thousands of these a run)."""
+        if type(self) is not Camera or not changes.keys() <= _FIELDS:
+            # a subclass (its own __init__ or __post_init__), or an unknown name (replace
+            # raises its TypeError)
+            return replace(self, **changes)
+        d = self.__dict__.copy()
+        d.update(changes)
+        new = object.__new__(Camera)
+        object.__setattr__(new, "__dict__", d)
+        return new
 
     def to_dict(self) -> dict:
         """JSON form (docs/cli.md: ``x, y, heading, aperture, range``, ``type``, ``fixed``)."""
@@ -95,6 +104,7 @@ class Camera:
 
 
 _OPTICS = ("pixels", "height", "tilt", "vertical_aperture")
+_FIELDS = frozenset(f.name for f in fields(Camera))
 
 
 Layout = tuple[Camera, ...]

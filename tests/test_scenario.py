@@ -707,3 +707,29 @@ def test_builtin_shapes():
 def test_small_builtins_have_a_few_hundred_candidates(name):
     n = _n_generated_candidates(load(name))
     assert 100 <= n <= 1000, n
+
+
+def test_camera_moved_is_dataclasses_replace():
+    import pickle
+
+    rng = np.random.default_rng(0)
+    base = [
+        Camera(1.0, 2.0, 30.0),
+        Camera(0.5, 0.25, 359.0, 60.0, 4.0, type="dome", fixed=True, pixels=1920.0, height=3.0,
+               tilt=20.0, vertical_aperture=40.0),
+    ]  # fmt: skip
+    names = ["x", "y", "heading", "aperture", "range", "type", "fixed", "pixels", "height",
+             "tilt", "vertical_aperture"]  # fmt: skip
+    for cam in base:
+        for _ in range(40):
+            keys = rng.choice(names, size=int(rng.integers(0, 4)), replace=False)
+            changes = {str(k): (None if k == "type" else float(rng.random())) for k in keys}
+            got, want = cam.moved(**changes), replace(cam, **changes)
+            assert got == want and hash(got) == hash(want) and got.pose == want.pose
+            assert type(got) is Camera and got.__dict__ == want.__dict__
+            assert pickle.loads(pickle.dumps(got)) == want
+            with pytest.raises(AttributeError):
+                got.x = 0.0  # still frozen
+        assert cam.moved() == cam and cam.moved() is not cam
+    with pytest.raises(TypeError):
+        base[0].moved(headng=1.0)  # a misspelt field, as replace refuses it
