@@ -226,3 +226,28 @@ def test_warm_imports_every_solver_module():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     # a worker forked from the warmed server imports none of them on its first run
     assert out.stdout.split() == ["[]", "True"]
+
+
+def _die_on_three(item):
+    import os
+    import time
+
+    if item == 3:
+        os._exit(7)  # a worker killed outright (out of memory, say)
+    time.sleep(0.05)
+    return item
+
+
+def test_a_dead_worker_stops_the_map_and_abort_ends_the_others():
+    from concurrent.futures.process import BrokenProcessPool
+
+    ex = LocalExecutor(2)
+    got = []
+    with pytest.raises(BrokenProcessPool):
+        for item, result in ex.map_unordered(_die_on_three, range(8), group=lambda i: i % 2):
+            got.append((item, result))
+    assert all(item == result for item, result in got)
+    procs = [p for pool in ex._pools for p in pool._processes.values()]
+    ex.abort()  # the study runner's answer to a failed map: the other worker ends too
+    assert ex._pools is None
+    assert procs and not any(p.is_alive() for p in procs)
