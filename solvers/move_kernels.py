@@ -126,6 +126,13 @@ def pool_best(cells, half, lengths, first, covered, flat, start, stop, eta, pos,
     for i in range(n):
         pos[flat[i]] = i
     nwin = start.size
+    # windows whose starts and stops both rise (as _windows makes them) are answered by a
+    # merge along the path's keys, the others by binary search: the same counts of keys
+    # below each start and stop either way
+    rising = True
+    for j in range(1, nwin):
+        if start[j] < start[j - 1] or stop[j] < stop[j - 1]:
+            rising = False
     for j in range(nwin):
         out[j] = np.inf
     longest = 0
@@ -167,12 +174,24 @@ def pool_best(cells, half, lengths, first, covered, flat, start, stop, eta, pos,
         for t in range(m):
             run[m + t + 1] = run[m + t] + weights[order[t]]
             keys[m + t] = ranks[order[t]] + n
-        for j in range(nwin):
-            hi = np.searchsorted(keys[: 2 * m], stop[j])
-            lo = np.searchsorted(keys[: 2 * m], start[j])
-            cost = base + eta * (run[hi] - run[lo])
-            if cost < out[j]:
-                out[j] = cost
+        if rising:
+            lo = 0
+            hi = 0
+            for j in range(nwin):
+                while lo < 2 * m and keys[lo] < start[j]:
+                    lo += 1
+                while hi < 2 * m and keys[hi] < stop[j]:
+                    hi += 1
+                cost = base + eta * (run[hi] - run[lo])
+                if cost < out[j]:
+                    out[j] = cost
+        else:
+            for j in range(nwin):
+                hi = np.searchsorted(keys[: 2 * m], stop[j])
+                lo = np.searchsorted(keys[: 2 * m], start[j])
+                cost = base + eta * (run[hi] - run[lo])
+                if cost < out[j]:
+                    out[j] = cost
     for i in range(n):
         pos[flat[i]] = -1
 

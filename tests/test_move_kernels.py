@@ -143,3 +143,23 @@ def test_compiled_site_scores_are_numpys_to_the_bit(name):
                 sites.prefilter(space, ev, cam, weights, keep),
                 sites.prefilter_numpy(space, ev, cam, weights, keep),
             )
+
+
+def test_compiled_bounds_take_windows_in_any_order(walls):
+    # _windows gives rising starts and stops (the kernel merges along the path); in another
+    # order the kernel searches, and the bounds are the same per window either way
+    from placement.solvers.moves import Windows
+
+    pool, queries = _pool_and_queries(walls, 7)
+    rng = np.random.default_rng(11)
+    merged = 0
+    for covered, win in queries:
+        assert (np.diff(win.start) >= 0).all() and (np.diff(win.stop) >= 0).all()
+        merged += win.start.size > 1
+        perm = rng.permutation(win.start.size)
+        shuffled = Windows(win.headings[perm], win.flat, win.start[perm], win.stop[perm], win.own)
+        want = pool.bounds_numpy(covered, win)
+        assert np.array_equal(pool.bounds(covered, win), want)
+        assert np.array_equal(pool.bounds(covered, shuffled), want[perm])
+        assert np.array_equal(pool.bounds_numpy(covered, shuffled), want[perm])
+    assert merged
