@@ -547,10 +547,10 @@ class PathPool:
             # are bit-identical to a loop over the paths
             cells, half, lengths, row, first = self._packed(p)
             cov = covered[cells]
-            base = np.array(
-                [lengths[r] + self.eta * float(np.sum(half[first[r] : first[r + 1]][cov[first[r] : first[r + 1]]]))
-                 for r in range(lengths.size)]
-            )  # fmt: skip
+            base = np.empty(lengths.size)
+            for r in range(lengths.size):
+                a, b = first[r], first[r + 1]
+                base[r] = lengths[r] + self.eta * float(np.sum(half[a:b][cov[a:b]]))
             k = pos[cells]
             vis = np.flatnonzero((k >= 0) & ~cov)
             # the visible uncovered cells by path, then angular rank (stable: path order)

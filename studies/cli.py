@@ -406,12 +406,13 @@ def cmd_study(args) -> int:
         check_limit(args.workers, "workers", what="--workers")
     if args.out:
         check_output_dir(args.out, option="--out")
-    if args.executor == "local" and not args.scheduler:
+    local = args.executor == "local" and not args.scheduler
+    if local:
         prestart()  # the workers' fork server warms while the study is read
     spec = load_study(args.spec)
     out = Path(args.out) if args.out else Path("reports") / spec.name
     check_output_dir(out, option="--out")
-    if args.executor == "local" and not args.scheduler:
+    if local:
         # the report's rank tests need scipy.stats, 0.7 s to import: now, while the fork
         # server started above still warms on the other core, not after the runs
         import scipy.stats  # noqa: F401

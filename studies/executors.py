@@ -156,13 +156,13 @@ class _AffinityQueue:
     """The items not yet handed out, grouped by key, handed to workers with affinity.
 
     A worker is given, in this order of preference: more items of the newest group it
-    holds (the last ``memory`` groups it took items of, newest first), the first group in
+    holds (the last ``held`` groups it took items of, newest first), the first group in
     the items' order that no worker has started, or else the group with the most items
     left (the tail of a study, where an idle worker is worse than a second build of a
     group's state). With every item its own group this is first come, first served.
     """
 
-    def __init__(self, items: Iterable[Any], group, workers: int, memory: int):
+    def __init__(self, items: Iterable[Any], group, workers: int, held: int):
         self._groups: dict[Hashable, collections.deque] = {}
         for item in items:
             key = group(item)
@@ -171,7 +171,7 @@ class _AffinityQueue:
                 queue = self._groups[key] = collections.deque()
             queue.append(item)
         self._fresh = collections.deque(self._groups)  # groups no worker has started
-        self._held = [collections.deque(maxlen=max(1, memory)) for _ in range(workers)]
+        self._held = [collections.deque(maxlen=max(1, held)) for _ in range(workers)]
         self._left = sum(len(q) for q in self._groups.values())
 
     def __len__(self) -> int:
@@ -223,18 +223,12 @@ class LocalExecutor(Executor):
     runs. Each worker is a pool of its own so that the parent chooses which worker runs
     which item: given ``group``, a worker gets more runs of the points it has built
     (``_AffinityQueue``). With one shared pool the runs of a point went to whichever worker
-    was free, and every worker built every point's problem: 8 builds instead of 4 on the
-    smoke study with two workers, 12 instead of 6 on six office and concourse points
-    (a build is about 0.1 s there, more on site-sized plans; docs/architecture.md).
+    was free, and every worker built every point's problem: with two workers the smoke
+    study built 8 problems where it builds 5 now, six office and concourse points 12 where
+    7 (a build is about 0.1 s there, more on site-sized plans; docs/architecture.md).
     """
 
-    def __init__(
-        self,
-        workers: int | None = None,
-        *,
-        window: int = 2,
-        warm: bool = True,
-    ):
+    def __init__(self, workers: int | None = None, *, window: int = 2, warm: bool = True):
         if workers is None:
             workers = os.cpu_count() or 1
         if workers < 1:

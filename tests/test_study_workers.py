@@ -144,7 +144,7 @@ def test_affinity_queue_gives_a_worker_more_of_its_group_then_a_fresh_one():
     from placement.studies.executors import _AffinityQueue
 
     items = [("a", i) for i in range(3)] + [("b", i) for i in range(2)] + [("c", i) for i in range(2)]
-    q = _AffinityQueue(items, lambda it: it[0], workers=2, memory=2)
+    q = _AffinityQueue(items, lambda it: it[0], workers=2, held=2)
     assert len(q) == 7
     got = _take_all(q, [0, 1])
     # worker 0 starts the first group and keeps to it, worker 1 the next one not started;
@@ -162,7 +162,7 @@ def test_affinity_queue_shares_the_largest_group_when_none_is_fresh():
     from placement.studies.executors import _AffinityQueue
 
     items = [("a", i) for i in range(2)] + [("b", i) for i in range(5)]
-    q = _AffinityQueue(items, lambda it: it[0], workers=3, memory=2)
+    q = _AffinityQueue(items, lambda it: it[0], workers=3, held=2)
     assert q.take(0) == ("a", 0)
     assert q.take(1) == ("b", 0)
     # worker 2 has no group and none is fresh: it joins "b", which has the most left (4 > 1)
@@ -177,11 +177,11 @@ def test_affinity_queue_returns_to_the_newest_group_it_holds():
     from placement.studies.executors import _AffinityQueue
 
     items = ["a1", "b1", "a2", "b2", "c1"]
-    q = _AffinityQueue(items, lambda it: it[0], workers=1, memory=2)
+    q = _AffinityQueue(items, lambda it: it[0], workers=1, held=2)
     # the first item of each group in the items' order, then the group held
     assert [q.take(0) for _ in range(5)] == ["a1", "a2", "b1", "b2", "c1"]
     # with one group per item it is first come, first served
-    q = _AffinityQueue(items, id, workers=2, memory=1)
+    q = _AffinityQueue(items, id, workers=2, held=1)
     assert _take_all(q, [1, 0, 0, 1, 1]) == [
         (1, "a1"), (0, "b1"), (0, "a2"), (1, "b2"), (1, "c1"),
     ]
