@@ -174,24 +174,20 @@ def pool_best(cells, half, lengths, first, covered, flat, start, stop, eta, pos,
         for t in range(m):
             run[m + t + 1] = run[m + t] + weights[order[t]]
             keys[m + t] = ranks[order[t]] + n
-        if rising:
-            lo = 0
-            hi = 0
-            for j in range(nwin):
+        lo = 0
+        hi = 0
+        for j in range(nwin):
+            if rising:  # the counts only grow: advance them
                 while lo < 2 * m and keys[lo] < start[j]:
                     lo += 1
                 while hi < 2 * m and keys[hi] < stop[j]:
                     hi += 1
-                cost = base + eta * (run[hi] - run[lo])
-                if cost < out[j]:
-                    out[j] = cost
-        else:
-            for j in range(nwin):
-                hi = np.searchsorted(keys[: 2 * m], stop[j])
+            else:
                 lo = np.searchsorted(keys[: 2 * m], start[j])
-                cost = base + eta * (run[hi] - run[lo])
-                if cost < out[j]:
-                    out[j] = cost
+                hi = np.searchsorted(keys[: 2 * m], stop[j])
+            cost = base + eta * (run[hi] - run[lo])
+            if cost < out[j]:
+                out[j] = cost
     for i in range(n):
         pos[flat[i]] = -1
 
