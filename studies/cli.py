@@ -8,6 +8,7 @@ subcommands that need them.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import sys
@@ -36,7 +37,7 @@ from placement.studies.runner import rebuild_report, run_study, upgrade_logs
 from placement.studies.spec import load_study
 from placement.studies.tables import atomic_csv
 
-__all__ = ["main"]
+__all__ = ["blas_threads", "main"]
 
 BACKEND_CHOICES = BACKENDS  # docs/model.md §4, §5
 
@@ -612,13 +613,37 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+# the environment variables by which a user sets the BLAS / OpenMP thread count themselves
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def blas_threads(environ=os.environ):
+    """A context that runs BLAS / OpenMP on one thread, unless ``environ`` sets a thread count
+    (then it changes nothing).
+
+    The command's work is small matrix products (the annealing polish), which a second
+    thread does not speed up: on two cores a paper-20 ``sa`` run took the same wall time
+    with NumPy's OpenBLAS at its default of a thread per core and at one thread, and 1.7
+    times the CPU time (office the same). Study workers always run one thread
+    (``placement.studies.executors``); inside this context the command does the arithmetic
+    those workers do. Applies to the libraries loaded when it is entered (NumPy's among
+    them); the previous limits come back on exit.
+    """
+    if any(environ.get(name) for name in THREAD_VARIABLES):
+        return contextlib.nullcontext()
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1)
+
+
 def main(argv=None) -> int:
     """Entry point of the ``placement`` console script."""
 
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        with blas_threads():
+            return int(args.func(args) or 0)
     except PlacementInputError as e:
         sys.stderr.write(f"placement: error: {e}\n")
         return 2

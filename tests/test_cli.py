@@ -137,3 +137,47 @@ def test_figures_get_the_ordinary_file_mode(tmp_path, capsys):
     umask = os.umask(0)
     os.umask(umask)
     assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~umask
+
+
+def _blas_threads() -> set[int]:
+    from threadpoolctl import threadpool_info
+
+    return {d["num_threads"] for d in threadpool_info() if d.get("user_api") == "blas"}
+
+
+@pytest.fixture
+def two_blas_threads():
+    # a known starting point whatever the machine: NumPy's BLAS on two threads
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=2):
+        if _blas_threads() != {2}:
+            pytest.skip("this BLAS cannot be set to two threads")
+        yield
+
+
+def test_commands_run_one_blas_thread_and_restore_the_setting(monkeypatch, two_blas_threads):
+    # a command does the arithmetic of a study worker (one BLAS thread): the polish's small
+    # matrix products gain nothing from more, and cost 1.7x the CPU time on two cores
+    import placement.studies.cli as cli
+
+    seen = []
+    monkeypatch.setattr(cli, "cmd_scenarios", lambda args: seen.append(_blas_threads()) or 0)
+    for name in cli.THREAD_VARIABLES:
+        monkeypatch.delenv(name, raising=False)
+    assert main(["scenarios"]) == 0
+    assert seen == [{1}]
+    assert _blas_threads() == {2}
+
+
+@pytest.mark.parametrize("name", ["OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"])
+def test_a_thread_count_the_user_set_is_left_alone(monkeypatch, two_blas_threads, name):
+    import placement.studies.cli as cli
+
+    seen = []
+    monkeypatch.setattr(cli, "cmd_scenarios", lambda args: seen.append(_blas_threads()) or 0)
+    for other in cli.THREAD_VARIABLES:
+        monkeypatch.delenv(other, raising=False)
+    monkeypatch.setenv(name, "2")
+    assert main(["scenarios"]) == 0
+    assert seen == [{2}]
