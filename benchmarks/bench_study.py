@@ -31,6 +31,14 @@ starts that server before reading the study. The commit before and after, altern
 2.14-2.24 s, 1 worker 4.03-4.29 -> 3.75-4.09 s, ratio 1.64-1.80 -> 1.67-1.92 (the ratio is
 at the mercy of the shared cores: the two workers' runs summed take 5-10 % longer than one
 worker's on the same runs).
+
+The issue's two measures, final tree, ``--mode warm --repeats 3``, load about 1.3. The smoke
+study as it is (200 evaluations a run, runs of 0.01-0.55 s): 1 worker 2.88-3.65 s, 2 workers
+1.82-2.29 s, ratio 1.45-1.74 over several runs of the benchmark: with runs this short the
+fixed cost of a study (starting and closing the pools, about 40 ms a worker) and the spread
+of the shared cores decide the ratio. ``--budget 2000`` (the runs of the README's study):
+1 worker 22.50-24.30 s, 2 workers 10.32-11.66 s, ratio 2.16 (the three pairs 2.18, 2.02,
+2.23), at least 1.8 in every pair.
 """
 
 from __future__ import annotations
