@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -637,6 +638,30 @@ def _windows(space, evaluator, cam):
     return Windows(headings, flat, keep, end[keep], own)
 
 
+class _Turned(Sequence):
+    """``cam`` turned to each of ``headings``, each camera made when it is asked for.
+
+    The choices of ``heading_choices`` are ranked by their headings alone, and the kernels
+    take one of them (``exact_aim``, ``exact_slide``, ``path_cover``) or a few
+    (``exact_sweep``, ``exact_relocate``): making every camera up front was 206,000
+    ``Camera.moved`` calls in a 120-evaluation ``sa`` run on the site plan, 0.8 of its 9.9 s.
+    """
+
+    __slots__ = ("cam", "headings")
+
+    def __init__(self, cam, headings):
+        self.cam = cam
+        self.headings = headings
+
+    def __len__(self) -> int:
+        return len(self.headings)
+
+    def __getitem__(self, k):
+        if isinstance(k, slice):
+            return [self[j] for j in range(*k.indices(len(self)))]
+        return self.cam.moved(heading=float(self.headings[k]))
+
+
 def heading_choices(ctx, layout, i, evaluation, cam):
     """Cameras at ``cam``'s position turned to maximal heading-exact scopes that could raise
     ``J``, best first, and a rank weight of each.
@@ -660,7 +685,7 @@ def heading_choices(ctx, layout, i, evaluation, cam):
     ub = pool.bounds(covered, win)
     ok = np.flatnonzero(ub >= float(evaluation.objective) - 1e-12)
     ok = ok[np.lexsort((headings[ok], -ub[ok]))]
-    return [cam.moved(heading=float(headings[k])) for k in ok], ub[ok]
+    return _Turned(cam, headings[ok]), ub[ok]
 
 
 def _count_choices(ctx, layout, i, evaluation, cam):
@@ -675,7 +700,7 @@ def _count_choices(ctx, layout, i, evaluation, cam):
     now = float(np.sum(w[np.asarray(ctx.evaluator.scope(layout[i])).ravel()]))
     ok = np.flatnonzero(np.floor(score) >= np.floor(now))
     ok = ok[np.lexsort((headings[ok], -score[ok]))]
-    return [cam.moved(heading=float(headings[k])) for k in ok], score[ok]
+    return _Turned(cam, headings[ok]), score[ok]
 
 
 def _pick(scores: np.ndarray, rng, top: int = EXACT_TOP) -> int:
@@ -731,15 +756,16 @@ def exact_sweep(layout, evaluation, ctx, rng, *, sigma_xy: float, limit: int, po
         cam = ctx.space.perturb(layout[i], rng, sigma_xy=sigma_xy, sigma_heading=0.0)
         if cam is not None:
             spots.append(cam)
-    cams, ranks = [], []
+    choices, ranks = [], []  # (the spot's choices, index in them) per choice
     for spot in spots:
         c, r = heading_choices(ctx, layout, i, evaluation, spot)
-        cams.extend(c)
+        choices.extend((c, j) for j in range(len(c)))
         ranks.extend(np.asarray(r, dtype=float).tolist())
-    if not cams:
+    if not choices:
         return []
     order = np.argsort(-np.asarray(ranks), kind="stable")[:limit]
-    return [Proposal(_replace(layout, i, cams[int(k)]), "exact_sweep") for k in order]
+    picked = (choices[int(k)] for k in order)
+    return [Proposal(_replace(layout, i, c[j]), "exact_sweep") for c, j in picked]
 
 
 RELOCATE_SITES = 24  # mount points kept by the path-cell prefilter of ``exact_relocate``

@@ -253,3 +253,30 @@ def test_relocation_points_are_thinned_to_a_lattice_under_the_bound(monkeypatch)
     steps = np.diff(np.unique(pts[:, 0]))
     assert np.allclose(steps / half, np.round(steps / half)) and steps.min() > half * 1.5
     assert all(p.space.valid_point(float(x), float(y)) for x, y in pts)
+
+
+def test_choices_are_made_on_access_and_equal_the_turned_cameras(walls):
+    # heading_choices hands out a lazy sequence (the kernels take one or a few of its
+    # cameras): each entry is the camera turned to its heading, in the ranked order
+    from placement.solvers.moves import _Turned
+
+    ev, space = walls.evaluator, walls.space
+    ctx = make_context(walls, space, SAOptions())
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        ctx.pool.add(ev.evaluate(space.sample_layout(2, rng)))
+    seen = 0
+    for _ in range(6):
+        layout = space.sample_layout(2, rng)
+        evaluation = ev.evaluate(layout)
+        cams, ub = heading_choices(ctx, layout, 0, evaluation, layout[0])
+        assert isinstance(cams, _Turned) and len(cams) == len(ub)
+        eager = [layout[0].moved(heading=float(h)) for h in cams.headings]
+        assert list(cams) == eager
+        if eager:
+            seen += 1
+            assert cams[0] == eager[0] and cams[-1] == eager[-1]
+            assert cams[1:3] == eager[1:3]
+            with pytest.raises(IndexError):
+                cams[len(eager)]
+    assert seen > 0
