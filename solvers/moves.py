@@ -1068,7 +1068,9 @@ def _pair_poses(ctx, cam, covered0, weights):
     return cams, np.array(rows)
 
 
-def pair_bounds(pool, covered0: np.ndarray, scopes_a: np.ndarray, scopes_b: np.ndarray):
+def pair_bounds(
+    pool, covered0: np.ndarray, scopes_a: np.ndarray, scopes_b: np.ndarray, memo=None
+):
     """Pooled-path upper bounds on ``J`` for every pair of poses ``(a, b)``: ``(ma, mb)``.
 
     ``covered0`` is the flat coverage of the cameras that stay, ``scopes_a`` / ``scopes_b``
@@ -1077,20 +1079,34 @@ def pair_bounds(pool, covered0: np.ndarray, scopes_a: np.ndarray, scopes_b: np.n
     ``covered0`` plus ``eta`` times the half-lengths of its cells that either pose newly
     covers (inclusion-exclusion: a's share plus b's minus their overlap, matrix products
     over the path's cells); the cheapest path per pair of endpoints, normalised, averaged.
+
+    ``memo``: a dict kept by a caller that asks again with the same ``covered0`` and scopes
+    while the pool grows (``_pair_rounds``): each pooled path's ``(ma, mb)`` costs are
+    computed once and read back afterwards (the same arrays, so the same bounds).
     """
     ma, mb = scopes_a.shape[0], scopes_b.shape[0]
     total = np.zeros((ma, mb))
     eta = pool.eta
     for p, paths in enumerate(pool.paths):
         best = np.full((ma, mb), np.inf)
-        for cells, half, length in paths:
-            cov = covered0[cells]
-            base = length + eta * float(np.sum(half[cov]))
-            u = np.where(cov, 0.0, half)
-            a = scopes_a[:, cells].astype(float)
-            b = scopes_b[:, cells].astype(float)
-            added = (a @ u)[:, None] + (b @ u)[None, :] - (a * u) @ b.T
-            np.minimum(best, base + eta * added, out=best)
+        for path in paths:
+            # keyed by the pooled tuple's identity, which the entry keeps alive (so the id
+            # cannot pass to another path)
+            got = None if memo is None else memo.get(id(path))
+            if got is None:
+                cells, half, length = path
+                cov = covered0[cells]
+                base = length + eta * float(np.sum(half[cov]))
+                u = np.where(cov, 0.0, half)
+                a = scopes_a[:, cells].astype(float)
+                b = scopes_b[:, cells].astype(float)
+                added = (a @ u)[:, None] + (b @ u)[None, :] - (a * u) @ b.T
+                cost = base + eta * added
+                if memo is not None:
+                    memo[id(path)] = (path, cost)
+            else:
+                cost = got[1]
+            np.minimum(best, cost, out=best)
         total += best / pool.norm[p]
     return total / len(pool.paths)
 
@@ -1146,8 +1162,9 @@ def _pair_rounds(layout, evaluation, pool, covered0, slots, cams_a, sa, cams_b, 
     if same:  # (a, b) and (b, a) are the same layout up to the order of two equal kinds
         tried[np.tril_indices(len(cams_a))] = True
     target = float(evaluation.objective) - 1e-9
+    memo = {}  # the pooled paths' costs for these scopes, computed once over the rounds
     for _ in range(limit):
-        ub = pair_bounds(pool, covered0, sa, sb)
+        ub = pair_bounds(pool, covered0, sa, sb, memo)
         ub[tried] = -np.inf
         flat = ub.ravel()
         f = int(np.argmax(flat))  # ties: the first pair in order

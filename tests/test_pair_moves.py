@@ -78,6 +78,35 @@ def test_pair_bounds_equal_a_direct_sum_and_bound_the_objective():
     assert checked > 10
 
 
+def test_pair_bounds_memo_gives_the_same_bits_as_the_pool_grows_and_drops_paths():
+    # _pair_rounds asks again after each evaluation has been pooled: with the memo each
+    # pooled path's costs are computed once, and the bounds must be the ones computed afresh
+    p = Problem.from_scenario(cases.scenario("walls"), space="continuous")
+    space, ev = p.space, p.evaluator
+    ctx = make_context(p, space, SAOptions())
+    pool = PathPool(p.scenario, size=3)  # small, so that the rounds below evict paths
+    rng = np.random.default_rng(8)
+    for _ in range(4):
+        pool.add(ev.evaluate(space.sample_layout(2, rng)))
+    layout = space.sample_layout(2, rng)
+    covered0 = np.asarray(ev.coverage_mask(())).ravel().copy()
+    w = np.full(space.grid.ny * space.grid.nx, 1e-5)
+    ctx = MoveContext(**{**ctx.__dict__, "pool": pool})
+    cams, scopes = _pair_poses(ctx, layout[0], covered0, w)
+    assert len(cams) > 2
+    memo = {}
+    reused = 0
+    for _ in range(6):
+        before = len(memo)
+        got = pair_bounds(pool, covered0, scopes, scopes, memo)
+        want = pair_bounds(pool, covered0, scopes, scopes)
+        assert np.array_equal(got, want)
+        reused += sum(len(paths) for paths in pool.paths) - (len(memo) - before)
+        pool.add(ev.evaluate(space.sample_layout(2, rng)))
+    assert reused > 0  # the memo was read, not only filled
+    assert len(memo) > 3 * len(pool.paths)  # and evicted paths came and went
+
+
 def test_pair_move_leaves_a_basin_no_one_camera_move_leaves(tiny):
     """Brute force: no site pose of either camera alone improves the layout; the pair move
     (its rounds run to the end) finds the best pair of its candidate poses, as the
