@@ -93,13 +93,19 @@ def test_pooled_path_bound_is_an_upper_bound_and_tight_on_its_own_path(walls):
         assert bound == pytest.approx(evaluation.objective, rel=1e-9, abs=1e-9)
 
 
-def test_choices_never_drop_an_improving_heading(walls):
-    """Pruning by the bound is safe: the best heading-exact pose is always among the choices."""
+def _pooled(walls, seed: int):
+    """``(evaluator, space, context, rng)`` with ten random layouts' paths in the pool."""
     ev, space = walls.evaluator, walls.space
     ctx = make_context(walls, space, SAOptions())
-    rng = np.random.default_rng(3)
+    rng = np.random.default_rng(seed)
     for _ in range(10):
         ctx.pool.add(ev.evaluate(space.sample_layout(2, rng)))
+    return ev, space, ctx, rng
+
+
+def test_choices_never_drop_an_improving_heading(walls):
+    """Pruning by the bound is safe: the best heading-exact pose is always among the choices."""
+    ev, space, ctx, rng = _pooled(walls, 3)
     for _ in range(6):
         layout = space.sample_layout(2, rng)
         evaluation = ev.evaluate(layout)
@@ -260,11 +266,7 @@ def test_choices_are_made_on_access_and_equal_the_turned_cameras(walls):
     # cameras): each entry is the camera turned to its heading, in the ranked order
     from placement.solvers.moves import _Turned
 
-    ev, space = walls.evaluator, walls.space
-    ctx = make_context(walls, space, SAOptions())
-    rng = np.random.default_rng(4)
-    for _ in range(10):
-        ctx.pool.add(ev.evaluate(space.sample_layout(2, rng)))
+    ev, space, ctx, rng = _pooled(walls, 4)
     seen = 0
     for _ in range(6):
         layout = space.sample_layout(2, rng)
