@@ -429,6 +429,11 @@ class Evaluator:
         """The read-only scope mask of one camera (cached by pose)."""
         return self._scopes.get(camera)
 
+    def sees(self, camera: Camera, cell) -> bool:
+        """Whether ``camera``'s scope holds ``cell`` (``(iy, ix)``): ``scope(camera)[cell]``,
+        without computing the whole scope when it is not cached (``ScopeCache.holds``)."""
+        return self._scopes.holds(camera, cell)
+
     @property
     def goal_solver(self):
         """The solver of goal-directed evaluations, or None.

@@ -172,17 +172,11 @@ def _scope_kernel(opaque, sat, free, fpar, ipar, out):
     _scope_fill(opaque, sat, free, fpar, ipar, out)
 
 
-@njit(cache=True)
-def _scope_miss_kernel(opaque, sat, free, cam, gpar, out):
-    """The cache's miss in one call: the camera checked as :func:`_check_camera` checks it,
-    then its scope filled as :func:`_scope_kernel` fills it.
-
-    ``cam``: x, y, heading, aperture, range; ``gpar``: xmin, xmax, ymin, ymax, h; ``out``
-    ``(ny, nx)`` zeros. Returns False, filling nothing, when the camera is not allowed
-    (a check of ``_check_camera`` fails: heading, aperture, range, outside the region,
-    inside a blocked cell). The same arithmetic as the Python checks and
-    ``_scope_checked``: the same cells and parameters, bit for bit (tested).
-    """
+@njit(cache=True, inline="always")
+def _miss_params(free, cam, gpar, fpar, ipar):
+    """The checks of :func:`_check_camera` and the ``fpar`` / ``ipar`` of
+    :func:`_scope_kernel` for ``cam`` (x, y, heading, aperture, range) on the grid ``gpar``
+    (xmin, xmax, ymin, ymax, h): False, filling nothing, when the camera is not allowed."""
     ny, nx = free.shape
     xmin, xmax, ymin, ymax, h = gpar[0], gpar[1], gpar[2], gpar[3], gpar[4]
     x, y, hd, ap, rg = cam[0], cam[1], cam[2], cam[3], cam[4]
@@ -199,7 +193,6 @@ def _scope_miss_kernel(opaque, sat, free, cam, gpar, out):
         fv = (y - ymin) / h - iy
         if EDGE_TOL < fu < 1.0 - EDGE_TOL and EDGE_TOL < fv < 1.0 - EDGE_TOL:
             return False
-    fpar = np.empty(7)
     fpar[0] = (x - xmin) / h
     fpar[1] = (y - ymin) / h
     fpar[2] = rg / h
@@ -207,13 +200,41 @@ def _scope_miss_kernel(opaque, sat, free, cam, gpar, out):
     fpar[4] = math.radians(hd % 360.0)
     fpar[5] = math.radians(ap) / 2.0 + ANGLE_TOL
     fpar[6] = EDGE_TOL
-    ipar = np.empty(4, np.int64)
     ipar[0] = 1
     ipar[1] = 1 if ap >= 360.0 else 0
     ipar[2] = iy
     ipar[3] = ix
+    return True
+
+
+@njit(cache=True)
+def _scope_miss_kernel(opaque, sat, free, cam, gpar, out):
+    """The cache's miss in one call: the camera checked as :func:`_check_camera` checks it,
+    then its scope filled as :func:`_scope_kernel` fills it.
+
+    ``cam``: x, y, heading, aperture, range; ``gpar``: xmin, xmax, ymin, ymax, h; ``out``
+    ``(ny, nx)`` zeros. Returns False, filling nothing, when the camera is not allowed
+    (a check of ``_check_camera`` fails: heading, aperture, range, outside the region,
+    inside a blocked cell). The same arithmetic as the Python checks and
+    ``_scope_checked``: the same cells and parameters, bit for bit (tested).
+    """
+    fpar = np.empty(7)
+    ipar = np.empty(4, np.int64)
+    if not _miss_params(free, cam, gpar, fpar, ipar):
+        return False
     _scope_fill(opaque, sat, free, fpar, ipar, out)
     return True
+
+
+@njit(cache=True)
+def _cell_miss_kernel(opaque, sat, free, cam, gpar, j, i):
+    """Whether the scope :func:`_scope_miss_kernel` fills holds cell ``(j, i)``, from that
+    cell's test alone: 1 or 0, or -1 when the camera is not allowed."""
+    fpar = np.empty(7)
+    ipar = np.empty(4, np.int64)
+    if not _miss_params(free, cam, gpar, fpar, ipar):
+        return -1
+    return 1 if _scope_holds(opaque, sat, free, fpar, ipar, j, i) else 0
 
 
 @njit(cache=True)
@@ -223,6 +244,42 @@ def _floor_snapped_nb(f):
     if abs(f - n) <= 1e-9:
         return np.int64(n)
     return np.int64(math.floor(f))
+
+
+@njit(cache=True, inline="always")
+def _scope_box(pu, pv, ru, rtol, nx, ny):
+    """``(i0, i1, j0, j1, rmax)``: the cells :func:`_scope_fill` tests and the range bound."""
+    if math.isinf(ru):
+        return 0, nx - 1, 0, ny - 1, math.inf
+    rmax = ru + rtol
+    # Cell centres sit at i + 0.5; the box of the range circle, widened by one cell.
+    i0 = max(0, int(math.floor(max(pu - 0.5 - rmax, -1.0))) - 1)
+    i1 = min(nx - 1, int(math.ceil(min(pu - 0.5 + rmax, nx + 1.0))) + 1)
+    j0 = max(0, int(math.floor(max(pv - 0.5 - rmax, -1.0))) - 1)
+    j1 = min(ny - 1, int(math.ceil(min(pv - 0.5 + rmax, ny + 1.0))) + 1)
+    return i0, i1, j0, j1, rmax
+
+
+@njit(cache=True, inline="always")
+def _cell_seen(opaque, sat, free, use_sat, all_dirs, pu, pv, rmax, hrad, half, eps, i, j):
+    # one cell of the fill: free, within range and aperture, its centre in line of sight
+    if not free[j, i]:
+        return False
+    cx = i + 0.5 - pu
+    cy = j + 0.5 - pv
+    d = math.sqrt(cx * cx + cy * cy)
+    if d > rmax:
+        return False
+    if not all_dirs and d > 0.0:
+        diff = math.atan2(cy, cx) - hrad
+        # atan2 is in [-pi, pi] and hrad in [0, 2 pi): one turn at most brings it back.
+        if diff > math.pi:
+            diff -= 2.0 * math.pi
+        elif diff < -math.pi:
+            diff += 2.0 * math.pi
+        if abs(diff) > half:
+            return False
+    return _segment_clear(opaque, sat, use_sat, pu, pv, i + 0.5, j + 0.5, eps)
 
 
 @njit(cache=True)
@@ -235,39 +292,29 @@ def _scope_fill(opaque, sat, free, fpar, ipar, out):
     own_j = ipar[2]
     own_i = ipar[3]
     ny, nx = free.shape
-    if math.isinf(ru):
-        i0, i1, j0, j1 = 0, nx - 1, 0, ny - 1
-        rmax = math.inf
-    else:
-        rmax = ru + rtol
-        # Cell centres sit at i + 0.5; the box of the range circle, widened by one cell.
-        i0 = max(0, int(math.floor(max(pu - 0.5 - rmax, -1.0))) - 1)
-        i1 = min(nx - 1, int(math.ceil(min(pu - 0.5 + rmax, nx + 1.0))) + 1)
-        j0 = max(0, int(math.floor(max(pv - 0.5 - rmax, -1.0))) - 1)
-        j1 = min(ny - 1, int(math.ceil(min(pv - 0.5 + rmax, ny + 1.0))) + 1)
-    two_pi = 2.0 * math.pi
+    i0, i1, j0, j1, rmax = _scope_box(pu, pv, ru, rtol, nx, ny)
     for j in range(j0, j1 + 1):
-        cy = j + 0.5 - pv
         for i in range(i0, i1 + 1):
-            if not free[j, i]:
-                continue
-            cx = i + 0.5 - pu
-            d = math.sqrt(cx * cx + cy * cy)
-            if d > rmax:
-                continue
-            if not all_dirs and d > 0.0:
-                diff = math.atan2(cy, cx) - hrad
-                # atan2 is in [-pi, pi] and hrad in [0, 2 pi): one turn at most brings it back.
-                if diff > math.pi:
-                    diff -= two_pi
-                elif diff < -math.pi:
-                    diff += two_pi
-                if abs(diff) > half:
-                    continue
-            if _segment_clear(opaque, sat, use_sat, pu, pv, i + 0.5, j + 0.5, eps):
+            if _cell_seen(opaque, sat, free, use_sat, all_dirs, pu, pv, rmax, hrad, half, eps, i, j):
                 out[j, i] = True
     if free[own_j, own_i]:
         out[own_j, own_i] = True
+
+
+@njit(cache=True)
+def _scope_holds(opaque, sat, free, fpar, ipar, j, i):
+    # cell (j, i) of what _scope_fill fills, by the same tests on that cell alone
+    pu, pv, ru, rtol = fpar[0], fpar[1], fpar[2], fpar[3]
+    ny, nx = free.shape
+    if j == ipar[2] and i == ipar[3] and free[j, i]:
+        return True
+    i0, i1, j0, j1, rmax = _scope_box(pu, pv, ru, rtol, nx, ny)
+    if not (i0 <= i <= i1 and j0 <= j <= j1):
+        return False
+    return _cell_seen(
+        opaque, sat, free, ipar[0] != 0, ipar[1] != 0, pu, pv, rmax, fpar[4], fpar[5], fpar[6],
+        i, j,
+    )  # fmt: skip
 
 
 # ---------------------------------------------------------------------------- checks
@@ -639,6 +686,24 @@ class ScopeCache:
             if len(self._store) > self.capacity:
                 self._store.popitem(last=False)
         return mask
+
+    def holds(self, camera: Camera, cell) -> bool:
+        """Whether the camera's scope holds ``cell`` (``(iy, ix)``): ``stored(camera)[cell]``,
+        without filling and storing the whole scope when it is not stored yet (a camera
+        without optics; then only that cell is tested, by the fill's own test). For
+        rejection sampling, whose rejected cameras are never looked at again."""
+        j, i = int(cell[0]), int(cell[1])
+        mask = self._store.get(self._key(camera))
+        if mask is not None or camera.optics is not None:
+            return bool(self.stored(camera)[j, i])
+        ny, nx = self.grid.shape
+        if not (0 <= j < ny and 0 <= i < nx):
+            raise IndexError(f"cell {cell!r} is outside the {ny} x {nx} grid")
+        cam = np.array([camera.x, camera.y, camera.heading, camera.aperture, camera.range], float)
+        got = _cell_miss_kernel(self._opaque, self._sat, self._free, cam, self._gpar, j, i)
+        if got < 0:
+            return bool(self.stored(camera)[j, i])  # raises as _check_camera does
+        return got == 1
 
     def _plain(self, camera: Camera) -> np.ndarray:
         # the scope of a camera without optics, checked and filled by one compiled call

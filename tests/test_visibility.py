@@ -528,3 +528,54 @@ def test_the_caches_compiled_camera_check_decides_as_scope_does(seed):
             assert cam not in cache
         else:
             assert np.array_equal(cache.get(cam), want)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_holds_tests_one_cell_as_the_whole_scope_has_it(seed):
+    # ScopeCache.holds answers scope[cell] from that cell's own test (the fill's), without
+    # storing a scope it had not stored; the same answer on every camera and cell, the
+    # camera's own cell, cells out of range or beyond walls included, and the same error
+    # for a camera that is not allowed
+    rng = np.random.default_rng(950 + seed)
+    grid, opaque, free = random_case(rng)
+    cache = ScopeCache(grid, opaque, free)
+    ny, nx = grid.shape
+    checked = seen = 0
+    for _ in range(150):
+        cam = random_camera(rng, grid, free)
+        if rng.random() < 0.1:
+            cam = cam.moved(range=float(rng.choice([math.inf, 0.0])))
+        if rng.random() < 0.1:
+            cam = cam.moved(heading=math.nan)
+        try:
+            want = scope(cam, grid, opaque, free)
+        except PlacementInputError as exc:
+            with pytest.raises(PlacementInputError) as got:
+                cache.holds(cam, (0, 0))
+            assert str(got.value) == str(exc)
+            continue
+        own = grid.cell_of(cam.x, cam.y)
+        cells = [own] + [(int(rng.integers(ny)), int(rng.integers(nx))) for _ in range(12)]
+        cells += [tuple(int(v) for v in c) for c in np.argwhere(want)[:4]]
+        before = len(cache)
+        for cell in cells:
+            assert cache.holds(cam, cell) == bool(want[cell]), (cam, cell)
+            checked += 1
+            seen += bool(want[cell])
+        assert len(cache) == before  # nothing stored
+    assert checked > 500 and seen > 50
+    # a stored scope is read, not tested again; a cell off the grid is an error
+    cam = next(c for c in iter(lambda: random_camera(rng, grid, free), None) if c not in cache
+               and _allowed(c, grid, opaque, free))  # fmt: skip
+    mask = cache.stored(cam)
+    assert all(cache.holds(cam, c) == bool(mask[c]) for c in np.ndindex(*grid.shape))
+    with pytest.raises(IndexError):
+        cache.holds(cam.moved(heading=cam.heading + 1.0), (ny, 0))
+
+
+def _allowed(cam, grid, opaque, free) -> bool:
+    try:
+        scope(cam, grid, opaque, free)
+    except PlacementInputError:
+        return False
+    return True
