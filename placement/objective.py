@@ -434,6 +434,11 @@ class Evaluator:
         without computing the whole scope when it is not cached (``ScopeCache.holds``)."""
         return self._scopes.holds(camera, cell)
 
+    def seen_count(self, camera: Camera, cells) -> int:
+        """How many of the flat ``cells`` ``camera``'s scope holds (repeats counted), without
+        computing the whole scope when it is not cached (``ScopeCache.count``)."""
+        return self._scopes.count(camera, cells)
+
     @property
     def goal_solver(self):
         """The solver of goal-directed evaluations, or None.

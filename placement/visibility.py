@@ -227,14 +227,23 @@ def _scope_miss_kernel(opaque, sat, free, cam, gpar, out):
 
 
 @njit(cache=True)
-def _cell_miss_kernel(opaque, sat, free, cam, gpar, j, i):
-    """Whether the scope :func:`_scope_miss_kernel` fills holds cell ``(j, i)``, from that
-    cell's test alone: 1 or 0, or -1 when the camera is not allowed."""
+def _cells_miss_kernel(opaque, sat, free, cam, gpar, cells):
+    """How many of the flat ``cells`` (repeats counted) the scope :func:`_scope_miss_kernel`
+    fills holds, from those cells' own tests; -1 when the camera is not allowed, -2 when a
+    cell lies outside the grid."""
+    ny, nx = free.shape
+    for q in cells:
+        if not 0 <= q < ny * nx:
+            return -2
     fpar = np.empty(7)
     ipar = np.empty(4, np.int64)
     if not _miss_params(free, cam, gpar, fpar, ipar):
         return -1
-    return 1 if _scope_holds(opaque, sat, free, fpar, ipar, j, i) else 0
+    n = 0
+    for q in cells:
+        if _scope_holds(opaque, sat, free, fpar, ipar, q // nx, q % nx):
+            n += 1
+    return n
 
 
 @njit(cache=True)
@@ -688,22 +697,31 @@ class ScopeCache:
         return mask
 
     def holds(self, camera: Camera, cell) -> bool:
-        """Whether the camera's scope holds ``cell`` (``(iy, ix)``): ``stored(camera)[cell]``,
-        without filling and storing the whole scope when it is not stored yet (a camera
-        without optics; then only that cell is tested, by the fill's own test). For
-        rejection sampling, whose rejected cameras are never looked at again."""
+        """Whether the camera's scope holds ``cell`` (``(iy, ix)``): ``stored(camera)[cell]``
+        (see :meth:`count`)."""
         j, i = int(cell[0]), int(cell[1])
-        mask = self._store.get(self._key(camera))
-        if mask is not None or camera.optics is not None:
-            return bool(self.stored(camera)[j, i])
         ny, nx = self.grid.shape
         if not (0 <= j < ny and 0 <= i < nx):
             raise IndexError(f"cell {cell!r} is outside the {ny} x {nx} grid")
+        return self.count(camera, np.array([j * nx + i], dtype=np.int64)) == 1
+
+    def count(self, camera: Camera, cells: np.ndarray) -> int:
+        """How many of the flat ``cells`` (int64 indices, repeats counted) the camera's scope
+        holds: ``count_nonzero(stored(camera).ravel()[cells])``, without filling and storing
+        the whole scope when it is not stored yet (a camera without optics; then only those
+        cells are tested, by the fill's own test). For draws of which most are thrown away
+        (``ContinuousSpace.seeing``, the path-cover proposals)."""
+        mask = self._store.get(self._key(camera))
+        if mask is not None or camera.optics is not None:
+            return int(np.count_nonzero(self.stored(camera).ravel()[cells]))
+        cells = np.asarray(cells, dtype=np.int64).reshape(-1)
         cam = np.array([camera.x, camera.y, camera.heading, camera.aperture, camera.range], float)
-        got = _cell_miss_kernel(self._opaque, self._sat, self._free, cam, self._gpar, j, i)
-        if got < 0:
-            return bool(self.stored(camera)[j, i])  # raises as _check_camera does
-        return got == 1
+        got = _cells_miss_kernel(self._opaque, self._sat, self._free, cam, self._gpar, cells)
+        if got == -2:
+            raise IndexError(f"cells outside the grid's {self.grid.size} cells")
+        if got < 0:  # raises as _check_camera does
+            return int(np.count_nonzero(self.stored(camera).ravel()[cells]))
+        return got
 
     def _plain(self, camera: Camera) -> np.ndarray:
         # the scope of a camera without optics, checked and filled by one compiled call

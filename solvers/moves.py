@@ -354,7 +354,12 @@ def _c_path_cover(layout, evaluation, ctx, rng, draws: int = PATH_COVER_DRAWS, e
             cam = ctx.space.seeing((f // nx, f % nx), ctx.evaluator, rng, tries=4)
         if cam is None:
             continue
-        n = int(np.count_nonzero(np.asarray(ctx.evaluator.scope(cam)).ravel()[flat]))
+        # only the winner's scope is needed later: the others' path cells are tested alone
+        count = getattr(ctx.evaluator, "seen_count", None)
+        if count is not None:
+            n = count(cam, flat)
+        else:
+            n = int(np.count_nonzero(np.asarray(ctx.evaluator.scope(cam)).ravel()[flat]))
         if n > best_n:
             best, best_n = cam, n
     if best is None:

@@ -531,9 +531,10 @@ def test_the_caches_compiled_camera_check_decides_as_scope_does(seed):
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_holds_tests_one_cell_as_the_whole_scope_has_it(seed):
-    # ScopeCache.holds answers scope[cell] from that cell's own test (the fill's), without
-    # storing a scope it had not stored; the same answer on every camera and cell, the
+def test_holds_and_count_test_cells_as_the_whole_scope_has_them(seed):
+    # ScopeCache.holds answers scope[cell] (and count the cells of a list held) from those
+    # cells' own test (the fill's), without storing a scope it had not stored; the same
+    # answer on every camera and cell, the
     # camera's own cell, cells out of range or beyond walls included, and the same error
     # for a camera that is not allowed
     rng = np.random.default_rng(950 + seed)
@@ -562,6 +563,10 @@ def test_holds_tests_one_cell_as_the_whole_scope_has_it(seed):
             assert cache.holds(cam, cell) == bool(want[cell]), (cam, cell)
             checked += 1
             seen += bool(want[cell])
+        # count: the cells of a list held, repeats counted, as count_nonzero of the mask
+        flat = np.array([j * nx + i for j, i in cells] * 2 + [0], dtype=np.int64)
+        assert cache.count(cam, flat) == int(np.count_nonzero(want.ravel()[flat]))
+        assert cache.count(cam, np.zeros(0, np.int64)) == 0
         assert len(cache) == before  # nothing stored
     assert checked > 500 and seen > 50
     # a stored scope is read, not tested again; a cell off the grid is an error
@@ -569,8 +574,11 @@ def test_holds_tests_one_cell_as_the_whole_scope_has_it(seed):
                and _allowed(c, grid, opaque, free))  # fmt: skip
     mask = cache.stored(cam)
     assert all(cache.holds(cam, c) == bool(mask[c]) for c in np.ndindex(*grid.shape))
+    assert cache.count(cam, np.arange(grid.size)) == int(mask.sum())
     with pytest.raises(IndexError):
         cache.holds(cam.moved(heading=cam.heading + 1.0), (ny, 0))
+    with pytest.raises(IndexError):
+        cache.count(cam.moved(heading=cam.heading + 1.0, x=cam.x + 1e-3), np.array([grid.size]))
 
 
 def _allowed(cam, grid, opaque, free) -> bool:
