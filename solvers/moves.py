@@ -339,6 +339,8 @@ def _c_path_cover(layout, evaluation, ctx, rng, draws: int = PATH_COVER_DRAWS, e
             flat, weight = flat[~seen], weight[~seen]
     weight = weight / weight.sum()
     path = _path_cells_flat(evaluation, nx)
+    # only the winner's scope is needed later: the draws' path cells are tested alone
+    count = getattr(ctx.evaluator, "seen_count", None)
     best, best_n = None, -1
     for d in range(draws):
         f = (
@@ -354,8 +356,6 @@ def _c_path_cover(layout, evaluation, ctx, rng, draws: int = PATH_COVER_DRAWS, e
             cam = ctx.space.seeing((f // nx, f % nx), ctx.evaluator, rng, tries=4)
         if cam is None:
             continue
-        # only the winner's scope is needed later: the others' path cells are tested alone
-        count = getattr(ctx.evaluator, "seen_count", None)
         if count is not None:
             n = count(cam, flat)
         else:
