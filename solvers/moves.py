@@ -340,7 +340,7 @@ def _c_path_cover(layout, evaluation, ctx, rng, draws: int = PATH_COVER_DRAWS, e
     weight = weight / weight.sum()
     path = _path_cells_flat(evaluation, nx)
     # only the winner's scope is needed later: the draws' path cells are tested alone
-    count = getattr(ctx.evaluator, "seen_count", None)
+    count = ctx.evaluator.seen_count
     best, best_n = None, -1
     for d in range(draws):
         f = (
@@ -356,10 +356,7 @@ def _c_path_cover(layout, evaluation, ctx, rng, draws: int = PATH_COVER_DRAWS, e
             cam = ctx.space.seeing((f // nx, f % nx), ctx.evaluator, rng, tries=4)
         if cam is None:
             continue
-        if count is not None:
-            n = count(cam, flat)
-        else:
-            n = int(np.count_nonzero(np.asarray(ctx.evaluator.scope(cam)).ravel()[flat]))
+        n = count(cam, flat)
         if n > best_n:
             best, best_n = cam, n
     if best is None:
@@ -646,7 +643,7 @@ def _windows(space, evaluator, cam):
 class _Turned(Sequence):
     """``cam`` turned to each of ``headings``, each camera made when it is asked for.
 
-    The choices of ``heading_choices`` are ranked by their headings alone, and the kernels
+    The choices of ``heading_choices`` differ only in their headings, and the kernels
     take one of them (``exact_aim``, ``exact_slide``, ``path_cover``) or a few
     (``exact_sweep``, ``exact_relocate``): making every camera up front was 206,000
     ``Camera.moved`` calls in a 120-evaluation ``sa`` run on the site plan, 0.8 of its 9.9 s.

@@ -185,13 +185,13 @@ class ContinuousSpace:
         Position: uniform over mount points within the camera's range of the cell centre;
         heading: towards the cell, jittered within the aperture. Line of sight is checked
         with ``evaluator.sees`` (the scope's own test of that one cell, not counted as an
-        evaluation; an evaluator without it: ``evaluator.scope``).
+        evaluation).
         """
         g = self.grid
         cx, cy = g.centre(int(cell[0]), int(cell[1]))
         diag = math.hypot(g.xmax - g.xmin, g.ymax - g.ymin)
         # a rejected camera's scope is never used: test the one cell instead of filling it
-        sees = getattr(evaluator, "sees", None)
+        sees = evaluator.sees
         for _ in range(tries):
             type_ = self.types[int(rng.integers(len(self.types)))]
             proto = self.scenario.make_camera(cx, cy, 0.0, type_)
@@ -215,10 +215,7 @@ class ContinuousSpace:
             half = 0.5 * min(float(proto.aperture), 360.0)
             heading = toward + rng.uniform(-half, half) * 0.9
             cam = self.scenario.make_camera(float(x), float(y), heading % 360.0, type_)
-            if sees is not None:
-                if sees(cam, cell):
-                    return cam
-            elif evaluator.scope(cam)[int(cell[0]), int(cell[1])]:
+            if sees(cam, cell):
                 return cam
         return None
 
