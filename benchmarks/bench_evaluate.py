@@ -36,6 +36,18 @@ the scope look-ups of the moved cameras (cache hits), the solver alone on the re
 coverages (its Python call included), and the rest (layout diff, coverage bookkeeping, the
 ``Evaluation`` record).
 
+*today* is today's code for the parts it shares with the evaluator of before (the early-exit
+search, the scope cache, the record), and later work made those faster. So a third table
+(``--frozen REV``, default :data:`FROZEN_REV`, the tree before goal-directed solves;
+``--no-frozen`` skips it) replays the same layouts through the code of that commit itself:
+``git archive`` unpacks it in a temporary directory, and ``_replay.py`` times the replay in
+child processes, alternately with ``PYTHONPATH`` on that tree and on this one
+(``--frozen-rounds`` each, ``--repeats`` replays in each, the same code timing both, each in
+a process of its own as an annealing run is). It gives *frozen* and *new* per evaluation
+(medians) and the median over rounds of ``frozen / new``; the objectives must equal the
+default evaluator's, bit for bit. A built-in scenario is passed as its file, so scenarios
+built in later (``site``) are read by the old loader too.
+
 Measured (2 shared cores, ``--budget 300``; ratios are today / new from one run each).
 Before this file's last round of changes (load 3-5, ``--repeats 3``, four runs): paper-20
 (20 x 20) 4.5-5.5, office (100 x 60) 2.1-2.4, concourse (200 x 120) 3.2-3.55, site
@@ -291,6 +303,7 @@ def run_sa(name: str, budget: int, repeats: int, seed: int = 0):
     registry.create("sa").solve(
         Problem(ev, count=sc.placement.count), budget=budget, rng=np.random.default_rng(seed)
     )
+
     def general(sc):
         # the default evaluator through the general per-call path (no lean path)
         e = Evaluator(sc)
@@ -332,6 +345,7 @@ def run_sa(name: str, budget: int, repeats: int, seed: int = 0):
             times[k].append((_CLOCK() - t0) / len(log))
             objectives[k] = out
     same = all(objectives[k] == objectives["today"] for k in objectives)
+    _REPLAYED[name] = (log, objectives["new"])
     ny, nx = sc.grid.shape
     g = evs["new"].goal_solver
     kept = g.reuses / max(1, g.reuses + g.searches)
@@ -340,6 +354,109 @@ def run_sa(name: str, budget: int, repeats: int, seed: int = 0):
              for k in times}  # fmt: skip
     med = {k: float(np.median(v)) for k, v in times.items()}
     return f"{nx}x{ny}", len(log), med, ratio, kept, same, _phases(sc, log, repeats)
+
+
+# the layouts of each scenario's recorded run and the default evaluator's objectives on them,
+# for the frozen tree's replay (run_sa fills it)
+_REPLAYED: dict = {}
+
+# The evaluator before goal-directed solves: the parent of the commit that brought them
+# ("Evaluator: A* toward the starts with a wall-aware heuristic, ..."). Its early-exit
+# Dijkstra, layout update and record are the code an annealing step ran then; the *today*
+# column runs today's versions of the parts it shares (the early-exit search, the scope
+# cache, the record), which later work made faster.
+FROZEN_REV = "cb06b90"
+
+
+def _export_tree(rev: str, into: str) -> str | None:
+    """``git archive`` of ``rev`` unpacked under ``into``; ``None`` (and a note) on failure."""
+    import subprocess
+    import tarfile
+    from io import BytesIO
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    try:
+        tar = subprocess.run(["git", "-C", str(root), "archive", "--format=tar", rev],
+                             check=True, capture_output=True).stdout  # fmt: skip
+    except (OSError, subprocess.CalledProcessError) as exc:
+        print(f"(no frozen column: git archive {rev} failed: {exc})")
+        return None
+    with tarfile.open(fileobj=BytesIO(tar)) as tf:
+        tf.extractall(into, filter="data")
+    pkg = Path(into) / "placement"
+    # the installed layout maps solvers/ and studies/ into the package
+    for sub in ("solvers", "studies"):
+        if (Path(into) / sub).is_dir() and not (pkg / sub).exists():
+            (pkg / sub).symlink_to(Path("..") / sub)
+    return into
+
+
+def _log_json(name: str, log) -> dict | None:
+    """The recorded layouts as ``_replay.py`` reads them, or ``None`` if a camera has more
+    than the five pose fields an older tree knows."""
+    layouts, same, last = [], [], ()
+    for lay in log:
+        poses, keep = [], []
+        for i, c in enumerate(lay):
+            if len(c.pose) != 5:
+                return None
+            rng = None if math.isinf(c.range) else float(c.range)
+            poses.append([float(c.x), float(c.y), float(c.heading), float(c.aperture), rng])
+            keep.append(len(lay) == len(last) and c is last[i])
+        layouts.append(poses)
+        same.append(keep)
+        last = lay
+    from placement.scenarios import builtin_names, builtin_path
+
+    # the file, not the name: a scenario built in since the frozen tree is not one of its own
+    source = str(builtin_path(name)) if name in builtin_names() else name
+    return {"scenario": source, "layouts": layouts, "same": same}
+
+
+def run_frozen(name: str, tree: str, repeats: int, rounds: int):
+    """``(frozen s, child new s, median frozen / new, same)`` for one scenario: the recorded
+    replay timed by ``_replay.py`` in child processes, alternately on the frozen ``tree`` and on
+    this one (``rounds`` each, ``repeats`` replays in each), or ``None`` (with a note) if a
+    pose has fields the frozen tree lacks or a child fails."""
+    import json
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    log, objectives = _REPLAYED[name]
+    data = _log_json(name, log)
+    if data is None:
+        return None
+    here = Path(__file__).resolve().parent
+    trees = {"frozen": tree, "new": str(here.parent)}
+    times = {k: [] for k in trees}
+    ratios, same = [], True
+    with tempfile.TemporaryDirectory(prefix="bench-replay-") as tmp:
+        path = Path(tmp) / "log.json"
+        path.write_text(json.dumps(data), encoding="utf-8")
+        for r in range(rounds):
+            med = {}
+            for k in list(trees) if r % 2 == 0 else list(trees)[::-1]:
+                env = dict(os.environ, PYTHONPATH=trees[k])
+                got = subprocess.run(
+                    [sys.executable, str(here / "_replay.py"), str(path), str(repeats)],
+                    capture_output=True, text=True, env=env, cwd=tmp,
+                )  # fmt: skip
+                if got.returncode:
+                    last = (got.stderr.strip().splitlines() or ["no message"])[-1]
+                    print(f"(the {k} replay of {name} failed: {last})")
+                    return None
+                res = json.loads(got.stdout.strip().splitlines()[-1])
+                if not Path(res["package"]).resolve().is_relative_to(Path(trees[k]).resolve()):
+                    raise RuntimeError(f"the {k} replay imported {res['package']}")
+                same = same and res["objectives"] == objectives
+                times[k] += res["times"]
+                med[k] = float(np.median(res["times"]))
+            ratios.append(med["frozen"] / med["new"])
+    return (float(np.median(times["frozen"])), float(np.median(times["new"])),
+            float(np.median(ratios)), same)  # fmt: skip
 
 
 def _phases(sc, log, repeats):
@@ -416,6 +533,27 @@ def main_sa(a) -> int:
             f"| {r['new'] / r['oneway']:.2f} | {kept:.0%} | {'yes' if same else 'NO'} |",
             flush=True,
         )
+    if a.frozen:
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="bench-frozen-") as tmp:
+            tree = _export_tree(a.frozen, tmp)
+            if tree is not None:
+                print()
+                print(f"Against the tree at {a.frozen} (the evaluator before goal-directed "
+                      f"solves), each side in {a.frozen_rounds} alternating child processes "
+                      f"of {a.repeats} replays:")  # fmt: skip
+                print()
+                print("| scenario | frozen us | new us | frozen / new | same J |")
+                print("| --- | ---: | ---: | ---: | --- |")
+                for name in names:
+                    got = run_frozen(name, tree, a.repeats, a.frozen_rounds)
+                    if got is None:
+                        print(f"| {name} | - | - | - | (not replayed) |")
+                        continue
+                    tf, tn, ratio, same = got
+                    print(f"| {name} | {tf * 1e6:.0f} | {tn * 1e6:.0f} | {ratio:.2f} "
+                          f"| {'yes' if same else 'NO'} |", flush=True)  # fmt: skip
     print()
     print("| scenario | new us | scope look-ups us | solver us | rest us |")
     print("| --- | ---: | ---: | ---: | ---: |")
@@ -487,6 +625,15 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--no-site", dest="site", action="store_false", help="--sa: skip a built-in 'site'"
     )
+    ap.add_argument(
+        "--frozen", default=FROZEN_REV, metavar="REV",
+        help="--sa: also replay through the tree at git revision REV in child processes "
+        "(default: the evaluator before goal-directed solves)",
+    )  # fmt: skip
+    ap.add_argument("--no-frozen", dest="frozen", action="store_const", const=None,
+                    help="--sa: skip the frozen tree's replay")  # fmt: skip
+    ap.add_argument("--frozen-rounds", type=int, default=2,
+                    help="--sa: child processes per side for the frozen replay")  # fmt: skip
     ap.add_argument("--views", action="store_true", help="min_views = 2 against 1, a ratio")
     ap.add_argument("--views-size", type=int, default=300, help="--views: grid side")
     ap.add_argument("--views-cameras", type=int, default=6, help="--views: cameras")
