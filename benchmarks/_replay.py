@@ -6,8 +6,8 @@ the same kind of process::
 
     python benchmarks/_replay.py LOG.json REPEATS
 
-``LOG.json`` holds ``{"scenario": name, "layouts": [[pose, ...], ...], "same": [[bool, ...],
-...], "objectives": [J, ...]}``: each evaluated layout as its cameras' poses ``(x, y,
+``LOG.json`` holds ``{"scenario": name or file, "layouts": [[pose, ...], ...], "same":
+[[bool, ...], ...]}``: each evaluated layout as its cameras' poses ``(x, y,
 heading, aperture, range)`` (``range`` ``null`` when infinite), and per slot whether the
 annealing run passed the same ``Camera`` object as in the layout before (the evaluators key
 their per-step work on object identity, so the replay keeps it). Only APIs that every tree

@@ -414,14 +414,35 @@ def _log_json(name: str, log) -> dict | None:
     return {"scenario": source, "layouts": layouts, "same": same}
 
 
+def replay_child(log_path, tree: str, repeats: int, cwd) -> dict:
+    """``_replay.py``'s result for the log at ``log_path``, run with ``PYTHONPATH=tree``.
+
+    Raises ``ChildProcessError`` (the child's last line of stderr) when the child fails,
+    ``RuntimeError`` when it imported ``placement`` from somewhere other than ``tree``.
+    """
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parent / "_replay.py"
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    got = subprocess.run([sys.executable, str(script), str(log_path), str(repeats)],
+                         capture_output=True, text=True, env=env, cwd=cwd)  # fmt: skip
+    if got.returncode:
+        raise ChildProcessError((got.stderr.strip().splitlines() or ["no message"])[-1])
+    res = json.loads(got.stdout.strip().splitlines()[-1])
+    if not Path(res["package"]).resolve().is_relative_to(Path(tree).resolve()):
+        raise RuntimeError(f"the replay on {tree} imported {res['package']}")
+    return res
+
+
 def run_frozen(name: str, tree: str, repeats: int, rounds: int):
     """``(frozen s, child new s, median frozen / new, same)`` for one scenario: the recorded
     replay timed by ``_replay.py`` in child processes, alternately on the frozen ``tree`` and on
     this one (``rounds`` each, ``repeats`` replays in each), or ``None`` (with a note) if a
     pose has fields the frozen tree lacks or a child fails."""
     import json
-    import subprocess
-    import sys
     import tempfile
     from pathlib import Path
 
@@ -429,8 +450,7 @@ def run_frozen(name: str, tree: str, repeats: int, rounds: int):
     data = _log_json(name, log)
     if data is None:
         return None
-    here = Path(__file__).resolve().parent
-    trees = {"frozen": tree, "new": str(here.parent)}
+    trees = {"frozen": tree, "new": str(Path(__file__).resolve().parents[1])}
     times = {k: [] for k in trees}
     ratios, same = [], True
     with tempfile.TemporaryDirectory(prefix="bench-replay-") as tmp:
@@ -439,18 +459,11 @@ def run_frozen(name: str, tree: str, repeats: int, rounds: int):
         for r in range(rounds):
             med = {}
             for k in list(trees) if r % 2 == 0 else list(trees)[::-1]:
-                env = dict(os.environ, PYTHONPATH=trees[k])
-                got = subprocess.run(
-                    [sys.executable, str(here / "_replay.py"), str(path), str(repeats)],
-                    capture_output=True, text=True, env=env, cwd=tmp,
-                )  # fmt: skip
-                if got.returncode:
-                    last = (got.stderr.strip().splitlines() or ["no message"])[-1]
-                    print(f"(the {k} replay of {name} failed: {last})")
+                try:
+                    res = replay_child(path, trees[k], repeats, tmp)
+                except ChildProcessError as exc:
+                    print(f"(the {k} replay of {name} failed: {exc})")
                     return None
-                res = json.loads(got.stdout.strip().splitlines()[-1])
-                if not Path(res["package"]).resolve().is_relative_to(Path(trees[k]).resolve()):
-                    raise RuntimeError(f"the {k} replay imported {res['package']}")
                 same = same and res["objectives"] == objectives
                 times[k] += res["times"]
                 med[k] = float(np.median(res["times"]))

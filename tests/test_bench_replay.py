@@ -9,9 +9,6 @@ from __future__ import annotations
 
 import importlib.util
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -69,13 +66,8 @@ def test_replay_child_scores_the_recorded_layouts_as_the_run_did(tmp_path):
     data = b._log_json("tiny-corridor", log)
     path = tmp_path / "log.json"
     path.write_text(json.dumps(data), encoding="utf-8")
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    out = subprocess.run(
-        [sys.executable, str(ROOT / "benchmarks" / "_replay.py"), str(path), "2"],
-        check=True, capture_output=True, text=True, env=env, cwd=tmp_path,
-    )  # fmt: skip
-    res = json.loads(out.stdout.strip().splitlines()[-1])
-    assert Path(res["package"]).resolve().is_relative_to(ROOT.resolve())
+    # replay_child checks that the child imported this tree
+    res = b.replay_child(path, str(ROOT), 2, tmp_path)
     assert len(res["times"]) == 2 and all(t > 0 for t in res["times"])
     # bit for bit: the same layouts, in order, scored by the same code
     assert res["objectives"] == values
