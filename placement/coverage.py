@@ -58,6 +58,23 @@ def _replace(counts, union, old, new):
         union[i] = c > 0
 
 
+@njit(cache=True)
+def _shift_box(counts, union, mask, step, nx, r0, r1, c0, c1):
+    # counts += step * mask and union = counts > 0 on rows r0:r1, columns c0:c1 of the flat
+    # (ny * nx) arrays, branch-free; outside the box the mask must be unset. Each row is a
+    # slice looped from 0, so that the loop vectorises as _replace's does.
+    for r in range(r0, r1):
+        a = r * nx + c0
+        b = r * nx + c1
+        cr = counts[a:b]
+        ur = union[a:b]
+        mr = mask[a:b]
+        for i in range(cr.size):
+            k = cr[i] + step * np.int32(mr[i])
+            cr[i] = k
+            ur[i] = k > 0
+
+
 class Coverage:
     """Per-cell counts of the cameras that see each cell.
 
@@ -150,6 +167,16 @@ class Coverage:
         """
         counts, union = self._counts.reshape(-1), self._union.reshape(-1)
         _replace(counts, union, old.reshape(-1), new.reshape(-1))
+
+    def replace_in(self, old: np.ndarray, new: np.ndarray, old_box, new_box) -> None:
+        """:meth:`replace_trusted` confined to the masks' boxes: ``old_box`` = ``(r0, r1, c0,
+        c1)`` (rows ``r0:r1``, columns ``c0:c1``) must hold every set cell of ``old``, and
+        ``new_box`` every set cell of ``new`` (:meth:`placement.visibility.ScopeCache.box`).
+        The same counts and union, without a pass over the rest of the plan."""
+        counts, union = self._counts.reshape(-1), self._union.reshape(-1)
+        nx = self._counts.shape[1]
+        _shift_box(counts, union, old.reshape(-1), np.int32(-1), nx, *old_box)
+        _shift_box(counts, union, new.reshape(-1), np.int32(1), nx, *new_box)
 
     def flat_views(self) -> tuple[np.ndarray, np.ndarray]:
         """Writable flat views ``(counts, union)`` of the state (int32, and uint8 over bool).

@@ -41,6 +41,23 @@ lose with it well before the one-pair plan does, hence the limit below them."""
 SEARCH_CHOICES = ("auto", "astar", "prefix")
 
 _NO_MASK = np.zeros((0, 0), np.bool_)  # PrefixSolver.step without a scope to swap
+_MAX_DIRTY = 4  # placement.hj.graph.MAX_BOXES
+
+
+def _dirty_add(dirty, box):
+    # the boxes of changed cells (see Evaluator._dirty) with ``box`` (r0, r1, c0, c1) added:
+    # an empty box adds nothing; past _MAX_DIRTY boxes they merge into the least box holding
+    # them all; None (not known) stays None
+    if dirty is None:
+        return None
+    if box[0] == box[1] or box[2] == box[3]:
+        return dirty
+    if len(dirty) < _MAX_DIRTY:
+        return (*dirty, box)
+    r0, r1, c0, c1 = box
+    for b in dirty:
+        r0, r1, c0, c1 = min(r0, b[0]), max(r1, b[1]), min(c0, b[2]), max(c1, b[3])
+    return ((r0, r1, c0, c1),)
 
 
 @dataclass(frozen=True, eq=False)
@@ -351,6 +368,10 @@ class Evaluator:
         self._cov = fixed_cov
         self._last: Layout = ()
         self._masks: list = []
+        # the boxes of the cells of _cov changed since the A* solver last solved its union
+        # (None: not known), and the solver's call count after that solve (see _evaluate_goal)
+        self._dirty: tuple | None = None
+        self._solved_at = -1
 
         self.pairs = tuple(scenario.pairs)
         if not self.pairs:
@@ -529,17 +550,26 @@ class Evaluator:
         swaps = [(i, get(b)) for i, b in enumerate(layout[:n]) if prev[i] is not b]
         added = [get(b) for b in layout[n:]]
         cov = self._cov
+        box = self._scopes.box
+        dirty = self._dirty
         for i, mb in swaps:
             ma = masks[i]
             # the cache's stored (read-only) masks: the same object, the same scope
             if ma is not mb:
-                cov.replace_trusted(ma, mb)
+                # only the cells in the two scopes' boxes can change
+                ba, bb = box(ma), box(mb)
+                cov.replace_in(ma, mb, ba, bb)
                 masks[i] = mb
+                dirty = _dirty_add(_dirty_add(dirty, ba), bb)
         while len(masks) > n:
-            cov.remove(masks.pop())
+            ma = masks.pop()
+            cov.remove(ma)
+            dirty = _dirty_add(dirty, box(ma))
         for mb in added:
             cov.add(mb)
             masks.append(mb)
+            dirty = _dirty_add(dirty, box(mb))
+        self._dirty = dirty
         self._last = layout
 
     # ------------------------------------------------------------------ solving
@@ -589,10 +619,21 @@ class Evaluator:
 
         return make
 
-    def _evaluate_goal(self, v_bool: np.ndarray, layout: Layout) -> Evaluation:
-        # values at the starts only; fields on request (see _LazyFields)
+    def _evaluate_goal(self, v_bool: np.ndarray, layout: Layout, *, own: bool = False):
+        # values at the starts only; fields on request (see _LazyFields). ``own``: v_bool is
+        # the union of self._cov, so the A* solver need scan only the box of the cells
+        # changed since it last solved that union, if no other call came in between
         goal = self._goal if self._goal is not None else self.goal_solver
-        return self._goal_result(goal.solve(v_bool, reuse=self.incremental), v_bool, layout)
+        if self._search == "prefix":
+            return self._goal_result(goal.solve(v_bool, reuse=self.incremental), v_bool, layout)
+        boxes = None
+        if own and goal.calls == self._solved_at:
+            boxes = self._dirty
+        solved = goal.solve(v_bool, reuse=self.incremental, boxes=boxes)
+        if own:
+            self._dirty = ()
+            self._solved_at = goal.calls
+        return self._goal_result(solved, v_bool, layout)
 
     def _goal_result(self, solved: tuple, v_bool: np.ndarray, layout: Layout) -> Evaluation:
         at_starts, flat, ptr = solved
@@ -676,13 +717,13 @@ class Evaluator:
             if count:
                 self.n_evaluations += 1
             self._set_layout(layout)
-            return self._evaluate_goal(self._cov.union, layout)
+            return self._evaluate_goal(self._cov.union, layout, own=True)
         layout = as_layout(layout)
         if count:
             self.n_evaluations += 1
         if self._lean:
             self._set_layout(layout)
-            return self._evaluate_goal(self._cov.union, layout)
+            return self._evaluate_goal(self._cov.union, layout, own=True)
         return self._evaluate_layout(layout)
 
     def _flat_coverage(self) -> tuple:

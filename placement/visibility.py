@@ -12,7 +12,7 @@ from .camera import Camera
 from .errors import PlacementInputError
 from .grid import Grid
 
-__all__ = ["ScopeCache", "footprint", "line_of_sight", "scope", "scope_reference"]
+__all__ = ["ScopeCache", "footprint", "line_of_sight", "mask_box", "scope", "scope_reference"]
 
 #: Relative tolerance of the range test: ``|c_q - p| <= range + RANGE_TOL * max(1, range)``.
 RANGE_TOL = 1e-9
@@ -208,12 +208,13 @@ def _miss_params(free, cam, gpar, fpar, ipar):
 
 
 @njit(cache=True)
-def _scope_miss_kernel(opaque, sat, free, cam, gpar, out):
+def _scope_miss_kernel(opaque, sat, free, cam, gpar, out, box):
     """The cache's miss in one call: the camera checked as :func:`_check_camera` checks it,
     then its scope filled as :func:`_scope_kernel` fills it.
 
     ``cam``: x, y, heading, aperture, range; ``gpar``: xmin, xmax, ymin, ymax, h; ``out``
-    ``(ny, nx)`` zeros. Returns False, filling nothing, when the camera is not allowed
+    ``(ny, nx)`` zeros; ``box`` int64 (4,), set to the filled mask's bounding box (see
+    :meth:`ScopeCache.box`). Returns False, filling nothing, when the camera is not allowed
     (a check of ``_check_camera`` fails: heading, aperture, range, outside the region,
     inside a blocked cell). The same arithmetic as the Python checks and
     ``_scope_checked``: the same cells and parameters, bit for bit (tested).
@@ -222,7 +223,7 @@ def _scope_miss_kernel(opaque, sat, free, cam, gpar, out):
     ipar = np.empty(4, np.int64)
     if not _miss_params(free, cam, gpar, fpar, ipar):
         return False
-    _scope_fill(opaque, sat, free, fpar, ipar, out)
+    box[0], box[1], box[2], box[3] = _scope_fill(opaque, sat, free, fpar, ipar, out)
     return True
 
 
@@ -302,12 +303,25 @@ def _scope_fill(opaque, sat, free, fpar, ipar, out):
     own_i = ipar[3]
     ny, nx = free.shape
     i0, i1, j0, j1, rmax = _scope_box(pu, pv, ru, rtol, nx, ny)
+    # the rows and columns of the cells set: the mask's bounding box, returned
+    r0, r1, c0, c1 = ny, -1, nx, -1
     for j in range(j0, j1 + 1):
         for i in range(i0, i1 + 1):
             if _cell_seen(opaque, sat, free, use_sat, all_dirs, pu, pv, rmax, hrad, half, eps, i, j):
                 out[j, i] = True
+                r0 = min(r0, j)
+                r1 = max(r1, j)
+                c0 = min(c0, i)
+                c1 = max(c1, i)
     if free[own_j, own_i]:
         out[own_j, own_i] = True
+        r0 = min(r0, own_j)
+        r1 = max(r1, own_j)
+        c0 = min(c0, own_i)
+        c1 = max(c1, own_i)
+    if r1 < 0:  # nothing set
+        return 0, 0, 0, 0
+    return r0, r1 + 1, c0, c1 + 1
 
 
 @njit(cache=True)
@@ -587,6 +601,16 @@ def line_of_sight(p, q, grid: Grid, opaque: np.ndarray) -> bool:
     )
 
 
+def mask_box(mask: np.ndarray) -> tuple[int, int, int, int]:
+    """``(r0, r1, c0, c1)``: the bounding box of the set cells of a boolean ``(ny, nx)`` mask,
+    rows ``r0:r1`` and columns ``c0:c1``; ``(0, 0, 0, 0)`` when none is set."""
+    rows = np.flatnonzero(np.any(mask, axis=1))
+    if rows.size == 0:
+        return 0, 0, 0, 0
+    cols = np.flatnonzero(np.any(mask, axis=0))
+    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+
+
 class ScopeCache:
     """Least-recently-used cache of scopes keyed by ``camera.pose``.
 
@@ -638,6 +662,9 @@ class ScopeCache:
         self.maxsize = int(maxsize)
         self.capacity = max(1, min(self.maxsize, int(max_bytes) // max(1, grid.size)))
         self._store: OrderedDict[tuple, np.ndarray] = OrderedDict()
+        # each stored mask's bounding box, by the mask's id (the store holds the mask, so the
+        # id is not reused while the entry is there; see ``box``)
+        self._boxes: dict[int, tuple[int, int, int, int]] = {}
         self.hits = 0
         self.misses = 0
         # the model's limits on cameras with optics (see ``footprint``)
@@ -684,17 +711,32 @@ class ScopeCache:
         else:
             self.misses += 1
             if camera.optics is None:
-                mask = self._plain(camera)
+                mask, box = self._plain(camera)
             else:
                 mask = _limited(
                     camera, self.quality, self.target_height, self.grid, self._free,
                     lambda c: _scope_checked(c, self.grid, self._opaque, self._free, self._sat),
                 )  # fmt: skip
+                box = mask_box(mask)
             mask.flags.writeable = False
             self._store[key] = mask
+            self._boxes[id(mask)] = box
             if len(self._store) > self.capacity:
-                self._store.popitem(last=False)
+                _, gone = self._store.popitem(last=False)
+                del self._boxes[id(gone)]
         return mask
+
+    def box(self, mask: np.ndarray) -> tuple[int, int, int, int]:
+        """``(r0, r1, c0, c1)``: rows ``r0:r1`` and columns ``c0:c1`` hold every set cell of
+        ``mask``, a mask :meth:`stored` returned (the tight box; ``(0, 0, 0, 0)`` for an empty
+        mask). Known without a pass over the plan while the mask is stored; a mask the cache
+        has let go of (or any other boolean ``(ny, nx)`` array) is measured by
+        :func:`mask_box`. What the evaluator's annealing step confines its coverage update
+        and changed-cell scan to (docs/architecture.md)."""
+        # an entry exists only while its mask is stored, hence alive: no other live object
+        # can have its id
+        box = self._boxes.get(id(mask))
+        return mask_box(mask) if box is None else box
 
     def holds(self, camera: Camera, cell) -> bool:
         """Whether the camera's scope holds ``cell`` (``(iy, ix)``): ``stored(camera)[cell]``
@@ -723,15 +765,16 @@ class ScopeCache:
             return int(np.count_nonzero(self.stored(camera).ravel()[cells]))
         return got
 
-    def _plain(self, camera: Camera) -> np.ndarray:
+    def _plain(self, camera: Camera) -> tuple[np.ndarray, tuple[int, int, int, int]]:
         # the scope of a camera without optics, checked and filled by one compiled call
         # (_scope_miss_kernel); raises as _check_camera does when it is not allowed
         cam = np.array([camera.x, camera.y, camera.heading, camera.aperture, camera.range], float)
         out = np.zeros(self.grid.shape, dtype=np.bool_)
-        if not _scope_miss_kernel(self._opaque, self._sat, self._free, cam, self._gpar, out):
+        box = np.zeros(4, np.int64)
+        if not _scope_miss_kernel(self._opaque, self._sat, self._free, cam, self._gpar, out, box):
             _check_camera(camera, self.grid, self._free)  # raises, with its message
             raise AssertionError(f"the compiled camera check refused {camera!r}")  # pragma: no cover
-        return out
+        return out, (int(box[0]), int(box[1]), int(box[2]), int(box[3]))
 
     def __len__(self) -> int:
         return len(self._store)
@@ -742,6 +785,7 @@ class ScopeCache:
     def clear(self) -> None:
         """Drop every stored scope (the counters are kept)."""
         self._store.clear()
+        self._boxes.clear()
 
 
 # ---------------------------------------------------------------------------- reference

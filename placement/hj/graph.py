@@ -692,6 +692,11 @@ def solve_graph(free, v, eta, grid, target_cell, backend="dijkstra8", *, stop_ce
 # pops change their value (and 59 % of the whole field), so a repair would touch as many
 # cells as the search, at a higher cost per cell.
 
+MAX_BOXES = 4
+"""The most boxes :meth:`GoalSolver.solve` takes for its changed-cell scan: an annealing
+step moves one or two cameras, each with the box of its old and of its new scope; a caller
+with more merges them (the evaluator's ``_dirty``)."""
+
 SPLIT_RATIO = 1.0
 """The evaluator's ``GoalSolver`` ``split``: two starts of a target are searched together
 when they are nearer each other than the nearer of them is to the target. Measured on the
@@ -1183,6 +1188,11 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
     cost2 = ints[o : o + T]
     o += T
     age = ints[o : o + T]
+    o += T
+    # the boxes (rows r0:r1, columns c0:c1 each) outside which v equals the previous
+    # call's (the caller's promise; the whole plan unless it knows better)
+    nbox = ints[o]
+    boxes = ints[o + 1 : o + 1 + 4 * nbox]
     isstart = u8[0:n]
     vlast = u8[n : 2 * n]
     mark = u8[(2 + 2 * T) * n : (3 + 2 * T) * n]
@@ -1211,11 +1221,16 @@ def _astar_kernel(legal, vb, u8, ints, i32, flt):
     fb = f + T * n + 1 + n  # the targets' shrunk base distances (two-way policies only)
     status = 0
     nchanged = 0
-    for q in range(n):
-        if vb[q] != vlast[q]:
-            changed[_U(nchanged)] = q
-            nchanged += 1
-            vlast[q] = vb[q]
+    for bi in range(nbox):
+        # a cell in two boxes is listed once: the first scan brings vlast up to date
+        c0 = boxes[4 * bi + 2]
+        c1 = boxes[4 * bi + 3]
+        for r in range(boxes[4 * bi], boxes[4 * bi + 1]):
+            for q in range(r * nx + c0, r * nx + c1):
+                if vb[_U(q)] != vlast[_U(q)]:
+                    changed[_U(nchanged)] = q
+                    nchanged += 1
+                    vlast[_U(q)] = vb[_U(q)]
     for ti in range(T):
         src = targets[ti]
         hh = flt[f + ti * n : f + (ti + 1) * n]
@@ -1664,11 +1679,15 @@ class GoalSolver:
             [[k, n, T, m, nx, 1], plan.offsets, self.targets, self.start_ptr, self.starts,
              np.zeros(m + 3 * T, np.int64), np.zeros(T, np.int64), ncells,
              [max(ring - 1, 0)], np.zeros(T, np.int64), [SEARCHES.index(search)], np.zeros(T, np.int64),
-             np.zeros(T, np.int64), np.full(2 * T, -1, np.int64), np.zeros(T, np.int64)]  # fmt: skip
+             np.zeros(T, np.int64), np.full(2 * T, -1, np.int64), np.zeros(T, np.int64),
+             [1, 0, ny, 0, nx], np.zeros(4 * (MAX_BOXES - 1), np.int64)]  # fmt: skip
         ).astype(np.int64)
         self._mode_at = 6 + k + T + T + 1 + m + m + 3 * T
+        # the boxes of the changed-cell scan (see solve), last: their count, then each box
+        self._box_at = self._ints.size - 1 - 4 * MAX_BOXES
+        self._full = ((0, ny, 0, nx),)
         # per target: way, cost1, cost2, age (see _astar_kernel)
-        self._way_at = self._ints.size - 4 * T
+        self._way_at = self._box_at - 4 * T
         if search == "dial":
             self._ints[self._mode_at : self._mode_at + T] = 1
         self._i32 = np.empty(4 * n + 1 + m * n + 2 * T * n + 3 * n + max(ring, 1), np.int32)
@@ -1691,8 +1710,9 @@ class GoalSolver:
         self._u8 = np.zeros((3 + 2 * T) * n, np.uint8)
         self.searches = 0
         self.reuses = 0
+        self.calls = 0
 
-    def solve(self, v, *, reuse: bool = True):
+    def solve(self, v, *, reuse: bool = True, boxes=None):
         """Run every target's search on the bool coverage ``v`` (``(ny, nx)``, C-contiguous).
 
         Parameters
@@ -1703,6 +1723,13 @@ class GoalSolver:
             Keep a target's previous result when no cell whose coverage changed since the
             previous call can have been read by its search (exact; see the kernel's notes).
             ``False`` searches every target again.
+        boxes
+            Up to :data:`MAX_BOXES` boxes ``(r0, r1, c0, c1)`` (rows ``r0:r1``, columns
+            ``c0:c1``): a promise that ``v`` equals the previous call's ``v`` outside them
+            (the previous call being the one that left :attr:`calls` where the caller saw
+            it), so that only they are scanned for changed cells. Default: the whole plan.
+            A wrong promise gives wrong values; the evaluator makes it from the scope boxes
+            of the cameras it moved.
 
         Returns
         -------
@@ -1714,9 +1741,25 @@ class GoalSolver:
         ptr : int64 array (m + 1,)
             Start ``j``'s path is ``paths[ptr[j]:ptr[j + 1]]``.
 
-        Attributes ``searches`` and ``reuses`` count the targets searched and kept.
+        Attributes ``searches`` and ``reuses`` count the targets searched and kept, ``calls``
+        the calls.
         """
         self._ints[5] = 1 if reuse else 0
+        ints = self._ints
+        b = self._box_at
+        if boxes is None:
+            boxes = self._full
+        elif len(boxes) > MAX_BOXES:
+            raise ValueError(f"at most {MAX_BOXES} boxes, got {len(boxes)}")
+        ny, nx = self.plan.shape
+        ints[b] = len(boxes)
+        for box in boxes:
+            r0, r1, c0, c1 = box
+            if not (0 <= r0 <= r1 <= ny and 0 <= c0 <= c1 <= nx):
+                raise ValueError(f"box {box!r} is not within the plan's {self.plan.shape}")
+            ints[b + 1 : b + 5] = box
+            b += 4
+        self.calls += 1
         status, searched, values, flat, ptr = _astar_kernel(
             self.plan.legal, v.reshape(-1).view(np.uint8), self._u8, self._ints, self._i32,
             self._flt,
