@@ -33,8 +33,9 @@ each column's median time per evaluation and the median over repeats of the rati
 changing load), and the share of target searches kept whole. A ``site`` scenario is
 included when the built-ins have one. A second table splits *new*'s time per evaluation:
 the scope look-ups of the moved cameras (cache hits), the solver alone on the replay's
-coverages (its Python call included), and the rest (layout diff, coverage bookkeeping, the
-``Evaluation`` record).
+coverages (its Python call included; it scans the whole plan for changed cells, where the
+evaluator's step names the moved scopes' boxes, so on large plans the rest comes out a little
+low), and the rest (layout diff, coverage bookkeeping, the ``Evaluation`` record).
 
 *today* is today's code for the parts it shares with the evaluator of before (the early-exit
 search, the scope cache, the record), and later work made those faster. So a third table
