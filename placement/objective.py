@@ -369,9 +369,10 @@ class Evaluator:
         self._last: Layout = ()
         self._masks: list = []
         # the boxes of the cells of _cov changed since the A* solver last solved its union
-        # (None: not known), and the solver's call count after that solve (see _evaluate_goal)
+        # (None: not known), and that solver, that coverage and the solver's call count
+        # after that solve (see _evaluate_goal)
         self._dirty: tuple | None = None
-        self._solved_at = -1
+        self._solved_at: tuple | None = None
 
         self.pairs = tuple(scenario.pairs)
         if not self.pairs:
@@ -556,19 +557,20 @@ class Evaluator:
             ma = masks[i]
             # the cache's stored (read-only) masks: the same object, the same scope
             if ma is not mb:
-                # only the cells in the two scopes' boxes can change
-                ba, bb = box(ma), box(mb)
+                # only the cells in the two scopes' boxes can change (masks[i] is the scope
+                # of prev[i])
+                ba, bb = box(prev[i], ma), box(layout[i], mb)
                 cov.replace_in(ma, mb, ba, bb)
                 masks[i] = mb
                 dirty = _dirty_add(_dirty_add(dirty, ba), bb)
         while len(masks) > n:
             ma = masks.pop()
             cov.remove(ma)
-            dirty = _dirty_add(dirty, box(ma))
-        for mb in added:
+            dirty = _dirty_add(dirty, box(prev[len(masks)], ma))
+        for j, mb in enumerate(added, n):
             cov.add(mb)
             masks.append(mb)
-            dirty = _dirty_add(dirty, box(mb))
+            dirty = _dirty_add(dirty, box(layout[j], mb))
         self._dirty = dirty
         self._last = layout
 
@@ -627,12 +629,13 @@ class Evaluator:
         if self._search == "prefix":
             return self._goal_result(goal.solve(v_bool, reuse=self.incremental), v_bool, layout)
         boxes = None
-        if own and goal.calls == self._solved_at:
+        at = self._solved_at
+        if own and at is not None and at[0] is goal and at[1] is self._cov and at[2] == goal.calls:
             boxes = self._dirty
         solved = goal.solve(v_bool, reuse=self.incremental, boxes=boxes)
         if own:
             self._dirty = ()
-            self._solved_at = goal.calls
+            self._solved_at = (goal, self._cov, goal.calls)
         return self._goal_result(solved, v_bool, layout)
 
     def _goal_result(self, solved: tuple, v_bool: np.ndarray, layout: Layout) -> Evaluation:

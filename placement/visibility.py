@@ -662,9 +662,8 @@ class ScopeCache:
         self.maxsize = int(maxsize)
         self.capacity = max(1, min(self.maxsize, int(max_bytes) // max(1, grid.size)))
         self._store: OrderedDict[tuple, np.ndarray] = OrderedDict()
-        # each stored mask's bounding box, by the mask's id (the store holds the mask, so the
-        # id is not reused while the entry is there; see ``box``)
-        self._boxes: dict[int, tuple[int, int, int, int]] = {}
+        # each stored mask's bounding box, by the same key as the mask (see ``box``)
+        self._boxes: dict[tuple, tuple[int, int, int, int]] = {}
         self.hits = 0
         self.misses = 0
         # the model's limits on cameras with optics (see ``footprint``)
@@ -720,22 +719,21 @@ class ScopeCache:
                 box = mask_box(mask)
             mask.flags.writeable = False
             self._store[key] = mask
-            self._boxes[id(mask)] = box
+            self._boxes[key] = box
             if len(self._store) > self.capacity:
-                _, gone = self._store.popitem(last=False)
-                del self._boxes[id(gone)]
+                gone, _ = self._store.popitem(last=False)
+                del self._boxes[gone]
         return mask
 
-    def box(self, mask: np.ndarray) -> tuple[int, int, int, int]:
+    def box(self, camera: Camera, mask: np.ndarray) -> tuple[int, int, int, int]:
         """``(r0, r1, c0, c1)``: rows ``r0:r1`` and columns ``c0:c1`` hold every set cell of
-        ``mask``, a mask :meth:`stored` returned (the tight box; ``(0, 0, 0, 0)`` for an empty
-        mask). Known without a pass over the plan while the mask is stored; a mask the cache
-        has let go of (or any other boolean ``(ny, nx)`` array) is measured by
-        :func:`mask_box`. What the evaluator's annealing step confines its coverage update
-        and changed-cell scan to (docs/architecture.md)."""
-        # an entry exists only while its mask is stored, hence alive: no other live object
-        # can have its id
-        box = self._boxes.get(id(mask))
+        ``camera``'s scope ``mask`` (as :meth:`stored` returned it, now or before): the tight
+        box, ``(0, 0, 0, 0)`` for an empty scope. Known without a pass over the plan while
+        the camera's scope is stored; otherwise ``mask`` is measured (:func:`mask_box`).
+        Keyed by pose as the scopes are, so copies and pickles of the cache keep it right.
+        What the evaluator's annealing step confines its coverage update and changed-cell
+        scan to (docs/architecture.md)."""
+        box = self._boxes.get(self._key(camera))
         return mask_box(mask) if box is None else box
 
     def holds(self, camera: Camera, cell) -> bool:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import operator
 import threading
 
 import numpy as np
@@ -1728,8 +1729,8 @@ class GoalSolver:
             ``c0:c1``): a promise that ``v`` equals the previous call's ``v`` outside them
             (the previous call being the one that left :attr:`calls` where the caller saw
             it), so that only they are scanned for changed cells. Default: the whole plan.
-            A wrong promise gives wrong values; the evaluator makes it from the scope boxes
-            of the cameras it moved.
+            Integers only (``TypeError`` otherwise). A wrong promise gives wrong values; the
+            evaluator makes it from the scope boxes of the cameras it moved.
 
         Returns
         -------
@@ -1754,10 +1755,10 @@ class GoalSolver:
         ny, nx = self.plan.shape
         ints[b] = len(boxes)
         for box in boxes:
-            r0, r1, c0, c1 = box
+            r0, r1, c0, c1 = (operator.index(x) for x in box)  # integers only: no truncation
             if not (0 <= r0 <= r1 <= ny and 0 <= c0 <= c1 <= nx):
                 raise ValueError(f"box {box!r} is not within the plan's {self.plan.shape}")
-            ints[b + 1 : b + 5] = box
+            ints[b + 1 : b + 5] = r0, r1, c0, c1
             b += 4
         self.calls += 1
         status, searched, values, flat, ptr = _astar_kernel(
