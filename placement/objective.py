@@ -623,8 +623,9 @@ class Evaluator:
 
     def _evaluate_goal(self, v_bool: np.ndarray, layout: Layout, *, own: bool = False):
         # values at the starts only; fields on request (see _LazyFields). ``own``: v_bool is
-        # the union of self._cov, so the A* solver need scan only the box of the cells
-        # changed since it last solved that union, if no other call came in between
+        # the union of self._cov, so the A* solver need scan only the boxes of the cells
+        # changed since it last solved that union (_dirty), if it is the same solver and
+        # coverage and no other call came in between
         goal = self._goal if self._goal is not None else self.goal_solver
         if self._search == "prefix":
             return self._goal_result(goal.solve(v_bool, reuse=self.incremental), v_bool, layout)

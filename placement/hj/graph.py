@@ -1745,8 +1745,8 @@ class GoalSolver:
         Attributes ``searches`` and ``reuses`` count the targets searched and kept, ``calls``
         the calls.
         """
-        self._ints[5] = 1 if reuse else 0
         ints = self._ints
+        ints[5] = 1 if reuse else 0
         b = self._box_at
         if boxes is None:
             boxes = self._full
